@@ -1,0 +1,77 @@
+"""The exceptions mwr-opt raises for problems a caller can cause or fix.
+
+Every error derives from :class:`MwrError`. Messages say what went wrong,
+where (file, key, step, joint) and what would fix it; the attributes keep the
+data a caller needs to react programmatically.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = [
+    "MwrError",
+    "ProblemError",
+    "SingularityError",
+]
+
+
+class MwrError(Exception):
+    """Base class of every error mwr-opt raises on purpose."""
+
+
+class ProblemError(MwrError, ValueError):
+    """A problem definition (file or mapping) is invalid.
+
+    Attributes:
+        source: the file the problem came from, or ``"<mapping>"``.
+        key: dotted key path of the bad entry, e.g. ``"limits.velocity[3]"``.
+        value: the offending value (``None`` when a key is missing).
+        expected: what would be accepted instead.
+    """
+
+    def __init__(self, source: str, key: str, value: object, expected: str) -> None:
+        self.source = source
+        self.key = key
+        self.value = value
+        self.expected = expected
+        shown = _short_repr(value)
+        super().__init__(f"{source}: {key} = {shown}: expected {expected}")
+
+
+class SingularityError(MwrError, ArithmeticError):
+    """The linear-motion model is singular at this configuration.
+
+    Attributes:
+        kind: which singularity, ``"cos_theta1"`` or ``"sin_theta3"``.
+        q: (6,) configuration [m, rad] in the order (y, θ1..θ5).
+        measure: the value of |cos θ1| or |sin θ3| found.
+        tolerance: the threshold below which the model counts as singular.
+    """
+
+    def __init__(
+        self, kind: str, q: Sequence[float] | np.ndarray, measure: float, tolerance: float
+    ) -> None:
+        self.kind = kind
+        self.q = np.array(q, dtype=float)
+        self.measure = float(measure)
+        self.tolerance = float(tolerance)
+        what = {
+            "cos_theta1": "cos θ1 ≈ 0: the arm plane is parallel to the vehicle axis, "
+            "so no joint can move the torch along world x",
+            "sin_theta3": "sin θ3 ≈ 0: the elbow is stretched or folded, "
+            "so the arm cannot move the wrist radially and vertically at once",
+        }[kind]
+        q_text = ", ".join(f"{v:.6g}" for v in self.q)
+        super().__init__(
+            f"singular configuration q = ({q_text}): {what} "
+            f"(|{kind.replace('_', ' ')}| = {self.measure:.3g} < {self.tolerance:.3g}); "
+            "move the start or the seam away from it"
+        )
+
+
+def _short_repr(value: object, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

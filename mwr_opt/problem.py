@@ -1,0 +1,601 @@
+"""Planning problems: frozen value types, TOML loading and validation.
+
+A problem file (TOML, SI units) describes the robot geometry, the joint limits,
+the start configuration, the seam and the planner settings. Loading validates
+everything once and raises :class:`~mwr_opt.errors.ProblemError` naming the
+file, the key path, the bad value and what is expected.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import os
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mwr_opt.errors import ProblemError, SingularityError
+from mwr_opt.singularity import check_not_singular
+
+__all__ = [
+    "Geometry",
+    "Limits",
+    "PlannerSettings",
+    "Problem",
+    "Seam",
+    "load_problem",
+    "problem_from_mapping",
+]
+
+STRATEGIES = ("ik", "screw", "hybrid")
+OBJECTIVES = ("track", "min_time")
+
+
+def _frozen_array(values: object, shape: tuple[int, ...]) -> np.ndarray:
+    array = np.array(values, dtype=float).reshape(shape)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Link lengths of the arm [m] and the fixed offset of its base on the vehicle [m].
+
+    The arm base sits at world ``(0, y, 0) + base_offset``; see DESIGN.md.
+    """
+
+    a1: float
+    a2: float
+    a3: float
+    d5: float
+    base_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Joint limits, each a read-only (6,) array in the order (y, θ1..θ5).
+
+    velocity_min/max: [m/s, rad/s]; acceleration: [m/s², rad/s²] (symmetric);
+    jerk: [m/s³, rad/s³] (symmetric); position_min/max: [m, rad].
+    """
+
+    velocity_min: np.ndarray
+    velocity_max: np.ndarray
+    acceleration: np.ndarray
+    jerk: np.ndarray
+    position_min: np.ndarray
+    position_max: np.ndarray
+
+
+@dataclass(frozen=True)
+class Seam:
+    """A straight seam: the TCP moves at constant world ``velocity`` [m/s] for ``duration`` [s]."""
+
+    velocity: np.ndarray
+    duration: float
+
+    @property
+    def speed(self) -> float:
+        """Weld speed |velocity| [m/s]."""
+        return float(np.linalg.norm(self.velocity))
+
+    @property
+    def direction(self) -> np.ndarray:
+        """Unit (3,) direction of travel."""
+        return self.velocity / self.speed
+
+    @property
+    def length(self) -> float:
+        """Seam length [m]."""
+        return self.speed * self.duration
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """How to plan: strategy, step time [s], error threshold [m], servo period [s], objective."""
+
+    strategy: str = "hybrid"
+    step: float = 0.1
+    error_threshold: float = 5e-6
+    servo_period: float = 1e-3
+    objective: str = "track"
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A complete, validated planning problem (immutable, SI units)."""
+
+    name: str
+    description: str
+    robot: Geometry
+    limits: Limits
+    start_q: np.ndarray
+    seam: Seam
+    planner: PlannerSettings = field(default_factory=PlannerSettings)
+    source: str = "<mapping>"
+
+
+# --- loading -------------------------------------------------------------------------------
+
+MAX_FILE_BYTES = 1_000_000
+"""Largest problem file accepted [bytes]; bigger files are refused before parsing."""
+
+_N_COORDS = 6  # (y, θ1..θ5)
+_FILE_KEY = "<file>"
+_ROOT_KEY = "<root>"
+
+_TOP_KEYS = ("name", "description", "robot", "limits", "start", "seam", "planner")
+_LINK_KEYS = ("a1", "a2", "a3", "d5")
+_ROBOT_KEYS = (*_LINK_KEYS, "base_offset")
+_LIMIT_KEYS = (
+    "velocity",
+    "velocity_min",
+    "velocity_max",
+    "acceleration",
+    "jerk",
+    "position_min",
+    "position_max",
+)
+_START_KEYS = ("q", "q_deg")
+_SEAM_KEYS = ("velocity", "duration", "length")
+_PLANNER_UNITS = {"step": "[s]", "error_threshold": "[m]", "servo_period": "[s]"}
+_PLANNER_CHOICES = {"strategy": STRATEGIES, "objective": OBJECTIVES}
+_PLANNER_KEYS = ("strategy", "step", "error_threshold", "servo_period", "objective")
+
+_VELOCITY_UNIT = "[m/s, rad/s]"
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+_TOML_POSITION = re.compile(r"\(at line (\d+), column \d+\)")
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Load and validate a problem file (TOML, SI units; see ``problems/paper_line.toml``).
+
+    path: the file; it becomes :attr:`Problem.source` and the ``source`` of any error.
+
+    Raises:
+        ProblemError: the file is missing, unreadable, larger than ``MAX_FILE_BYTES``,
+            not UTF-8, not TOML, or any entry is invalid. Its key is ``"<file>"`` for
+            problems with the file as a whole, else the dotted key path of the bad entry.
+    """
+    source = _path_text(path)
+    text = _read_text(source)
+    return problem_from_mapping(_parse_toml(text, source), source)
+
+
+def problem_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> Problem:
+    """Validate a parsed problem (the TOML structure as a dict) and build a :class:`Problem`.
+
+    data: tables and values as ``tomllib`` returns them (lists may also be tuples or 1-D
+        numpy arrays). source: names the origin in errors and in :attr:`Problem.source`.
+
+    Raises:
+        ProblemError: an entry is missing, unknown, of the wrong type or out of range.
+    """
+    root = _table(data, "", source, _TOP_KEYS)
+    name = _text(
+        _required(root, "name", "", source, "a non-empty string"), "name", source, nonempty=True
+    )
+    description = _text(
+        _required(root, "description", "", source, "a string"), "description", source
+    )
+    robot = _geometry(_required_table(root, "robot", source, _ROBOT_KEYS), source)
+    limits = _limits(_required_table(root, "limits", source, _LIMIT_KEYS), source)
+    start_q = _start_q(_required_table(root, "start", source, _START_KEYS), limits, source)
+    seam = _seam(_required_table(root, "seam", source, _SEAM_KEYS), source)
+    planner = _planner(root, source)
+    return Problem(
+        name=name,
+        description=description,
+        robot=robot,
+        limits=limits,
+        start_q=_frozen_array(start_q, (_N_COORDS,)),
+        seam=seam,
+        planner=planner,
+        source=source,
+    )
+
+
+# --- the file ------------------------------------------------------------------------------
+
+
+def _path_text(path: object) -> str:
+    """The path as a string, or ProblemError when ``path`` is not a path."""
+    if isinstance(path, str | os.PathLike):
+        try:
+            return os.fsdecode(path)
+        except (TypeError, ValueError):
+            pass
+    raise _fail("<path>", _FILE_KEY, path, "a file path (str or os.PathLike)")
+
+
+def _read_text(source: str) -> str:
+    """The file's text, read as at most ``MAX_FILE_BYTES`` bytes of UTF-8."""
+    try:
+        with open(source, "rb") as stream:
+            raw = stream.read(MAX_FILE_BYTES + 1)
+    except FileNotFoundError:
+        raise _fail(source, _FILE_KEY, source, "an existing problem file (not found)") from None
+    except (OSError, ValueError) as error:
+        reason = getattr(error, "strerror", None) or str(error)
+        raise _fail(source, _FILE_KEY, source, f"a readable UTF-8 TOML file ({reason})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise _fail(
+            source,
+            _FILE_KEY,
+            source,
+            f"a problem file of at most {MAX_FILE_BYTES} bytes (this one is larger)",
+        )
+    try:
+        return raw.decode("utf-8").removeprefix("\ufeff")
+    except UnicodeDecodeError as error:
+        line = raw.count(b"\n", 0, error.start) + 1
+        column = error.start - raw.rfind(b"\n", 0, error.start)
+        raise _fail(
+            source,
+            _FILE_KEY,
+            source,
+            f"a UTF-8 TOML file (byte {raw[error.start]:#04x} at line {line}, "
+            f"column {column} is not UTF-8)",
+        ) from None
+
+
+def _parse_toml(text: str, source: str) -> dict[str, Any]:
+    """Parse TOML; the error's value is the offending line when the parser names one."""
+    try:
+        return tomllib.loads(text)
+    except ValueError as error:  # TOMLDecodeError, or an integer literal too long to convert
+        raise _fail(
+            source, _FILE_KEY, _offending_line(text, str(error)), f"a valid TOML file: {error}"
+        ) from None
+    except RecursionError:
+        raise _fail(
+            source, _FILE_KEY, None, "a valid TOML file: arrays or inline tables nested too deeply"
+        ) from None
+
+
+def _offending_line(text: str, message: str) -> str | None:
+    """The line that a tomllib message ``... (at line N, column M)`` points to, if any."""
+    match = _TOML_POSITION.search(message)
+    if match is None:
+        return None
+    lines = text.splitlines()
+    number = int(match.group(1))
+    return lines[number - 1] if 0 < number <= len(lines) else None
+
+
+# --- the tables ----------------------------------------------------------------------------
+
+
+def _geometry(table: Mapping[str, Any], source: str) -> Geometry:
+    """[robot]: link lengths a1, a2, a3, d5 [m] (> 0) and an optional base offset [m]."""
+    lengths = {
+        name: _number(
+            _required(table, name, "robot", source, "a positive number [m]"),
+            f"robot.{name}",
+            source,
+            positive=True,
+            unit="[m]",
+        )
+        for name in _LINK_KEYS
+    }
+    offset = (0.0, 0.0, 0.0)
+    if "base_offset" in table:
+        x, y, z = _vector(table["base_offset"], "robot.base_offset", source, 3, unit="[m]")
+        offset = (x, y, z)
+    return Geometry(**lengths, base_offset=offset)
+
+
+def _limits(table: Mapping[str, Any], source: str) -> Limits:
+    """[limits]: six-entry arrays in the order (y, θ1..θ5), checked and frozen."""
+    velocity_min, velocity_max = _velocity_bounds(table, source)
+    acceleration = _joint_array(table, "acceleration", source, positive=True, unit="[m/s², rad/s²]")
+    jerk = _joint_array(table, "jerk", source, positive=True, unit="[m/s³, rad/s³]")
+    position_min = _joint_array(table, "position_min", source, unit="[m, rad]")
+    position_max = _joint_array(table, "position_max", source, unit="[m, rad]")
+    _check_ordered(position_min, position_max, "position", source)
+    shape = (_N_COORDS,)
+    return Limits(
+        velocity_min=_frozen_array(velocity_min, shape),
+        velocity_max=_frozen_array(velocity_max, shape),
+        acceleration=_frozen_array(acceleration, shape),
+        jerk=_frozen_array(jerk, shape),
+        position_min=_frozen_array(position_min, shape),
+        position_max=_frozen_array(position_max, shape),
+    )
+
+
+def _velocity_bounds(
+    table: Mapping[str, Any], source: str
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(velocity_min, velocity_max) [m/s, rad/s] from ``velocity`` or from the min/max pair."""
+    bounded = [key for key in ("velocity_min", "velocity_max") if key in table]
+    if "velocity" in table and bounded:
+        raise _fail(
+            source,
+            f"limits.{bounded[0]}",
+            table[bounded[0]],
+            "either limits.velocity or limits.velocity_min with limits.velocity_max, "
+            "not both forms",
+        )
+    if "velocity" in table:
+        speed = _joint_array(table, "velocity", source, positive=True, unit=_VELOCITY_UNIT)
+        return tuple(-value for value in speed), speed
+    if not bounded:
+        raise _fail(
+            source,
+            "limits.velocity",
+            None,
+            f"6 positive numbers {_VELOCITY_UNIT}, or limits.velocity_min with "
+            "limits.velocity_max (required)",
+        )
+    if len(bounded) == 1:
+        missing = "velocity_max" if bounded == ["velocity_min"] else "velocity_min"
+        raise _fail(
+            source,
+            f"limits.{missing}",
+            None,
+            f"6 numbers {_VELOCITY_UNIT} (required together with limits.{bounded[0]})",
+        )
+    low = _joint_array(table, "velocity_min", source, unit=_VELOCITY_UNIT)
+    high = _joint_array(table, "velocity_max", source, unit=_VELOCITY_UNIT)
+    _check_ordered(low, high, "velocity", source)
+    return low, high
+
+
+def _check_ordered(low: tuple[float, ...], high: tuple[float, ...], name: str, source: str) -> None:
+    """Require ``limits.<name>_min[i] < limits.<name>_max[i]`` for every i."""
+    for index, (lo, hi) in enumerate(zip(low, high, strict=True)):
+        if not lo < hi:
+            raise _fail(
+                source,
+                f"limits.{name}_min[{index}]",
+                lo,
+                f"less than limits.{name}_max[{index}] = {hi!r}",
+            )
+
+
+def _start_q(table: Mapping[str, Any], limits: Limits, source: str) -> tuple[float, ...]:
+    """[start]: q [m, rad] or q_deg [m, deg], within the position limits and not singular."""
+    if "q" in table and "q_deg" in table:
+        raise _fail(
+            source,
+            "start.q_deg",
+            table["q_deg"],
+            "either start.q [m, rad] or start.q_deg [m, deg], not both",
+        )
+    if "q" not in table and "q_deg" not in table:
+        raise _fail(
+            source,
+            "start.q",
+            None,
+            "6 numbers (y, θ1..θ5) [m, rad], or start.q_deg [m, deg] (required)",
+        )
+    in_degrees = "q_deg" in table
+    key = "start.q_deg" if in_degrees else "start.q"
+    unit = "[m, deg]" if in_degrees else "[m, rad]"
+    given = _vector(table["q_deg" if in_degrees else "q"], key, source, _N_COORDS, unit=unit)
+    q = (given[0], *(math.radians(angle) for angle in given[1:])) if in_degrees else given
+    _check_within_limits(q, given, key, limits, source, in_degrees=in_degrees)
+    try:
+        check_not_singular(q)
+    except SingularityError as error:
+        raise _fail(source, key, list(given), f"a non-singular start: {error}") from error
+    return q
+
+
+def _check_within_limits(
+    q: tuple[float, ...],
+    given: tuple[float, ...],
+    key: str,
+    limits: Limits,
+    source: str,
+    *,
+    in_degrees: bool,
+) -> None:
+    """Require position_min[i] <= q[i] <= position_max[i]; errors show the units as given."""
+    for index, value in enumerate(q):
+        lo, hi = float(limits.position_min[index]), float(limits.position_max[index])
+        if lo <= value <= hi:
+            continue
+        if index == 0:
+            interval = f"[{lo!r}, {hi!r}] m"
+        elif in_degrees:
+            interval = f"[{math.degrees(lo):.6g}, {math.degrees(hi):.6g}] deg"
+        else:
+            interval = f"[{lo!r}, {hi!r}] rad"
+        raise _fail(
+            source,
+            f"{key}[{index}]",
+            given[index],
+            f"a value within {interval} (limits.position_min/position_max[{index}])",
+        )
+
+
+def _seam(table: Mapping[str, Any], source: str) -> Seam:
+    """[seam]: world TCP velocity [m/s] (finite, non-zero) and duration [s] or length [m]."""
+    velocity = _vector(
+        _required(table, "velocity", "seam", source, "3 numbers [m/s]"),
+        "seam.velocity",
+        source,
+        3,
+        unit="[m/s]",
+    )
+    array = _frozen_array(velocity, (3,))
+    with np.errstate(all="ignore"):
+        speed = float(np.linalg.norm(array))
+    if not (math.isfinite(speed) and speed > 0):
+        raise _fail(
+            source,
+            "seam.velocity",
+            list(velocity),
+            "a TCP velocity [m/s] with a finite, non-zero norm",
+        )
+    return Seam(velocity=array, duration=_seam_duration(table, speed, source))
+
+
+def _seam_duration(table: Mapping[str, Any], speed: float, source: str) -> float:
+    """seam.duration [s], or seam.length [m] / speed [m/s]; exactly one must be given."""
+    if "duration" in table and "length" in table:
+        raise _fail(
+            source,
+            "seam.length",
+            table["length"],
+            "either seam.duration [s] or seam.length [m], not both",
+        )
+    if "length" in table:
+        length = _number(table["length"], "seam.length", source, positive=True, unit="[m]")
+        duration = length / speed
+        if not (math.isfinite(duration) and duration > 0):
+            raise _fail(
+                source,
+                "seam.length",
+                length,
+                f"a length giving a finite, positive duration at {speed!r} m/s",
+            )
+        return duration
+    value = _required(
+        table, "duration", "seam", source, "a positive number [s], or seam.length [m]"
+    )
+    return _number(value, "seam.duration", source, positive=True, unit="[s]")
+
+
+def _planner(root: Mapping[str, Any], source: str) -> PlannerSettings:
+    """[planner] (optional): every key optional, defaults from :class:`PlannerSettings`."""
+    if "planner" not in root:
+        return PlannerSettings()
+    table = _table(root["planner"], "planner", source, _PLANNER_KEYS)
+    settings: dict[str, Any] = {}
+    for name, choices in _PLANNER_CHOICES.items():
+        if name in table:
+            settings[name] = _choice(table[name], f"planner.{name}", source, choices)
+    for name, unit in _PLANNER_UNITS.items():
+        if name in table:
+            settings[name] = _number(
+                table[name], f"planner.{name}", source, positive=True, unit=unit
+            )
+    return PlannerSettings(**settings)
+
+
+# --- values --------------------------------------------------------------------------------
+
+
+def _required_table(
+    root: Mapping[str, Any], name: str, source: str, allowed: tuple[str, ...]
+) -> Mapping[str, Any]:
+    """The top-level table ``[name]``, which must exist and hold only ``allowed`` keys."""
+    value = _required(root, name, "", source, f"a [{name}] table with keys {', '.join(allowed)}")
+    return _table(value, name, source, allowed)
+
+
+def _required(table: Mapping[str, Any], name: str, path: str, source: str, expected: str) -> Any:
+    """``table[name]``, or ProblemError (value None) naming ``path.name`` when it is missing."""
+    if name not in table:
+        raise _fail(source, _join(path, name), None, f"{expected} (required)")
+    return table[name]
+
+
+def _table(value: object, path: str, source: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
+    """``value`` as a table whose keys are all in ``allowed`` (unknown keys get a suggestion)."""
+    if not isinstance(value, Mapping):
+        where = f"[{path}] " if path else ""
+        raise _fail(
+            source, path or _ROOT_KEY, value, f"a {where}table with keys {', '.join(allowed)}"
+        )
+    for key, item in value.items():
+        if not (isinstance(key, str) and key in allowed):
+            raise _fail(
+                source,
+                _join(path, key),
+                item,
+                f"a known key, one of: {', '.join(allowed)}{_did_you_mean(key, allowed)}",
+            )
+    return value
+
+
+def _vector(
+    value: object, key: str, source: str, length: int, *, positive: bool = False, unit: str
+) -> tuple[float, ...]:
+    """An array of ``length`` finite numbers (each > 0 if ``positive``) as floats."""
+    if isinstance(value, np.ndarray) and value.shape == (length,):
+        value = value.tolist()
+    kind = "positive finite numbers" if positive else "finite numbers"
+    if not isinstance(value, list | tuple) or len(value) != length:
+        raise _fail(source, key, value, f"an array of {length} {kind} {unit}")
+    return tuple(
+        _number(item, f"{key}[{index}]", source, positive=positive, unit=unit)
+        for index, item in enumerate(value)
+    )
+
+
+def _joint_array(
+    table: Mapping[str, Any], name: str, source: str, *, positive: bool = False, unit: str
+) -> tuple[float, ...]:
+    """``limits.<name>``: required, 6 numbers in the order (y, θ1..θ5)."""
+    kind = "positive numbers" if positive else "numbers"
+    value = _required(table, name, "limits", source, f"{_N_COORDS} {kind} {unit}")
+    return _vector(value, f"limits.{name}", source, _N_COORDS, positive=positive, unit=unit)
+
+
+def _number(value: object, key: str, source: str, *, positive: bool = False, unit: str) -> float:
+    """A finite real number (not a bool, not a string) as float; > 0 if ``positive``."""
+    expected = f"{'a positive' if positive else 'a'} finite number {unit}"
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise _fail(source, key, value, f"{expected} (got {type(value).__name__})")
+    try:
+        number = float(value)
+    except OverflowError:
+        raise _fail(source, key, value, f"{expected} (too large for a float)") from None
+    if not math.isfinite(number) or (positive and not number > 0):
+        raise _fail(source, key, value, expected)
+    return number
+
+
+def _text(value: object, key: str, source: str, *, nonempty: bool = False) -> str:
+    """A string (with visible characters if ``nonempty``)."""
+    if not isinstance(value, str) or (nonempty and not value.strip()):
+        raise _fail(source, key, value, "a non-empty string" if nonempty else "a string")
+    return value
+
+
+def _choice(value: object, key: str, source: str, choices: tuple[str, ...]) -> str:
+    """One of ``choices`` (a suggestion is offered for a near miss)."""
+    if not (isinstance(value, str) and value in choices):
+        listed = ", ".join(repr(choice) for choice in choices)
+        raise _fail(source, key, value, f"one of {listed}{_did_you_mean(value, choices)}")
+    return value
+
+
+# --- messages ------------------------------------------------------------------------------
+
+
+def _fail(source: str, key: str, value: object, expected: str) -> ProblemError:
+    """A ProblemError whose message is one line (arrays shown as lists)."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    return ProblemError(source, key, value, " ".join(expected.split()))
+
+
+def _join(path: str, key: object) -> str:
+    """Key path ``path.key``; keys that are not bare TOML keys are shown quoted."""
+    if isinstance(key, str) and _BARE_KEY.fullmatch(key):
+        text = key
+    elif isinstance(key, str):
+        text = json.dumps(key[:80])
+    else:
+        text = " ".join(repr(key)[:80].split())
+    return f"{path}.{text}" if path else text
+
+
+def _did_you_mean(word: object, choices: tuple[str, ...]) -> str:
+    """`` (did you mean 'x'?)`` for the closest choice, or ``""``."""
+    if not isinstance(word, str):
+        return ""
+    matches = difflib.get_close_matches(word[:100], choices, n=1)
+    return f" (did you mean {matches[0]!r}?)" if matches else ""

@@ -1,0 +1,267 @@
+"""The MWR's rigid-body model three ways: the DESIGN.md contract, a D-H table, Pinocchio.
+
+Coordinates everywhere: ``q = (y, θ1, θ2, θ3, θ4, θ5)`` [m, rad]. ``y`` is the
+vehicle's travel along world y (prismatic); θ1..θ5 are the arm's revolute
+joints. The three descriptions agree to machine precision (tests/test_robot.py):
+
+- :func:`contract_points` / :func:`contract_tcp_pose`: the closed-form geometry
+  of DESIGN.md, written directly from its table;
+- :func:`dh_table` / :func:`dh_forward_kinematics`: classic (distal) D-H,
+  ``T_i = Rz(θ_i) · Tz(d_i) · Tx(a_i) · Rx(α_i)``, preceded by a fixed base
+  transform;
+- :class:`RobotModel`: a Pinocchio model built programmatically, with a
+  ``torch`` frame at the TCP, used for FK, Jacobians and the IK correction.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from mwr_opt.coordinates import JOINT_NAMES
+from mwr_opt.problem import Geometry
+
+__all__ = [
+    "DHRow",
+    "RobotModel",
+    "contract_points",
+    "contract_tcp_pose",
+    "dh_base_transform",
+    "dh_forward_kinematics",
+    "dh_table",
+    "fixed_xyz_angles",
+    "robot_model",
+]
+
+TORCH_FRAME = "torch"
+
+_RY_PI = np.array([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+def _rot_x(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rot_y(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _homogeneous(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    transform = np.eye(4)
+    transform[:3, :3] = rotation
+    transform[:3, 3] = translation
+    return transform
+
+
+# --------------------------------------------------------------------------- contract
+
+
+def contract_points(geometry: Geometry, q: np.ndarray) -> dict[str, np.ndarray]:
+    """Joint points and axes of DESIGN.md's contract, in world coordinates.
+
+    q: (6,) [m, rad]. Returns a dict of (3,) arrays: ``base``, ``p2``, ``p3``,
+    ``p4`` (the wrist), ``tcp`` [m]; ``n`` (the common J2–J4 axis) and ``t``
+    (the torch axis, J5) as unit vectors.
+    """
+    y, t1, t2, t3, t4, _ = (float(v) for v in q)
+
+    def u(phi: float) -> np.ndarray:
+        return np.array([math.sin(phi) * math.cos(t1), math.sin(phi) * math.sin(t1), math.cos(phi)])
+
+    base = np.array([0.0, y, 0.0]) + np.asarray(geometry.base_offset, dtype=float)
+    p2 = base + np.array([0.0, 0.0, geometry.a1])
+    p3 = p2 + geometry.a2 * u(t2)
+    p4 = p3 + geometry.a3 * u(t2 + t3)
+    t = -u(t2 + t3 + t4)
+    n = np.array([-math.sin(t1), math.cos(t1), 0.0])
+    return {"base": base, "p2": p2, "p3": p3, "p4": p4, "tcp": p4 + geometry.d5 * t, "n": n, "t": t}
+
+
+def contract_tcp_pose(geometry: Geometry, q: np.ndarray) -> np.ndarray:
+    """(4, 4) world pose of the torch: ``Rz(θ1)·Ry(θ2+θ3+θ4)·Ry(π)·Rz(θ5)`` at the TCP."""
+    rotation = _rot_z(q[1]) @ _rot_y(q[2] + q[3] + q[4]) @ _RY_PI @ _rot_z(q[5])
+    return _homogeneous(rotation, contract_points(geometry, q)["tcp"])
+
+
+# --------------------------------------------------------------------------- D-H
+
+
+@dataclass(frozen=True)
+class DHRow:
+    """One row of the classic D-H table: ``Rz(θ)·Tz(d)·Tx(a)·Rx(α)``.
+
+    For a revolute joint θ = q_i + ``theta_offset`` and d = ``d``; for the
+    prismatic vehicle joint d = q_i + ``d`` and θ = ``theta_offset``.
+    Lengths in [m], angles in [rad].
+    """
+
+    joint: str
+    kind: str  # "P" prismatic or "R" revolute
+    theta_offset: float
+    d: float
+    a: float
+    alpha: float
+
+    def transform(self, value: float) -> np.ndarray:
+        """(4, 4) link transform for the joint value ``value`` [m or rad]."""
+        theta = self.theta_offset + (value if self.kind == "R" else 0.0)
+        d = self.d + (value if self.kind == "P" else 0.0)
+        rz = _homogeneous(_rot_z(theta), np.zeros(3))
+        tz_tx = _homogeneous(np.eye(3), np.array([self.a, 0.0, d]))
+        rx = _homogeneous(_rot_x(self.alpha), np.zeros(3))
+        return rz @ tz_tx @ rx
+
+
+def dh_table(geometry: Geometry) -> tuple[DHRow, ...]:
+    """The MWR's classic D-H table, vehicle first (see docs/model.md)."""
+    half_pi = math.pi / 2
+    return (
+        DHRow("y", "P", 0.0, 0.0, 0.0, half_pi),
+        DHRow("theta1", "R", 0.0, geometry.a1, 0.0, -half_pi),
+        DHRow("theta2", "R", -half_pi, 0.0, geometry.a2, 0.0),
+        DHRow("theta3", "R", 0.0, 0.0, geometry.a3, 0.0),
+        DHRow("theta4", "R", half_pi, 0.0, 0.0, -half_pi),
+        DHRow("theta5", "R", math.pi, geometry.d5, 0.0, 0.0),
+    )
+
+
+def dh_base_transform(geometry: Geometry) -> np.ndarray:
+    """(4, 4) fixed world → D-H frame 0 transform: z0 along world y, at the base offset."""
+    return _homogeneous(_rot_x(-math.pi / 2), np.asarray(geometry.base_offset, dtype=float))
+
+
+def dh_forward_kinematics(geometry: Geometry, q: np.ndarray) -> np.ndarray:
+    """(4, 4) world pose of the torch from the D-H table; q: (6,) [m, rad]."""
+    pose = dh_base_transform(geometry)
+    for row, value in zip(dh_table(geometry), q, strict=True):
+        pose = pose @ row.transform(float(value))
+    return pose
+
+
+# --------------------------------------------------------------------------- Pinocchio
+
+
+def build_pinocchio_model(geometry: Geometry) -> tuple[pin.Model, int]:
+    """A Pinocchio model of the MWR and the id of its ``torch`` frame.
+
+    Joints in q order: ``vehicle_y`` (prismatic along world y), ``theta1`` (about
+    z), ``theta2``..``theta4`` (about the local y axis, the contract's n),
+    ``theta5`` (about the torch axis). The ``torch`` frame sits at the TCP with
+    the contract's tool orientation.
+    """
+    model = pin.Model()
+    model.name = "mwr"
+    identity = np.eye(3)
+    offset = np.asarray(geometry.base_offset, dtype=float)
+    placements = [
+        (pin.JointModelPY(), pin.SE3(identity, np.zeros(3))),
+        (pin.JointModelRZ(), pin.SE3(identity, offset)),
+        (pin.JointModelRY(), pin.SE3(identity, np.array([0.0, 0.0, geometry.a1]))),
+        (pin.JointModelRY(), pin.SE3(identity, np.array([0.0, 0.0, geometry.a2]))),
+        (pin.JointModelRY(), pin.SE3(identity, np.array([0.0, 0.0, geometry.a3]))),
+        (pin.JointModelRZ(), pin.SE3(_RY_PI, np.zeros(3))),
+    ]
+    parent = 0
+    for name, (joint_model, placement) in zip(JOINT_NAMES, placements, strict=True):
+        parent = model.addJoint(parent, joint_model, placement, name)
+    torch = pin.Frame(
+        TORCH_FRAME,
+        parent,
+        model.getFrameId(JOINT_NAMES[-1]),
+        pin.SE3(identity, np.array([0.0, 0.0, geometry.d5])),
+        pin.FrameType.OP_FRAME,
+    )
+    frame_id = model.addFrame(torch)
+    return model, frame_id
+
+
+class RobotModel:
+    """Pinocchio kinematics of one MWR geometry: FK and Jacobians.
+
+    Build once per geometry (:func:`robot_model` caches) and call many times;
+    the instance owns a ``pin.Data`` workspace, so use one instance per thread.
+    """
+
+    def __init__(self, geometry: Geometry) -> None:
+        self.geometry = geometry
+        self.model, self.torch_frame_id = build_pinocchio_model(geometry)
+        self.data = self.model.createData()
+
+    def __repr__(self) -> str:
+        g = self.geometry
+        return (
+            f"RobotModel(a1={g.a1}, a2={g.a2}, a3={g.a3}, d5={g.d5}, base_offset={g.base_offset})"
+        )
+
+    def tcp_pose(self, q: np.ndarray) -> pin.SE3:
+        """World pose of the torch frame at q: (6,) [m, rad]."""
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return self.data.oMf[self.torch_frame_id]
+
+    def tcp_transform(self, q: np.ndarray) -> np.ndarray:
+        """(4, 4) world pose of the torch at q."""
+        return self.tcp_pose(q).homogeneous
+
+    def tcp_position(self, q: np.ndarray) -> np.ndarray:
+        """(3,) world position of the TCP [m] at q."""
+        return self.tcp_pose(q).translation.copy()
+
+    def joint_jacobian_world(self, q: np.ndarray) -> np.ndarray:
+        """(6, 6) world-frame joint Jacobian, rows (v_O; ω) as Pinocchio orders them.
+
+        Column i is the spatial velocity, at the world origin, produced by unit
+        rate of joint i: in the screw model's order it is (s_i; p_i × s_i).
+        """
+        q = np.asarray(q, dtype=float)
+        pin.computeJointJacobians(self.model, self.data, q)
+        return pin.getJointJacobian(
+            self.model, self.data, self.model.njoints - 1, pin.ReferenceFrame.WORLD
+        ).copy()
+
+    def tcp_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """(6, 6) TCP Jacobian in world-aligned axes at the TCP: rows (v_tcp [m/s]; ω [rad/s])."""
+        q = np.asarray(q, dtype=float)
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        return pin.getFrameJacobian(
+            self.model, self.data, self.torch_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        ).copy()
+
+
+@functools.lru_cache(maxsize=32)
+def robot_model(geometry: Geometry) -> RobotModel:
+    """The cached :class:`RobotModel` of ``geometry`` (built once per geometry and process)."""
+    return RobotModel(geometry)
+
+
+def fixed_xyz_angles(rotation: np.ndarray) -> np.ndarray:
+    """Fixed X-Y-Z angles (α, β, γ) [rad] of rotation matrices, the paper's formulas.
+
+    β = atan2(−r31, √(r11² + r21²)), α = atan2(r21, r11), γ = atan2(r32, r33)
+    (the paper divides both atan2 arguments by cos β > 0, which changes nothing).
+    At cos β = 0 (gimbal lock) α = 0 and γ = ±atan2(r12, r22), Craig's convention.
+
+    rotation: (..., 3, 3). Returns (..., 3) in the order (α, β, γ).
+    """
+    r = np.asarray(rotation, dtype=float)
+    cos_beta = np.hypot(r[..., 0, 0], r[..., 1, 0])
+    beta = np.arctan2(-r[..., 2, 0], cos_beta)
+    locked = cos_beta < 1e-12
+    alpha = np.where(locked, 0.0, np.arctan2(r[..., 1, 0], r[..., 0, 0]))
+    gamma = np.where(
+        locked,
+        np.sign(beta) * np.arctan2(r[..., 0, 1], r[..., 1, 1]),
+        np.arctan2(r[..., 2, 1], r[..., 2, 2]),
+    )
+    return np.stack([alpha, beta, gamma], axis=-1)

@@ -1,0 +1,93 @@
+"""The three kinematic descriptions agree: DESIGN.md contract, D-H table, Pinocchio."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from conftest import PAPER_GEOMETRY, random_configurations
+
+from mwr_opt.robot import (
+    contract_points,
+    contract_tcp_pose,
+    dh_forward_kinematics,
+    dh_table,
+    robot_model,
+)
+
+
+def test_dh_contract_and_pinocchio_agree_on_random_configurations(geometry):
+    rng = np.random.default_rng(7)
+    robot = robot_model(geometry)
+    worst = 0.0
+    for q in random_configurations(rng, 1000):
+        contract = contract_tcp_pose(geometry, q)
+        dh = dh_forward_kinematics(geometry, q)
+        pinocchio = robot.tcp_transform(q)
+        worst = max(worst, np.abs(dh - contract).max(), np.abs(pinocchio - contract).max())
+    assert worst < 1e-12
+
+
+def test_paper_start_tcp_matches_closed_form():
+    q = np.array([0.0, 0.0, -np.pi / 3, np.pi / 3, 0.0, 0.0])
+    g = PAPER_GEOMETRY
+    expected = [-g.a2 * np.sin(np.pi / 3), 0.0, g.a1 + g.a2 * np.cos(np.pi / 3) + g.a3 - g.d5]
+    np.testing.assert_allclose(robot_model(g).tcp_position(q), expected, atol=1e-15)
+    # torch points straight down: tool z axis is -world z
+    np.testing.assert_allclose(robot_model(g).tcp_transform(q)[:3, 2], [0, 0, -1], atol=1e-15)
+
+
+def test_tool_z_axis_is_the_torch_axis(geometry):
+    rng = np.random.default_rng(7)
+    for q in random_configurations(rng, 50):
+        points = contract_points(geometry, q)
+        np.testing.assert_allclose(contract_tcp_pose(geometry, q)[:3, 2], points["t"], atol=1e-14)
+        np.testing.assert_allclose(
+            points["tcp"] - points["p4"], geometry.d5 * points["t"], atol=1e-14
+        )
+
+
+def test_vehicle_joint_translates_along_world_y(geometry):
+    q = np.array([0.0, 0.3, -0.8, 1.1, 0.2, -0.4])
+    moved = q.copy()
+    moved[0] += 0.7
+    robot = robot_model(geometry)
+    np.testing.assert_allclose(
+        robot.tcp_position(moved) - robot.tcp_position(q), [0, 0.7, 0], atol=1e-14
+    )
+
+
+def test_dh_table_has_one_row_per_coordinate_vehicle_prismatic(geometry):
+    table = dh_table(geometry)
+    assert [row.kind for row in table] == ["P", "R", "R", "R", "R", "R"]
+    assert [row.joint for row in table] == ["y", "theta1", "theta2", "theta3", "theta4", "theta5"]
+
+
+def test_tcp_jacobian_matches_finite_differences(geometry):
+    rng = np.random.default_rng(7)
+    robot = robot_model(geometry)
+    step = 1e-6
+    for q in random_configurations(rng, 20):
+        jacobian = robot.tcp_jacobian(q)
+        for i in range(6):
+            dq = np.zeros(6)
+            dq[i] = step
+            plus, minus = robot.tcp_pose(q + dq).copy(), robot.tcp_pose(q - dq).copy()
+            linear = (plus.translation - minus.translation) / (2 * step)
+            angular = pin.log3(plus.rotation @ minus.rotation.T) / (2 * step)
+            np.testing.assert_allclose(jacobian[:3, i], linear, atol=1e-8)
+            np.testing.assert_allclose(jacobian[3:, i], angular, atol=1e-8)
+
+
+def test_full_jacobian_determinant_closed_form(geometry):
+    """det J_tcp = a2·a3·sin θ3·cos θ1·sin(θ2+θ3+θ4): the three singular sets."""
+    rng = np.random.default_rng(7)
+    robot = robot_model(geometry)
+    for q in random_configurations(rng, 200):
+        t1, t2, t3, t4 = q[1:5]
+        expected = geometry.a2 * geometry.a3 * np.sin(t3) * np.cos(t1) * np.sin(t2 + t3 + t4)
+        assert np.isclose(np.linalg.det(robot.tcp_jacobian(q)), expected, rtol=1e-9, atol=1e-14)
+
+
+def test_vertical_torch_jacobian_has_rank_five():
+    q = np.array([0.0, 0.0, -np.pi / 3, np.pi / 3, 0.0, 0.0])
+    assert np.linalg.matrix_rank(robot_model(PAPER_GEOMETRY).tcp_jacobian(q), tol=1e-10) == 5
