@@ -99,11 +99,19 @@ class Seam:
 
 @dataclass(frozen=True)
 class PlannerSettings:
-    """How to plan: strategy, step time [s], error threshold [m], servo period [s], objective."""
+    """How to plan.
+
+    strategy: "ik", "screw" or "hybrid"; step: step time [s]; error_threshold:
+    TCP distance to the ideal seam point that triggers an IK correction [m];
+    max_step_angle: largest θ2/θ3 change in one step [rad], smaller steps are
+    taken where it would be exceeded; servo_period: servo sample time [s];
+    objective: "track" or "min_time".
+    """
 
     strategy: str = "hybrid"
     step: float = 0.1
     error_threshold: float = 5e-6
+    max_step_angle: float = 0.01
     servo_period: float = 1e-3
     objective: str = "track"
 
@@ -145,9 +153,14 @@ _LIMIT_KEYS = (
 )
 _START_KEYS = ("q", "q_deg")
 _SEAM_KEYS = ("velocity", "duration", "length")
-_PLANNER_UNITS = {"step": "[s]", "error_threshold": "[m]", "servo_period": "[s]"}
+_PLANNER_UNITS = {
+    "step": "[s]",
+    "error_threshold": "[m]",
+    "max_step_angle": "[rad]",
+    "servo_period": "[s]",
+}
 _PLANNER_CHOICES = {"strategy": STRATEGIES, "objective": OBJECTIVES}
-_PLANNER_KEYS = ("strategy", "step", "error_threshold", "servo_period", "objective")
+_PLANNER_KEYS = ("strategy", *_PLANNER_UNITS, "objective")
 
 _VELOCITY_UNIT = "[m/s, rad/s]"
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")

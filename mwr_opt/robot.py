@@ -30,6 +30,7 @@ __all__ = [
     "RobotModel",
     "contract_points",
     "contract_tcp_pose",
+    "contract_tool_rotation",
     "dh_base_transform",
     "dh_forward_kinematics",
     "dh_table",
@@ -70,28 +71,56 @@ def _homogeneous(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
 def contract_points(geometry: Geometry, q: np.ndarray) -> dict[str, np.ndarray]:
     """Joint points and axes of DESIGN.md's contract, in world coordinates.
 
-    q: (6,) [m, rad]. Returns a dict of (3,) arrays: ``base``, ``p2``, ``p3``,
-    ``p4`` (the wrist), ``tcp`` [m]; ``n`` (the common J2–J4 axis) and ``t``
-    (the torch axis, J5) as unit vectors.
+    q: (6,) or (N, 6) [m, rad]. Returns a dict of (3,) or (N, 3) arrays:
+    ``base``, ``p2``, ``p3``, ``p4`` (the wrist), ``tcp`` [m]; ``n`` (the common
+    J2–J4 axis) and ``t`` (the torch axis, J5) as unit vectors.
     """
-    y, t1, t2, t3, t4, _ = (float(v) for v in q)
+    q = np.asarray(q, dtype=float)
+    y, t1, t2, t3, t4 = (q[..., i] for i in range(5))
+    c1, s1 = np.cos(t1), np.sin(t1)
 
-    def u(phi: float) -> np.ndarray:
-        return np.array([math.sin(phi) * math.cos(t1), math.sin(phi) * math.sin(t1), math.cos(phi)])
+    def u(phi: np.ndarray) -> np.ndarray:
+        return np.stack([np.sin(phi) * c1, np.sin(phi) * s1, np.cos(phi)], axis=-1)
 
-    base = np.array([0.0, y, 0.0]) + np.asarray(geometry.base_offset, dtype=float)
+    zeros = np.zeros_like(y)
+    base = np.stack([zeros, y, zeros], axis=-1) + np.asarray(geometry.base_offset, dtype=float)
     p2 = base + np.array([0.0, 0.0, geometry.a1])
     p3 = p2 + geometry.a2 * u(t2)
     p4 = p3 + geometry.a3 * u(t2 + t3)
     t = -u(t2 + t3 + t4)
-    n = np.array([-math.sin(t1), math.cos(t1), 0.0])
+    n = np.stack([-s1, c1, zeros], axis=-1)
     return {"base": base, "p2": p2, "p3": p3, "p4": p4, "tcp": p4 + geometry.d5 * t, "n": n, "t": t}
 
 
+def contract_tool_rotation(q: np.ndarray) -> np.ndarray:
+    """(3, 3) or (N, 3, 3) tool orientation ``Rz(θ1)·Ry(θ2+θ3+θ4)·Ry(π)·Rz(θ5)``."""
+    q = np.asarray(q, dtype=float)
+    t1, phi, t5 = q[..., 1], q[..., 2] + q[..., 3] + q[..., 4], q[..., 5]
+    c1, s1, cp, sp, c5, s5 = (
+        np.cos(t1),
+        np.sin(t1),
+        np.cos(phi),
+        np.sin(phi),
+        np.cos(t5),
+        np.sin(t5),
+    )
+    # Rz(θ1)·Ry(φ)·Ry(π) = Rz(θ1)·[[−cφ, 0, −sφ], [0, 1, 0], [sφ, 0, −cφ]], then ·Rz(θ5)
+    columns_x = np.stack([-c1 * cp, -s1 * cp, sp], axis=-1)
+    columns_y = np.stack([-s1, c1, np.zeros_like(t1)], axis=-1)
+    columns_z = np.stack([-c1 * sp, -s1 * sp, -cp], axis=-1)
+    x = c5[..., None] * columns_x + s5[..., None] * columns_y
+    y = -s5[..., None] * columns_x + c5[..., None] * columns_y
+    return np.stack([x, y, columns_z], axis=-1)
+
+
 def contract_tcp_pose(geometry: Geometry, q: np.ndarray) -> np.ndarray:
-    """(4, 4) world pose of the torch: ``Rz(θ1)·Ry(θ2+θ3+θ4)·Ry(π)·Rz(θ5)`` at the TCP."""
-    rotation = _rot_z(q[1]) @ _rot_y(q[2] + q[3] + q[4]) @ _RY_PI @ _rot_z(q[5])
-    return _homogeneous(rotation, contract_points(geometry, q)["tcp"])
+    """(4, 4) or (N, 4, 4) world pose of the torch from the contract's closed form."""
+    q = np.asarray(q, dtype=float)
+    pose = np.zeros((*q.shape[:-1], 4, 4))
+    pose[..., :3, :3] = contract_tool_rotation(q)
+    pose[..., :3, 3] = contract_points(geometry, q)["tcp"]
+    pose[..., 3, 3] = 1.0
+    return pose
 
 
 # --------------------------------------------------------------------------- D-H

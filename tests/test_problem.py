@@ -56,13 +56,20 @@ TABLE_KEYS = {
     ),
     "start": ("q", "q_deg"),
     "seam": ("velocity", "duration", "length"),
-    "planner": ("strategy", "step", "error_threshold", "servo_period", "objective"),
+    "planner": (
+        "strategy",
+        "step",
+        "error_threshold",
+        "max_step_angle",
+        "servo_period",
+        "objective",
+    ),
 }
 OPTIONAL_KEYS = {"robot.base_offset", "planner", *(f"planner.{k}" for k in TABLE_KEYS["planner"])}
 STRING_KEYS = {"name", "description", "planner.strategy", "planner.objective"}
 POSITIVE_KEYS = {
     "robot.a1", "robot.a2", "robot.a3", "robot.d5", "seam.duration",
-    "planner.step", "planner.error_threshold", "planner.servo_period",
+    "planner.step", "planner.error_threshold", "planner.max_step_angle", "planner.servo_period",
     *(f"limits.{name}[{i}]" for name in ("velocity", "acceleration", "jerk") for i in range(6)),
 }  # fmt: skip
 

@@ -1,0 +1,461 @@
+"""Planned motions: the Solution dataclass, its metrics, and JSON / NPZ files.
+
+A Solution holds the samples of a plan (time stamps, q, q̇, q̈ as (N, 6) arrays
+in the order (y, θ1..θ5), SI units), what the TCP does at each sample
+(computed from q with the contract FK), the ideal seam, tracking errors, the
+IK corrections, a status saying whether the whole seam was planned, and stats.
+
+Files are plain JSON (``.json``) or NumPy archives read with
+``allow_pickle=False`` (``.npz``); :func:`load_solution` validates shapes,
+finiteness and consistency and raises :class:`SolutionError`.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mwr_opt.errors import MwrError
+from mwr_opt.problem import Geometry, Problem
+from mwr_opt.robot import contract_points, contract_tool_rotation, fixed_xyz_angles
+
+__all__ = [
+    "FORMAT_VERSION",
+    "Correction",
+    "PlanStatus",
+    "Solution",
+    "SolutionError",
+    "SolutionStats",
+    "load_solution",
+    "orientation_errors",
+]
+
+FORMAT_VERSION = 1
+"""Version of the solution file layout; bumped when a field changes meaning."""
+
+PHASES = ("approach", "seam", "retract")
+"""Names of the values of :attr:`Solution.phase`."""
+
+
+class SolutionError(MwrError, ValueError):
+    """A solution file is unreadable, truncated or inconsistent."""
+
+
+class PlanStatus(enum.Enum):
+    """How far a plan got: the whole seam, or where and why it stopped."""
+
+    COMPLETE = "complete"
+    SINGULARITY = "singularity"
+    POSITION_LIMIT = "position_limit"
+    VELOCITY_LIMIT = "velocity_limit"
+    UNREACHABLE = "unreachable"
+    IK_FAILED = "ik_failed"
+
+
+@dataclass(frozen=True)
+class Correction:
+    """One IK correction of the hybrid strategy.
+
+    sample: index of the corrected sample; time [s]; error_before [m]: the TCP's
+    distance to the ideal seam point after the screw step; jump [m]: how far
+    the correction moved the TCP; q_jump: (6,) change of q [m, rad].
+    """
+
+    sample: int
+    time: float
+    error_before: float
+    jump: float
+    q_jump: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class SolutionStats:
+    """Summary numbers of a plan (SI units); errors are over the seam samples."""
+
+    compute_time_s: float
+    phase_times_s: dict[str, float]
+    ik_calls: int
+    max_position_error_m: float
+    rms_position_error_m: float
+    max_orientation_error_rad: float
+    max_correction_jump_m: float
+    position_margin: tuple[float, ...]
+    velocity_margin: tuple[float, ...]
+    samples: int
+    duration_s: float
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A planned motion. Arrays are read-only; shapes use N = number of samples.
+
+    t: (N,) [s]; q, qd, qdd: (N, 6) [m, rad, /s, /s²]; phase: (N,) index into
+    ``PHASES``; ik_used: (N,) bool; tcp_position, ideal_position: (N, 3) [m];
+    tcp_angles: (N, 3) fixed X-Y-Z (α, β, γ) [rad]; position_error: (N,) [m]
+    distance to the ideal seam point; orientation_error: (N,) [rad] angle to
+    the start orientation. correction_*: one row per IK correction (K rows):
+    the sample index, the TCP error before it [m], the TCP jump it made [m]
+    and the change of q (K, 6); :attr:`corrections` gives them as objects.
+    """
+
+    problem_name: str
+    strategy: str
+    status: PlanStatus
+    message: str
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    phase: np.ndarray
+    ik_used: np.ndarray
+    tcp_position: np.ndarray
+    tcp_angles: np.ndarray
+    ideal_position: np.ndarray
+    position_error: np.ndarray
+    orientation_error: np.ndarray
+    correction_sample: np.ndarray
+    correction_error_before: np.ndarray
+    correction_jump: np.ndarray
+    correction_q_jump: np.ndarray
+    stats: SolutionStats
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def corrections(self) -> tuple[Correction, ...]:
+        """The IK corrections as :class:`Correction` objects."""
+        return tuple(
+            Correction(int(k), float(self.t[k]), float(e), float(j), tuple(float(v) for v in dq))
+            for k, e, j, dq in zip(
+                self.correction_sample,
+                self.correction_error_before,
+                self.correction_jump,
+                self.correction_q_jump,
+                strict=True,
+            )
+        )
+
+    def interpolate(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, q̇, q̈ at ``times`` [s] from quintic polynomials through (q, q̇, q̈) at the samples.
+
+        The paper's step (4): each step's polynomial honours the positions,
+        velocities and accelerations at both ends. Returns three (M, 6) arrays.
+        """
+        from scipy.interpolate import BPoly
+
+        times = np.asarray(times, dtype=float)
+        if np.any(times < self.t[0]) or np.any(times > self.t[-1]):
+            raise SolutionError(
+                f"interpolation times must lie within [{self.t[0]:.6g}, {self.t[-1]:.6g}] s"
+            )
+        if len(self.t) == 1:
+            shape = (len(times), 6)
+            return np.broadcast_to(self.q[0], shape).copy(), np.zeros(shape), np.zeros(shape)
+        derivatives = np.stack([self.q, self.qd, self.qdd], axis=1)  # (N, 3, 6)
+        polynomial = BPoly.from_derivatives(self.t, derivatives)
+        return polynomial(times), polynomial(times, 1), polynomial(times, 2)
+
+    @property
+    def complete(self) -> bool:
+        """Whether the whole seam was planned."""
+        return self.status is PlanStatus.COMPLETE
+
+    def __repr__(self) -> str:
+        s = self.stats
+        return (
+            f"Solution({self.problem_name!r}, strategy={self.strategy!r}, "
+            f"status={self.status.value}, "
+            f"samples={s.samples}, duration={s.duration_s:.6g} s, "
+            f"max_position_error={s.max_position_error_m:.3g} m, ik_calls={s.ik_calls})"
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready data: lists of floats, the status as its value."""
+        data: dict[str, Any] = {"format_version": FORMAT_VERSION}
+        for item in fields(self):
+            value = getattr(self, item.name)
+            if isinstance(value, np.ndarray):
+                value = value.tolist()
+            elif isinstance(value, PlanStatus):
+                value = value.value
+            elif item.name == "stats":
+                value = {
+                    **vars(value),
+                    "position_margin": list(value.position_margin),
+                    "velocity_margin": list(value.velocity_margin),
+                }
+            data[item.name] = value
+        return data
+
+    def save(self, path: str | Path) -> Path:
+        """Write the solution to ``path`` (``.json`` or ``.npz``) atomically; return the path."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix not in (".json", ".npz"):
+            raise SolutionError(f"{path}: unknown solution file type {suffix!r}; use .json or .npz")
+        descriptor, temporary = tempfile.mkstemp(
+            dir=path.parent or ".", prefix=f".{path.name}.", suffix=suffix
+        )
+        try:
+            with os.fdopen(descriptor, "wb") as handle:
+                if suffix == ".json":
+                    handle.write(json.dumps(self.to_dict(), allow_nan=False).encode("utf-8"))
+                else:
+                    _write_npz(handle, self)
+            os.replace(temporary, path)
+        except BaseException:
+            Path(temporary).unlink(missing_ok=True)
+            raise
+        return path
+
+
+# --------------------------------------------------------------------------- metrics
+
+
+def orientation_errors(rotations: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """(N,) rotation angle [rad] between each of (N, 3, 3) ``rotations`` and ``reference``."""
+    relative = np.matmul(reference.T, rotations)
+    skew = np.stack(
+        [
+            relative[:, 2, 1] - relative[:, 1, 2],
+            relative[:, 0, 2] - relative[:, 2, 0],
+            relative[:, 1, 0] - relative[:, 0, 1],
+        ],
+        axis=-1,
+    )
+    cosine = (np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0
+    return np.arctan2(np.linalg.norm(skew, axis=1) / 2.0, cosine)
+
+
+def build_solution(
+    problem: Problem,
+    strategy: str,
+    status: PlanStatus,
+    message: str,
+    t: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    phase: np.ndarray,
+    ik_used: np.ndarray,
+    ideal_position: np.ndarray,
+    corrections: dict[str, np.ndarray] | None,
+    compute_time_s: float,
+    phase_times_s: dict[str, float],
+    ik_calls: int,
+) -> Solution:
+    """Evaluate the TCP at every sample (contract FK) and assemble a :class:`Solution`.
+
+    corrections: arrays ``sample``, ``error_before``, ``jump``, ``q_jump`` (see
+    :class:`Solution`), or None when no correction was made.
+    """
+    if corrections is None:
+        corrections = {
+            "sample": np.zeros(0, dtype=np.int64),
+            "error_before": np.zeros(0),
+            "jump": np.zeros(0),
+            "q_jump": np.zeros((0, 6)),
+        }
+    geometry: Geometry = problem.robot
+    tcp = contract_points(geometry, q)["tcp"]
+    rotations = contract_tool_rotation(q)
+    reference = contract_tool_rotation(problem.start_q)
+    position_error = np.linalg.norm(tcp - ideal_position, axis=1)
+    orientation_error = orientation_errors(rotations, reference)
+    seam = phase == PHASES.index("seam")
+    seam_errors = position_error[seam] if seam.any() else np.zeros(1)
+    limits = problem.limits
+    position_margin = np.minimum(q - limits.position_min, limits.position_max - q).min(axis=0)
+    velocity_margin = np.minimum(qd - limits.velocity_min, limits.velocity_max - qd).min(axis=0)
+    stats = SolutionStats(
+        compute_time_s=float(compute_time_s),
+        phase_times_s={k: float(v) for k, v in phase_times_s.items()},
+        ik_calls=int(ik_calls),
+        max_position_error_m=float(seam_errors.max()),
+        rms_position_error_m=float(math.sqrt(np.mean(seam_errors**2))),
+        max_orientation_error_rad=float(orientation_error[seam].max() if seam.any() else 0.0),
+        max_correction_jump_m=float(corrections["jump"].max(initial=0.0)),
+        position_margin=tuple(float(v) for v in position_margin),
+        velocity_margin=tuple(float(v) for v in velocity_margin),
+        samples=len(t),
+        duration_s=float(t[-1] - t[0]),
+    )
+    arrays = {
+        "t": t,
+        "q": q,
+        "qd": qd,
+        "qdd": qdd,
+        "phase": phase.astype(np.int8),
+        "ik_used": ik_used.astype(bool),
+        "tcp_position": tcp,
+        "tcp_angles": fixed_xyz_angles(rotations),
+        "ideal_position": ideal_position,
+        "position_error": position_error,
+        "orientation_error": orientation_error,
+        **{f"correction_{name}": value for name, value in corrections.items()},
+    }
+    for array in arrays.values():
+        array.setflags(write=False)
+    return Solution(
+        problem_name=problem.name,
+        strategy=strategy,
+        status=status,
+        message=message,
+        stats=stats,
+        metadata={"package_version": _package_version(), "source": problem.source},
+        **arrays,
+    )
+
+
+def _package_version() -> str:
+    from mwr_opt import __version__
+
+    return __version__
+
+
+# --------------------------------------------------------------------------- files
+
+_ARRAY_SHAPES: dict[str, tuple[int, ...]] = {
+    "t": (),
+    "q": (6,),
+    "qd": (6,),
+    "qdd": (6,),
+    "phase": (),
+    "ik_used": (),
+    "tcp_position": (3,),
+    "tcp_angles": (3,),
+    "ideal_position": (3,),
+    "position_error": (),
+    "orientation_error": (),
+}
+
+_CORRECTION_SHAPES: dict[str, tuple[int, ...]] = {
+    "correction_sample": (),
+    "correction_error_before": (),
+    "correction_jump": (),
+    "correction_q_jump": (6,),
+}
+
+
+def _write_npz(handle: Any, solution: Solution) -> None:
+    header = solution.to_dict()
+    arrays = {name: getattr(solution, name) for name in (*_ARRAY_SHAPES, *_CORRECTION_SHAPES)}
+    for name in arrays:
+        header.pop(name)
+    np.savez(handle, header=np.array(json.dumps(header, allow_nan=False)), **arrays)
+
+
+def load_solution(path: str | Path) -> Solution:
+    """Read and validate a solution file written by :meth:`Solution.save`.
+
+    Raises:
+        SolutionError: the file is missing, unreadable, truncated, or any field
+            has the wrong type, shape, or a non-finite value.
+    """
+    path = Path(path)
+    try:
+        if path.suffix.lower() == ".npz":
+            with np.load(path, allow_pickle=False) as archive:
+                data = json.loads(str(archive["header"]))
+                for name in (*_ARRAY_SHAPES, *_CORRECTION_SHAPES):
+                    data[name] = archive[name]
+        elif path.suffix.lower() == ".json":
+            data = json.loads(path.read_bytes().decode("utf-8"))
+        else:
+            raise SolutionError(
+                f"{path}: unknown solution file type {path.suffix!r}; use .json or .npz"
+            )
+    except SolutionError:
+        raise
+    except (OSError, ValueError, KeyError, EOFError) as error:
+        raise SolutionError(f"{path}: not a readable solution file ({error})") from error
+    return solution_from_dict(data, source=str(path))
+
+
+def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
+    """Validate the data of a solution file and build a :class:`Solution`."""
+
+    def fail(key: str, expected: str) -> SolutionError:
+        return SolutionError(f"{source}: {key}: expected {expected}")
+
+    if not isinstance(data, dict):
+        raise fail("<top>", "a JSON object")
+    if data.get("format_version") != FORMAT_VERSION:
+        raise fail("format_version", f"{FORMAT_VERSION}, got {data.get('format_version')!r}")
+    arrays = {
+        **_read_arrays(data, _ARRAY_SHAPES, fail),
+        **_read_arrays(data, _CORRECTION_SHAPES, fail),
+    }
+    count = len(arrays["t"])
+    corrections = len(arrays["correction_sample"])
+    if np.any((arrays["correction_sample"] < 0) | (arrays["correction_sample"] >= max(count, 1))):
+        raise fail("correction_sample", f"sample indices in 0..{count - 1}")
+    if count is None or count < 1:
+        raise fail("t", "at least one sample")
+    if np.any(np.diff(arrays["t"]) <= 0):
+        raise fail("t", "strictly increasing time stamps")
+    if np.any((arrays["phase"] < 0) | (arrays["phase"] >= len(PHASES))):
+        raise fail("phase", f"values 0..{len(PHASES) - 1}")
+    try:
+        status = PlanStatus(data["status"])
+        stats_data = dict(data["stats"])
+        stats = SolutionStats(
+            **{
+                **stats_data,
+                "position_margin": tuple(float(v) for v in stats_data["position_margin"]),
+                "velocity_margin": tuple(float(v) for v in stats_data["velocity_margin"]),
+            }
+        )
+        strategy, name, message = (
+            str(data["strategy"]),
+            str(data["problem_name"]),
+            str(data["message"]),
+        )
+        metadata = dict(data.get("metadata", {}))
+    except (KeyError, TypeError, ValueError) as error:
+        raise fail("status/stats", f"the fields of a solution ({error!r})") from error
+    if corrections and stats.ik_calls < corrections:
+        raise fail("stats.ik_calls", f"at least {corrections} (one per correction)")
+    if stats.samples != count:
+        raise fail("stats.samples", f"{count} (the number of samples), got {stats.samples}")
+    return Solution(
+        problem_name=name,
+        strategy=strategy,
+        status=status,
+        message=message,
+        stats=stats,
+        metadata=metadata,
+        **arrays,
+    )
+
+
+def _read_arrays(
+    data: dict[str, Any], shapes: dict[str, tuple[int, ...]], fail: Any
+) -> dict[str, np.ndarray]:
+    """Arrays of one group (equal first dimension), typed, shaped, finite and read-only."""
+    arrays: dict[str, np.ndarray] = {}
+    count = None
+    for name, tail in shapes.items():
+        if name not in data:
+            raise fail(name, "an array (missing)")
+        dtype = {"ik_used": bool, "phase": np.int8, "correction_sample": np.int64}.get(name, float)
+        try:
+            array = np.array(data[name], dtype=dtype)
+        except (TypeError, ValueError, OverflowError) as error:
+            raise fail(name, f"an array of numbers ({error})") from error
+        if count is None:
+            count = len(array) if array.ndim else -1
+        if array.shape != (count, *tail):
+            raise fail(name, f"shape {(count, *tail)}, got {array.shape}")
+        if array.dtype == float and not np.all(np.isfinite(array)):
+            raise fail(name, "finite numbers only (found NaN or inf)")
+        array.setflags(write=False)
+        arrays[name] = array
+    return arrays

@@ -1,0 +1,39 @@
+"""Planning strategies of the paper: ``ik`` (traditional), ``screw`` and ``hybrid``.
+
+:func:`plan` is the one entry point; each strategy returns a
+:class:`~mwr_opt.solution.Solution` whose status says whether the whole seam
+was planned.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from mwr_opt.errors import ProblemError
+from mwr_opt.problem import STRATEGIES, Problem
+from mwr_opt.solution import Solution
+
+__all__ = ["plan"]
+
+
+def plan(
+    problem: Problem,
+    strategy: str | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Solution:
+    """Plan the problem's seam with ``strategy`` (default: the problem's ``planner.strategy``).
+
+    progress: optional callback receiving the planned fraction of the seam (0..1).
+    """
+    strategy = problem.planner.strategy if strategy is None else strategy
+    if strategy == "ik":
+        from mwr_opt.strategies.ik_points import plan_by_ik
+
+        return plan_by_ik(problem, progress)
+    if strategy in ("screw", "hybrid"):
+        from mwr_opt.strategies.stepping import plan_by_steps
+
+        return plan_by_steps(problem, correct=strategy == "hybrid", progress=progress)
+    raise ProblemError(
+        "<argument>", "strategy", strategy, f"one of {', '.join(map(repr, STRATEGIES))}"
+    )

@@ -1,0 +1,131 @@
+"""What every strategy shares: the seam reference, the step schedule, limit checks."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
+from mwr_opt.problem import Problem
+from mwr_opt.robot import contract_points, contract_tool_rotation
+from mwr_opt.singularity import SINGULAR_TOLERANCE
+from mwr_opt.solution import PlanStatus
+
+__all__ = ["SeamReference", "Violation", "first_violation", "step_times"]
+
+
+@dataclass(frozen=True)
+class SeamReference:
+    """The ideal seam: TCP start [m], constant orientation, velocity [m/s], duration [s]."""
+
+    start: np.ndarray
+    rotation: np.ndarray
+    velocity: np.ndarray
+    duration: float
+
+    @classmethod
+    def of(cls, problem: Problem) -> SeamReference:
+        """The seam that starts at the TCP of the problem's start configuration."""
+        start = contract_points(problem.robot, problem.start_q)["tcp"]
+        rotation = contract_tool_rotation(problem.start_q)
+        return cls(start, rotation, problem.seam.velocity, problem.seam.duration)
+
+    def point(self, t: np.ndarray | float) -> np.ndarray:
+        """Ideal TCP position(s) [m] at time(s) t [s]: (3,) or (N, 3)."""
+        return self.start + np.multiply.outer(np.asarray(t, dtype=float), self.velocity)
+
+
+def step_times(duration: float, step: float) -> np.ndarray:
+    """Sample times [s] from 0 to ``duration`` every ``step``; the last step may be shorter."""
+    full = math.floor(duration / step * (1 + 1e-12))
+    times = np.arange(full + 1) * step
+    if duration - times[-1] > 1e-9 * step:
+        times = np.append(times, duration)
+    else:
+        times[-1] = duration
+    return times
+
+
+@dataclass(frozen=True)
+class Violation:
+    """Why and where a plan must stop: status, sample index and a message."""
+
+    status: PlanStatus
+    sample: int
+    message: str
+
+
+def first_violation(
+    problem: Problem, t: np.ndarray, q: np.ndarray, qd: np.ndarray | None
+) -> Violation | None:
+    """The earliest sample that is non-finite, singular, or outside a position/velocity limit.
+
+    t: (N,) [s]; q: (N, 6); qd: (N, 6) or None (rates not checked).
+    """
+    limits = problem.limits
+    speed = problem.seam.speed
+    candidates: list[Violation] = []
+
+    def where(k: int) -> str:
+        return f"at t = {t[k]:.6g} s, s = {speed * t[k]:.6g} m along the seam (sample {k})"
+
+    bad = ~np.all(np.isfinite(q), axis=1)
+    if qd is not None:
+        bad |= ~np.all(np.isfinite(qd), axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        candidates.append(
+            Violation(
+                PlanStatus.UNREACHABLE, k, f"the seam point is out of the arm's reach {where(k)}"
+            )
+        )
+    with np.errstate(invalid="ignore"):
+        singular = (np.abs(np.cos(q[:, 1])) < SINGULAR_TOLERANCE) | (
+            np.abs(np.sin(q[:, 3])) < SINGULAR_TOLERANCE
+        )
+        low = q < limits.position_min
+        high = q > limits.position_max
+    if singular.any():
+        k = int(np.argmax(singular))
+        kind = "cos θ1" if abs(math.cos(q[k, 1])) < SINGULAR_TOLERANCE else "sin θ3"
+        candidates.append(
+            Violation(
+                PlanStatus.SINGULARITY, k, f"the arm reaches a singularity ({kind} ≈ 0) {where(k)}"
+            )
+        )
+    outside = low | high
+    if outside.any():
+        k = int(np.argmax(outside.any(axis=1)))
+        joint = int(np.argmax(outside[k]))
+        bound = limits.position_min[joint] if low[k, joint] else limits.position_max[joint]
+        side = "position_min" if low[k, joint] else "position_max"
+        candidates.append(
+            Violation(
+                PlanStatus.POSITION_LIMIT,
+                k,
+                f"{JOINT_NAMES[joint]} = {q[k, joint]:.6g} {JOINT_UNITS[joint]} passes "
+                f"{side} = {bound:.6g} {where(k)}",
+            )
+        )
+    if qd is not None:
+        tolerance = 1e-9 * np.maximum(np.abs(limits.velocity_min), np.abs(limits.velocity_max))
+        with np.errstate(invalid="ignore"):
+            slow = qd < limits.velocity_min - tolerance
+            fast = qd > limits.velocity_max + tolerance
+        exceeded = slow | fast
+        if exceeded.any():
+            k = int(np.argmax(exceeded.any(axis=1)))
+            joint = int(np.argmax(exceeded[k]))
+            side = "velocity_min" if slow[k, joint] else "velocity_max"
+            bound = limits.velocity_min[joint] if slow[k, joint] else limits.velocity_max[joint]
+            candidates.append(
+                Violation(
+                    PlanStatus.VELOCITY_LIMIT,
+                    k,
+                    f"{JOINT_NAMES[joint]} needs {qd[k, joint]:.6g} {JOINT_UNITS[joint]}/s, beyond "
+                    f"{side} = {bound:.6g}, to hold {speed:.6g} m/s {where(k)}",
+                )
+            )
+    return min(candidates, key=lambda v: v.sample, default=None)

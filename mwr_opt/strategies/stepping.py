@@ -1,0 +1,249 @@
+"""The paper's step procedure (Sect. 3.3, steps 2–5) as one compiled CasADi loop.
+
+One step from (q, t) with step time h, seam velocity v and seam start p0:
+
+    q̇ = linear_rates(q, v)                  (3) rates from the screw model
+    q_e = q + h·q̇                          (3) angles after the step
+    e = |tcp(q_e) − (p0 + v·(t + h))|       (5) FK tracking error
+    q' = IK(p0 + v·(t + h)) if e > threshold else q_e   (5) D-H correction
+
+The IK keeps θ1, φ = θ2+θ3+θ4 and θ5 (the torch orientation) and solves the
+vehicle and the planar arm in closed form (:func:`mwr_opt.ik.arm_position_ik`).
+``screw`` is the same loop with the correction switched off. The step is a
+CasADi ``Function`` built once per geometry and unrolled over chunks of steps
+with ``mapaccum``, so Python runs once per chunk, not once per step.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from mwr_opt.ik import SYMBOLIC_OPS, arm_position_ik
+from mwr_opt.problem import Geometry, Problem
+from mwr_opt.robot import contract_points
+from mwr_opt.screw import linear_rates_expr, tcp_position_expr
+from mwr_opt.solution import PHASES, PlanStatus, Solution, build_solution
+from mwr_opt.strategies.common import SeamReference, first_violation
+
+__all__ = ["plan_by_steps"]
+
+CHUNK = 1024
+"""Steps per compiled call; progress is reported once per chunk."""
+
+
+@functools.lru_cache(maxsize=32)
+def step_function(geometry: Geometry) -> ca.Function:
+    """``step(x=[q; t], h, v, p0, threshold, correct) -> (x', [q̇; q̈; error; used_ik])``.
+
+    q̇ and q̈ = (∂q̇/∂q)·q̇ (the exact acceleration along the screw flow) are
+    those of the state x before the step; error is the TCP's distance to the
+    ideal point after the screw step, before any correction.
+    """
+    state = ca.SX.sym("x", 7)
+    q, t = state[:6], state[6]
+    h = ca.SX.sym("h")
+    v = ca.SX.sym("v", 3)
+    p0 = ca.SX.sym("p0", 3)
+    threshold = ca.SX.sym("threshold")
+    correct = ca.SX.sym("correct")
+    rates = linear_rates_expr(geometry, q, v)
+    acceleration = ca.mtimes(ca.jacobian(rates, q), rates)
+    q_euler = q + h * rates
+    target = p0 + v * (t + h)
+    error = ca.norm_2(tcp_position_expr(geometry, q_euler) - target)
+    corrected, _ = arm_position_ik(
+        SYMBOLIC_OPS,
+        geometry,
+        q_euler[1],
+        q_euler[2] + q_euler[3] + q_euler[4],
+        q_euler[5],
+        target,
+        ca.sign(q_euler[3]),
+    )
+    use_ik = ca.logic_and(correct > 0, error > threshold)
+    q_next = ca.if_else(use_ik, ca.vertcat(*corrected), q_euler)
+    return ca.Function(
+        "mwr_step",
+        [state, h, v, p0, threshold, correct],
+        # dense outputs: the buffer interface sees nonzeros only, and ω1 = ω5 = 0 are structural
+        [
+            ca.densify(ca.vertcat(q_next, t + h)),
+            ca.densify(ca.vertcat(rates, acceleration, error, use_ik)),
+        ],
+        ["x", "h", "v", "p0", "threshold", "correct"],
+        ["x_next", "info"],
+        {"cse": True},
+    )
+
+
+class _ChunkRunner:
+    """``steps`` compiled steps through CasADi's zero-copy buffer interface.
+
+    Inputs and outputs live in numpy arrays owned by the runner; CasADi's
+    column-major (rows × steps) layout is a row-major (steps × rows) array.
+    """
+
+    def __init__(self, geometry: Geometry, steps: int) -> None:
+        function = step_function(geometry).mapaccum("mwr_steps", steps)
+        self.steps = steps
+        self.x = np.zeros(7)
+        self.h = np.zeros(steps)
+        self.v = np.zeros((steps, 3))
+        self.p0 = np.zeros((steps, 3))
+        self.threshold = np.zeros(steps)
+        self.correct = np.zeros(steps)
+        self.states = np.zeros((steps, 7))
+        self.info = np.zeros((steps, 14))
+        self._function = function  # the buffer refers to it: keep it alive
+        self._buffer, self._evaluate = function.buffer()
+        # CasADi's stubs do not know the one-argument (memoryview) overloads
+        buffer: Any = self._buffer
+        for i, array in enumerate((self.x, self.h, self.v, self.p0, self.threshold, self.correct)):
+            buffer.set_arg(i, memoryview(array))  # type: ignore[arg-type]
+        buffer.set_res(0, memoryview(self.states))  # type: ignore[arg-type]
+        buffer.set_res(1, memoryview(self.info))  # type: ignore[arg-type]
+
+    def run(
+        self, x: np.ndarray, h: float, seam: SeamReference, threshold: float, correct: bool
+    ) -> dict[str, np.ndarray]:
+        """Steps from state x = [q; t]; per-step arrays (copies), one row per step."""
+        self.x[:] = x
+        self.h[:] = h
+        self.v[:] = seam.velocity
+        self.p0[:] = seam.start
+        self.threshold[:] = threshold
+        self.correct[:] = float(correct)
+        self._evaluate()
+        info = self.info.copy()
+        return {
+            "x_next": self.states.copy(),
+            "qd": info[:, :6],
+            "qdd": info[:, 6:12],
+            "error": info[:, 12],
+            "used_ik": info[:, 13] > 0.5,
+            "h": np.full(self.steps, h),
+        }
+
+
+@functools.lru_cache(maxsize=64)
+def _runner(geometry: Geometry, steps: int) -> _ChunkRunner:
+    return _ChunkRunner(geometry, steps)
+
+
+def _chunk_within_limits(problem: Problem, chunk: dict[str, np.ndarray]) -> bool:
+    """Fast check that a chunk stays finite and inside the position and velocity limits."""
+    q, qd, limits = chunk["x_next"][:, :6], chunk["qd"], problem.limits
+    with np.errstate(invalid="ignore"):
+        return bool(
+            np.all((q >= limits.position_min) & (q <= limits.position_max))
+            and np.all((qd >= limits.velocity_min) & (qd <= limits.velocity_max))
+        )
+
+
+def _chunk_plan(remaining: float, step: float) -> tuple[int, float]:
+    """(number of steps, step time) for the next chunk; a last short step ends the seam."""
+    full = math.floor(remaining / step * (1 + 1e-12))
+    return (min(CHUNK, full), step) if full else (1, remaining)
+
+
+def plan_by_steps(
+    problem: Problem,
+    correct: bool,
+    progress: Callable[[float], None] | None = None,
+) -> Solution:
+    """Plan the seam with screw steps, with (``hybrid``) or without (``screw``) IK correction.
+
+    progress: called with the planned fraction of the seam after each chunk.
+    Stops at the first sample that is unreachable, singular or outside a
+    position or velocity limit; the samples before it are kept and the
+    Solution's status says what happened.
+    """
+    started = time.perf_counter()
+    geometry, settings = problem.robot, problem.planner
+    seam = SeamReference.of(problem)
+    threshold = settings.error_threshold if correct else math.inf
+    x = np.append(problem.start_q, 0.0)
+    chunks: list[dict[str, np.ndarray]] = []
+    while seam.duration - x[6] > 1e-9 * settings.step:
+        steps, h = _chunk_plan(seam.duration - x[6], settings.step)
+        chunk = _runner(geometry, steps).run(x, h, seam, threshold, correct)
+        # step (2): no θ2/θ3 increment may exceed max_step_angle
+        with np.errstate(invalid="ignore"):
+            angle = h * np.nanmax(np.abs(chunk["qd"][:, 2:4]), initial=0.0)
+        if angle > settings.max_step_angle:
+            h /= math.ceil(angle / settings.max_step_angle)
+            chunk = _runner(geometry, steps).run(x, h, seam, threshold, correct)
+        chunks.append(chunk)
+        x = chunk["x_next"][-1]
+        if progress is not None:
+            progress(min(1.0, x[6] / seam.duration))
+        if not _chunk_within_limits(problem, chunk):
+            break
+    stepping_time = time.perf_counter() - started
+
+    states = np.vstack([np.append(problem.start_q, 0.0)[None, :], *(c["x_next"] for c in chunks)])
+    final = _runner(geometry, 1).run(x, 0.0, seam, math.inf, False)
+    qd = np.vstack([*(c["qd"] for c in chunks), final["qd"]])
+    qdd = np.vstack([*(c["qdd"] for c in chunks), final["qdd"]])
+    used = np.concatenate([[False], *(c["used_ik"] for c in chunks)])
+    error_before = np.concatenate([[0.0], *(c["error"] for c in chunks)])
+    step_sizes = np.concatenate([[0.0], *(c["h"] for c in chunks)])
+    t, q = states[:, 6], states[:, :6]
+
+    violation = first_violation(problem, t, q, qd)
+    count = len(t) if violation is None else max(1, violation.sample)
+    status = PlanStatus.COMPLETE if violation is None else violation.status
+    message = "" if violation is None else violation.message
+    corrections = _corrections(problem, q[:count], qd, step_sizes, used[:count], error_before)
+    phase = np.full(count, PHASES.index("seam"))
+    return build_solution(
+        problem,
+        "hybrid" if correct else "screw",
+        status,
+        message,
+        t[:count],
+        q[:count],
+        qd[:count],
+        qdd[:count],
+        phase,
+        used[:count],
+        seam.point(t[:count]),
+        corrections,
+        compute_time_s=time.perf_counter() - started,
+        phase_times_s={
+            "stepping": stepping_time,
+            "evaluation": time.perf_counter() - started - stepping_time,
+        },
+        ik_calls=int(used[:count].sum()),
+    )
+
+
+def _corrections(
+    problem: Problem,
+    q: np.ndarray,
+    qd: np.ndarray,
+    step_sizes: np.ndarray,
+    used: np.ndarray,
+    error_before: np.ndarray,
+) -> dict[str, np.ndarray] | None:
+    """The samples where the IK replaced the screw step, their errors and jumps."""
+    samples = np.flatnonzero(used)
+    if samples.size == 0:
+        return None
+    # the screw step the correction replaced, recomputed with the loop's own arithmetic
+    q_euler = q[samples - 1] + step_sizes[samples, None] * qd[samples - 1]
+    corrected = contract_points(problem.robot, q[samples])["tcp"]
+    drifted = contract_points(problem.robot, q_euler)["tcp"]
+    return {
+        "sample": samples,
+        "error_before": error_before[samples],
+        "jump": np.linalg.norm(corrected - drifted, axis=1),
+        "q_jump": q[samples] - q_euler,
+    }
