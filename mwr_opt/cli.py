@@ -1,7 +1,12 @@
 """The ``mwr-opt`` command line: ``main(argv)`` plus a separate argument parser.
 
+Subcommands: ``check`` validates a problem and shows the model at its start;
+``plan`` plans the seam with one or all strategies, prints a report, and can
+save the solutions and draw the paper's Figs. 5–7.
+
 Exit codes (stable, see README): 0 success; 1 the problem is valid but its
-requested motion is not feasible; 2 invalid input (a named mwr-opt error).
+requested motion is not feasible (``plan``: a plan stopped early); 2 invalid
+input (a named mwr-opt error).
 """
 
 from __future__ import annotations
@@ -9,13 +14,25 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mwr_opt.errors import MwrError
+
+if TYPE_CHECKING:
+    from mwr_opt.problem import Problem
+    from mwr_opt.solution import Solution
 
 EXIT_OK = 0
 EXIT_INFEASIBLE = 1
 EXIT_INVALID = 2
+
+PLAN_STRATEGIES = ("ik", "screw", "hybrid")
+"""Strategies ``plan --strategy all`` runs, in this order (the paper's Figs. 5, 6, 7)."""
+
+SOLUTION_SUFFIXES = (".json", ".npz")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,6 +49,32 @@ def build_parser() -> argparse.ArgumentParser:
     )
     check.add_argument("problem", help="problem file (TOML)")
     check.add_argument("--json", action="store_true", help="print JSON instead of text")
+    plan = commands.add_parser(
+        "plan",
+        help="plan the seam and report errors, IK calls and compute time",
+        description="Plan the seam of PROBLEM with one strategy (default: the problem's "
+        "planner.strategy) or all three, print a report, and optionally save the solutions "
+        "and a figure of the TCP motion (the paper's Figs. 5-7). Exit code 1 when a plan "
+        "stopped before the end of the seam.",
+    )
+    plan.add_argument("problem", help="problem file (TOML)")
+    plan.add_argument(
+        "--strategy",
+        choices=(*PLAN_STRATEGIES, "all"),
+        default=None,
+        help="planning strategy, or 'all' for the three side by side "
+        "(default: the problem's planner.strategy)",
+    )
+    plan.add_argument(
+        "--out",
+        metavar="FILE",
+        help="save the solution (.json or .npz); with --strategy all one file per "
+        "strategy, its name before the suffix (sol.json -> sol.ik.json, ...)",
+    )
+    plan.add_argument(
+        "--plot", metavar="FILE", help="draw the TCP motion to FILE (.png, .pdf, .svg, ...)"
+    )
+    plan.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
 
@@ -47,10 +90,182 @@ def _run_check(args: argparse.Namespace) -> int:
     return EXIT_OK if report.speed_feasible else EXIT_INFEASIBLE
 
 
+def _run_plan(args: argparse.Namespace) -> int:
+    from mwr_opt.problem import load_problem
+    from mwr_opt.strategies import plan
+
+    strategies = PLAN_STRATEGIES if args.strategy == "all" else (args.strategy,)
+    outputs = _output_paths(args.out, strategies) if args.out else None
+    if args.plot:
+        from mwr_opt.plots import check_figure_path
+
+        check_figure_path(args.plot)
+    problem = load_problem(args.problem)
+    show_progress = not args.quiet and sys.stderr.isatty()
+    solutions = []
+    for strategy in strategies:
+        name = strategy or problem.planner.strategy
+        with _progress_bar(name, enabled=show_progress) as progress:
+            solutions.append(plan(problem, strategy, progress=progress))
+
+    print(_plan_header(problem))
+    if len(solutions) == 1:
+        print(_plan_report(solutions[0]))
+    else:
+        print(_plan_table(solutions))
+    if outputs is not None:
+        for solution, path in zip(solutions, outputs, strict=True):
+            _save_solution(solution, path)
+            print(f"saved     {solution.strategy}: {path}")
+    if args.plot:
+        from mwr_opt.plots import save_figure, strategy_figure
+
+        figure = strategy_figure(solutions, problem.planner.error_threshold)
+        print(f"saved     figure: {save_figure(figure, args.plot)}")
+    for solution in solutions:
+        if not solution.complete:
+            print(f"mwr-opt plan: {solution.strategy}: {solution.message}", file=sys.stderr)
+    return EXIT_OK if all(s.complete for s in solutions) else EXIT_INFEASIBLE
+
+
+def _output_paths(out: str, strategies: Sequence[str | None]) -> list[Path]:
+    """Where each solution goes: ``out`` itself, or ``out`` with the strategy before the suffix."""
+    from mwr_opt.solution import SolutionError
+
+    path = Path(out)
+    if path.suffix.lower() not in SOLUTION_SUFFIXES:
+        raise SolutionError(
+            f"{path}: unknown solution file type {path.suffix!r}; use .json or .npz"
+        )
+    if not path.parent.is_dir():
+        raise SolutionError(f"{path}: folder {str(path.parent)!r} does not exist")
+    if len(strategies) == 1:
+        return [path]
+    return [path.with_name(f"{path.stem}.{strategy}{path.suffix}") for strategy in strategies]
+
+
+def _save_solution(solution: Solution, path: Path) -> None:
+    from mwr_opt.solution import SolutionError
+
+    try:
+        solution.save(path)
+    except OSError as error:
+        raise SolutionError(f"{path}: cannot write the solution ({error})") from error
+
+
+@contextmanager
+def _progress_bar(name: str, enabled: bool) -> Iterator[Callable[[float], None] | None]:
+    """A tqdm bar on stderr fed with the planned fraction (0..1); None when disabled."""
+    if not enabled:
+        yield None
+        return
+    from tqdm import tqdm
+
+    with tqdm(
+        total=100,
+        desc=f"planning {name}",
+        unit="%",
+        file=sys.stderr,
+        leave=False,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]",
+    ) as bar:
+
+        def update(fraction: float) -> None:
+            bar.update(min(max(fraction, 0.0), 1.0) * 100 - bar.n)
+
+        yield update
+
+
+def _plan_header(problem: Problem) -> str:
+    seam = problem.seam
+    velocity = ", ".join(f"{v * 1e3:+.6g}" for v in seam.velocity)
+    return "\n".join(
+        [
+            f"problem   {problem.name}  ({problem.source})",
+            f"seam      velocity ({velocity}) mm/s, length {seam.length * 1e3:.6g} mm, "
+            f"duration {seam.duration:.6g} s",
+        ]
+    )
+
+
+def _plan_report(solution: Solution) -> str:
+    s = solution.stats
+    status = solution.status.value
+    if not solution.complete:
+        status += f": {solution.message}"
+    return "\n".join(
+        [
+            f"strategy  {solution.strategy}",
+            f"status    {status}",
+            f"samples   {s.samples} over {s.duration_s:.6g} s",
+            f"position error     max {s.max_position_error_m * 1e6:.4g} µm, "
+            f"RMS {s.rms_position_error_m * 1e6:.4g} µm",
+            f"orientation error  max {s.max_orientation_error_rad:.3g} rad",
+            f"IK calls  {s.ik_calls} (corrections {len(solution.correction_sample)}, "
+            f"max jump {s.max_correction_jump_m * 1e6:.4g} µm)",
+            f"compute   {s.compute_time_s * 1e3:.3f} ms ({_phase_text(solution, ' ms')})",
+        ]
+    )
+
+
+def _plan_table(solutions: Sequence[Solution]) -> str:
+    header = (
+        "strategy",
+        "status",
+        "samples",
+        "max err µm",
+        "RMS err µm",
+        "max orient rad",
+        "IK calls",
+        "max jump µm",
+        "time ms",
+        "phases ms",
+    )
+    rows = [
+        (
+            solution.strategy,
+            solution.status.value,
+            str(solution.stats.samples),
+            f"{solution.stats.max_position_error_m * 1e6:.4g}",
+            f"{solution.stats.rms_position_error_m * 1e6:.4g}",
+            f"{solution.stats.max_orientation_error_rad:.3g}",
+            str(solution.stats.ik_calls),
+            f"{solution.stats.max_correction_jump_m * 1e6:.4g}",
+            f"{solution.stats.compute_time_s * 1e3:.3f}",
+            _phase_text(solution),
+        )
+        for solution in solutions
+    ]
+    widths = [max(len(row[i]) for row in (header, *rows)) for i in range(len(header))]
+    left = {0, 1, len(header) - 1}
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(
+            cell.ljust(width) if i in left else cell.rjust(width)
+            for i, (cell, width) in enumerate(zip(cells, widths, strict=True))
+        ).rstrip()
+
+    lines = [line(header), *(line(row) for row in rows)]
+    lines += [
+        f"{solution.strategy}: {solution.message}"
+        for solution in solutions
+        if not solution.complete
+    ]
+    return "\n".join(lines)
+
+
+def _phase_text(solution: Solution, unit: str = "") -> str:
+    """The compute time by phase [ms], e.g. ``"stepping 0.572, evaluation 0.262"``."""
+    return ", ".join(
+        f"{name} {seconds * 1e3:.3f}{unit}"
+        for name, seconds in solution.stats.phase_times_s.items()
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``mwr-opt`` with ``argv`` (default: the process arguments); return the exit code."""
     args = build_parser().parse_args(argv)
-    runners = {"check": _run_check}
+    runners = {"check": _run_check, "plan": _run_plan}
     try:
         return runners[args.command](args)
     except MwrError as error:

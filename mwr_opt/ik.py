@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any
@@ -32,16 +31,18 @@ from mwr_opt.problem import Geometry, Limits
 from mwr_opt.robot import robot_model
 from mwr_opt.singularity import SINGULAR_TOLERANCE, singularity_measures
 
-__all__ = ["IKResult", "IKStatus", "arm_position_ik", "solve_ik"]
+__all__ = ["IKResult", "IKStatus", "arm_position_ik", "solve_ik", "wrist_in_arm_plane"]
 
 FLOAT_OPS = SimpleNamespace(
-    sin=math.sin, cos=math.cos, tan=math.tan, atan2=math.atan2, sqrt=math.sqrt, acos=math.acos
+    sin=math.sin,
+    cos=math.cos,
+    tan=math.tan,
+    atan2=math.atan2,
+    acos=lambda x: math.acos(min(1.0, max(-1.0, x))),
 )
-"""Math functions for float evaluation of the shared closed form."""
+"""Math functions for float evaluation of the shared closed form (acos clipped to [−1, 1])."""
 
-SYMBOLIC_OPS = SimpleNamespace(
-    sin=ca.sin, cos=ca.cos, tan=ca.tan, atan2=ca.atan2, sqrt=ca.sqrt, acos=ca.acos
-)
+SYMBOLIC_OPS = SimpleNamespace(sin=ca.sin, cos=ca.cos, tan=ca.tan, atan2=ca.atan2, acos=ca.acos)
 """The same functions for CasADi expressions."""
 
 VERTICAL_TOLERANCE = 1e-9
@@ -80,6 +81,29 @@ class IKResult:
         return self.status is IKStatus.SOLVED
 
 
+def wrist_in_arm_plane(
+    ops: Any, geometry: Geometry, theta1: Any, phi: Any, tcp: Any
+) -> tuple[Any, Any, Any, Any]:
+    """(y, R, Z, D): vehicle, wrist radius and height in the arm plane, D = cos θ3 needed.
+
+    The wrist p4 = TCP − d5·t with t = −u(φ); the vehicle coordinate follows
+    from θ1 because the arm plane must contain the wrist. |D| > 1 means the
+    wrist is out of the arm's reach.
+    """
+    bx, by, bz = geometry.base_offset
+    c1, s1 = ops.cos(theta1), ops.sin(theta1)
+    sin_phi = ops.sin(phi)
+    wx = tcp[0] + geometry.d5 * sin_phi * c1
+    wy = tcp[1] + geometry.d5 * sin_phi * s1
+    wz = tcp[2] + geometry.d5 * ops.cos(phi)
+    y = wy - by - ops.tan(theta1) * (wx - bx)
+    radial = c1 * (wx - bx) + s1 * (wy - y - by)
+    vertical = wz - bz - geometry.a1
+    a2, a3 = geometry.a2, geometry.a3
+    cos_t3 = (radial * radial + vertical * vertical - a2 * a2 - a3 * a3) / (2 * a2 * a3)
+    return y, radial, vertical, cos_t3
+
+
 def arm_position_ik(
     ops: Any,
     geometry: Geometry,
@@ -88,49 +112,31 @@ def arm_position_ik(
     theta5: Any,
     tcp: Any,
     elbow: Any,
-) -> tuple[list[Any], Any]:
+) -> list[Any]:
     """Closed-form (y, θ1..θ5) placing the TCP at ``tcp`` with θ1, φ = θ2+θ3+θ4, θ5 given.
 
-    The vehicle coordinate follows from θ1 (the arm plane must contain the
-    wrist). ``elbow`` (±1) picks the sign of θ3. Works on floats (``FLOAT_OPS``)
-    and on CasADi expressions (``SYMBOLIC_OPS``). Returns the six coordinates
-    and D = cos θ3 before clipping: |D| > 1 means the wrist is out of reach
-    (the float version then raises ValueError from acos; callers check D first).
+    ``elbow`` (±1) picks the sign of θ3. Works on floats (``FLOAT_OPS``, which
+    clips cos θ3 into [−1, 1]: check reach with :func:`wrist_in_arm_plane`
+    first) and on CasADi expressions (``SYMBOLIC_OPS``: out of reach gives NaN).
     """
-    bx, by, bz = geometry.base_offset
-    c1, s1 = ops.cos(theta1), ops.sin(theta1)
-    sin_phi, cos_phi = ops.sin(phi), ops.cos(phi)
-    # wrist p4 = TCP − d5·t with t = −u(φ)
-    wx = tcp[0] + geometry.d5 * sin_phi * c1
-    wy = tcp[1] + geometry.d5 * sin_phi * s1
-    wz = tcp[2] + geometry.d5 * cos_phi
-    y = wy - by - ops.tan(theta1) * (wx - bx)
-    radial = c1 * (wx - bx) + s1 * (wy - y - by)
-    vertical = wz - bz - geometry.a1
+    y, radial, vertical, cos_t3 = wrist_in_arm_plane(ops, geometry, theta1, phi, tcp)
     a2, a3 = geometry.a2, geometry.a3
-    cos_t3 = (radial * radial + vertical * vertical - a2 * a2 - a3 * a3) / (2 * a2 * a3)
-    return [
-        y,
-        theta1,
-        *_planar_two_link(ops, a2, a3, radial, vertical, cos_t3, elbow, phi),
-        theta5,
-    ], cos_t3
-
-
-def _planar_two_link(
-    ops: Any, a2: float, a3: float, radial: Any, vertical: Any, cos_t3: Any, elbow: Any, phi: Any
-) -> list[Any]:
-    """θ2, θ3, θ4 of the in-plane chain reaching (R, Z) = (radial, vertical) with φ fixed."""
     theta3 = elbow * ops.acos(cos_t3)
     theta2 = ops.atan2(radial, vertical) - ops.atan2(
         a3 * ops.sin(theta3), a2 + a3 * ops.cos(theta3)
     )
-    return [theta2, theta3, phi - theta2 - theta3]
+    return [y, theta1, theta2, theta3, phi - theta2 - theta3, theta5]
 
 
 def _nearest_turn(angle: float, reference: float) -> float:
     """``angle`` shifted by a multiple of 2π to lie within π of ``reference``."""
     return angle + 2 * math.pi * round((reference - angle) / (2 * math.pi))
+
+
+def _nearest_of_axis(angle: float, reference: float) -> float:
+    """``angle`` or ``angle + π`` (the same line), whichever is nearer ``reference``."""
+    candidates = (_nearest_turn(angle, reference), _nearest_turn(angle + math.pi, reference))
+    return min(candidates, key=lambda value: abs(value - reference))
 
 
 def _orientation_angles(rotation: np.ndarray, seed: np.ndarray) -> tuple[float, float, bool]:
@@ -140,18 +146,11 @@ def _orientation_angles(rotation: np.ndarray, seed: np.ndarray) -> tuple[float, 
     if horizontal < VERTICAL_TOLERANCE:
         phi = 0.0 if t[2] < 0 else math.pi
         return float(seed[1]), _nearest_turn(phi, seed[2] + seed[3] + seed[4]), True
-    theta1 = math.atan2(-t[1], -t[0])
+    theta1 = _nearest_of_axis(math.atan2(-t[1], -t[0]), seed[1])
     phi = math.atan2(horizontal, -t[2])
-    flipped_theta1 = theta1 + math.pi  # the same axis with sin φ < 0
-    if abs(_nearest_turn(flipped_theta1, seed[1]) - seed[1]) < abs(
-        _nearest_turn(theta1, seed[1]) - seed[1]
-    ):
-        theta1, phi = flipped_theta1, -phi
-    return (
-        _nearest_turn(theta1, seed[1]),
-        _nearest_turn(phi, seed[2] + seed[3] + seed[4]),
-        False,
-    )
+    if abs(math.remainder(theta1 - math.atan2(-t[1], -t[0]), 2 * math.pi)) > 1.0:
+        phi = -phi  # θ1 flipped by π: the same axis with sin φ < 0
+    return theta1, _nearest_turn(phi, seed[2] + seed[3] + seed[4]), False
 
 
 def _roll(rotation: np.ndarray, theta1: float, phi: float) -> float:
@@ -227,7 +226,7 @@ def solve_ik(
     wrist = position - geometry.d5 * t
     bx, by, _ = geometry.base_offset
     if vertical and y is not None:
-        theta1 = _nearest_turn(math.atan2(wrist[1] - y - by, wrist[0] - bx), seed[1])
+        theta1 = _nearest_of_axis(math.atan2(wrist[1] - y - by, wrist[0] - bx), seed[1])
     if abs(math.cos(theta1)) < SINGULAR_TOLERANCE:
         if abs(wrist[0] - bx) > tolerance:
             return failure(
@@ -237,7 +236,7 @@ def solve_ik(
             )
         theta1 = math.copysign(math.pi / 2, math.sin(theta1))
     elbow = 1.0 if seed[3] >= 0 else -1.0
-    _, cos_t3 = arm_position_ik(FLOAT_OPS, geometry, theta1, phi, 0.0, position, elbow)
+    _, _, _, cos_t3 = wrist_in_arm_plane(FLOAT_OPS, geometry, theta1, phi, position)
     if not -1.0 - 1e-12 <= cos_t3 <= 1.0 + 1e-12:
         reach = math.sqrt(
             max(0.0, 2 * geometry.a2 * geometry.a3 * cos_t3 + geometry.a2**2 + geometry.a3**2)
@@ -248,11 +247,9 @@ def solve_ik(
             f"[{abs(geometry.a2 - geometry.a3):.6g}, {geometry.a2 + geometry.a3:.6g}] m",
         )
     theta5 = _roll(rotation, theta1, phi)
-    clipped = SimpleNamespace(
-        **{**vars(FLOAT_OPS), "acos": lambda x: math.acos(min(1.0, max(-1.0, x)))}
-    )
-    values, _ = arm_position_ik(clipped, geometry, theta1, phi, theta5, position, elbow)
-    q = np.array(values)
+    q = np.array(arm_position_ik(FLOAT_OPS, geometry, theta1, phi, theta5, position, elbow))
+    if vertical and y is not None:
+        q[0] = y  # the plane through the wrist was chosen to contain this y
     for joint in (2, 3, 4, 5):
         q[joint] = _nearest_turn(q[joint], seed[joint])
     if y is not None and not vertical and abs(q[0] - y) > tolerance:
@@ -329,6 +326,3 @@ def _refine(
         error = _residual(robot, q, position, rotation)
         iterations += 1
     return q, error, iterations
-
-
-SymbolicIK = Callable[..., Any]

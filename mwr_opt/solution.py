@@ -17,6 +17,7 @@ import json
 import math
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -200,9 +201,12 @@ class Solution:
         suffix = path.suffix.lower()
         if suffix not in (".json", ".npz"):
             raise SolutionError(f"{path}: unknown solution file type {suffix!r}; use .json or .npz")
-        descriptor, temporary = tempfile.mkstemp(
-            dir=path.parent or ".", prefix=f".{path.name}.", suffix=suffix
-        )
+        try:
+            descriptor, temporary = tempfile.mkstemp(
+                dir=path.parent, prefix=f".{path.name}.", suffix=suffix
+            )
+        except OSError as error:
+            raise SolutionError(f"{path}: cannot write here ({error.strerror})") from error
         try:
             with os.fdopen(descriptor, "wb") as handle:
                 if suffix == ".json":
@@ -210,8 +214,10 @@ class Solution:
                 else:
                     _write_npz(handle, self)
             os.replace(temporary, path)
-        except BaseException:
+        except BaseException as error:
             Path(temporary).unlink(missing_ok=True)
+            if isinstance(error, OSError):
+                raise SolutionError(f"{path}: writing failed ({error.strerror})") from error
             raise
         return path
 
@@ -374,7 +380,7 @@ def load_solution(path: str | Path) -> Solution:
             )
     except SolutionError:
         raise
-    except (OSError, ValueError, KeyError, EOFError) as error:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
         raise SolutionError(f"{path}: not a readable solution file ({error})") from error
     return solution_from_dict(data, source=str(path))
 

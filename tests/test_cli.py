@@ -63,3 +63,99 @@ def test_console_script_runs_without_traceback_on_missing_file(tmp_path: Path):
     )
     assert result.returncode == EXIT_INVALID
     assert "Traceback" not in result.stderr and "none.toml" in result.stderr
+
+
+# --------------------------------------------------------------------------- plan
+
+
+def _too_fast_problem(tmp_path: Path) -> Path:
+    """The paper problem at 0.3 m/s: θ3 would need > 0.5 rad/s at the first sample."""
+    text = (
+        Path(PAPER)
+        .read_text(encoding="utf-8")
+        .replace("velocity = [0.001, 0.0, 0.0]", "velocity = [0.3, 0.0, 0.0]")
+    )
+    path = tmp_path / "too_fast.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_plan_hybrid_prints_report_and_writes_json(tmp_path: Path, capsys):
+    out_path = tmp_path / "tmp.json"
+    assert main(["plan", PAPER, "--strategy", "hybrid", "--out", str(out_path)]) == EXIT_OK
+    out = capsys.readouterr().out
+    data = json.loads(out_path.read_text(encoding="utf-8"))
+    stats = data["stats"]
+    assert "paper_line" in out and "length 50 mm" in out and "duration 50 s" in out
+    assert "strategy  hybrid" in out and "status    complete" in out
+    assert f"max {stats['max_position_error_m'] * 1e6:.4g} µm" in out
+    assert f"IK calls  {stats['ik_calls']} " in out and "compute " in out and "stepping" in out
+
+    assert data["strategy"] == "hybrid"
+    count = len(data["t"])
+    assert count > 1 and all(isinstance(v, float) for v in data["t"])
+    assert len(data["q"]) == count and all(len(row) == 6 for row in data["q"])
+    assert isinstance(stats["compute_time_s"], float) and stats["compute_time_s"] > 0
+    assert isinstance(stats["max_position_error_m"], float)
+    assert isinstance(stats["max_orientation_error_rad"], float)
+    assert isinstance(stats["ik_calls"], int) and not isinstance(stats["ik_calls"], bool)
+
+    from mwr_opt.solution import load_solution
+
+    solution = load_solution(out_path)
+    assert solution.strategy == "hybrid" and solution.complete
+    assert solution.t.tolist() == data["t"]
+
+
+def test_plan_all_writes_figure_and_one_file_per_strategy(tmp_path: Path, capsys):
+    import matplotlib.image
+
+    from mwr_opt.solution import load_solution
+
+    png, out = tmp_path / "x.png", tmp_path / "y.npz"
+    assert main(["plan", PAPER, "--strategy", "all", "--plot", str(png), "--out", str(out)]) == 0
+    report = capsys.readouterr().out.splitlines()
+    table = [
+        line.split()[:2] for line in report if line.split()[:1] in (["ik"], ["screw"], ["hybrid"])
+    ]
+    assert table == [["ik", "complete"], ["screw", "complete"], ["hybrid", "complete"]]
+    assert matplotlib.image.imread(png).ndim == 3
+    assert not out.exists()
+    for strategy in ("ik", "screw", "hybrid"):
+        assert load_solution(tmp_path / f"y.{strategy}.npz").strategy == strategy
+
+
+def test_plan_that_stops_early_exits_1_with_the_message(tmp_path: Path, capsys):
+    path = _too_fast_problem(tmp_path)
+    assert main(["plan", str(path), "--strategy", "hybrid"]) == EXIT_INFEASIBLE
+    captured = capsys.readouterr()
+    assert "status    velocity_limit: " in captured.out
+    err = captured.err.strip()
+    assert err.startswith("mwr-opt plan: hybrid: ") and "velocity_max" in err
+    assert "\n" not in err and "Traceback" not in err
+
+
+def test_plan_rejects_unknown_strategy(capsys):
+    with pytest.raises(SystemExit) as raised:
+        main(["plan", PAPER, "--strategy", "newton"])
+    assert raised.value.code == 2
+    assert "invalid choice: 'newton'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("option", "name"), [("--plot", "figure.xyz"), ("--out", "solution.csv")], ids=["plot", "out"]
+)
+def test_plan_rejects_bad_output_suffix_before_planning(tmp_path: Path, capsys, option, name):
+    assert main(["plan", PAPER, option, str(tmp_path / name)]) == EXIT_INVALID
+    captured = capsys.readouterr()
+    assert captured.err.startswith("mwr-opt plan: error: ") and "unknown" in captured.err
+    assert captured.out == "" and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("quiet", [False, True], ids=["bar", "quiet"])
+def test_plan_progress_bar_on_a_terminal_unless_quiet(monkeypatch, capsys, quiet):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    argv = ["plan", PAPER, "--strategy", "screw", *(["--quiet"] if quiet else [])]
+    assert main(argv) == EXIT_OK
+    err = capsys.readouterr().err
+    assert ("planning screw" in err) is not quiet

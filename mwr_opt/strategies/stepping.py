@@ -58,7 +58,7 @@ def step_function(geometry: Geometry) -> ca.Function:
     q_euler = q + h * rates
     target = p0 + v * (t + h)
     error = ca.norm_2(tcp_position_expr(geometry, q_euler) - target)
-    corrected, _ = arm_position_ik(
+    corrected = arm_position_ik(
         SYMBOLIC_OPS,
         geometry,
         q_euler[1],
@@ -174,12 +174,18 @@ def plan_by_steps(
     while seam.duration - x[6] > 1e-9 * settings.step:
         steps, h = _chunk_plan(seam.duration - x[6], settings.step)
         chunk = _runner(geometry, steps).run(x, h, seam, threshold, correct)
-        # step (2): no θ2/θ3 increment may exceed max_step_angle
+        # step (2): no θ2/θ3 increment may exceed max_step_angle. Steps before the
+        # first one that would are kept; from there, one nominal step is split.
         with np.errstate(invalid="ignore"):
-            angle = h * np.nanmax(np.abs(chunk["qd"][:, 2:4]), initial=0.0)
-        if angle > settings.max_step_angle:
-            h /= math.ceil(angle / settings.max_step_angle)
-            chunk = _runner(geometry, steps).run(x, h, seam, threshold, correct)
+            angles = h * np.abs(chunk["qd"][:, 2:4]).max(axis=1)
+        too_large = angles > settings.max_step_angle
+        if too_large.any():
+            first = int(np.argmax(too_large))
+            if first > 0:
+                chunk = {name: value[:first] for name, value in chunk.items()}
+            else:
+                pieces = math.ceil(angles[0] / settings.max_step_angle)
+                chunk = _runner(geometry, pieces).run(x, h / pieces, seam, threshold, correct)
         chunks.append(chunk)
         x = chunk["x_next"][-1]
         if progress is not None:
