@@ -30,11 +30,12 @@ __all__ = [
     "PlannerSettings",
     "Problem",
     "Seam",
+    "Weights",
     "load_problem",
     "problem_from_mapping",
 ]
 
-STRATEGIES = ("ik", "screw", "hybrid")
+STRATEGIES = ("optimal", "ik", "screw", "hybrid")
 OBJECTIVES = ("track", "min_time")
 
 
@@ -98,22 +99,43 @@ class Seam:
 
 
 @dataclass(frozen=True)
+class Weights:
+    """Weights of the ``track`` objective (dimensionless, each >= 0).
+
+    effort: joint and vehicle rates, normalised by their limits; vehicle: the
+    vehicle rate once more (prefer the arm); smoothness: rate changes between
+    steps, normalised by the acceleration limits; margin: the largest
+    normalised rate over the seam (its inverse is the speed margin).
+    """
+
+    effort: float = 1.0
+    vehicle: float = 1.0
+    smoothness: float = 0.1
+    margin: float = 1.0
+
+
+@dataclass(frozen=True)
 class PlannerSettings:
     """How to plan.
 
-    strategy: "ik", "screw" or "hybrid"; step: step time [s]; error_threshold:
+    strategy: "optimal" (NLP, hybrid tracking, TOPP-RA, Ruckig), or the paper's
+    "ik", "screw" or "hybrid"; step: step time [s]; error_threshold:
     TCP distance to the ideal seam point that triggers an IK correction [m];
     max_step_angle: largest θ2/θ3 change in one step [rad], smaller steps are
     taken where it would be exceeded; servo_period: servo sample time [s];
-    objective: "track" or "min_time".
+    objective: "track" (hold the seam speed) or "min_time" (the fastest
+    constant weld speed); nlp_steps: segments of the seam in the NLP of the
+    ``optimal`` strategy; weights: of the ``track`` objective.
     """
 
-    strategy: str = "hybrid"
+    strategy: str = "optimal"
     step: float = 0.1
     error_threshold: float = 5e-6
     max_step_angle: float = 0.01
     servo_period: float = 1e-3
     objective: str = "track"
+    nlp_steps: int = 100
+    weights: Weights = field(default_factory=Weights)
 
 
 @dataclass(frozen=True)
@@ -160,7 +182,9 @@ _PLANNER_UNITS = {
     "servo_period": "[s]",
 }
 _PLANNER_CHOICES = {"strategy": STRATEGIES, "objective": OBJECTIVES}
-_PLANNER_KEYS = ("strategy", *_PLANNER_UNITS, "objective")
+_PLANNER_KEYS = ("strategy", *_PLANNER_UNITS, "objective", "nlp_steps", "weights")
+_WEIGHT_KEYS = ("effort", "vehicle", "smoothness", "margin")
+MAX_NLP_STEPS = 100_000
 
 _VELOCITY_UNIT = "[m/s, rad/s]"
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
@@ -493,6 +517,19 @@ def _planner(root: Mapping[str, Any], source: str) -> PlannerSettings:
             settings[name] = _number(
                 table[name], f"planner.{name}", source, positive=True, unit=unit
             )
+    if "nlp_steps" in table:
+        settings["nlp_steps"] = _count(table["nlp_steps"], "planner.nlp_steps", source)
+    if "weights" in table:
+        weights = _table(table["weights"], "planner.weights", source, _WEIGHT_KEYS)
+        values = {}
+        for name in _WEIGHT_KEYS:
+            if name in weights:
+                key = f"planner.weights.{name}"
+                value = _number(weights[name], key, source, unit="(dimensionless)")
+                if value < 0:
+                    raise _fail(source, key, value, "a non-negative weight")
+                values[name] = value
+        settings["weights"] = Weights(**values)
     return PlannerSettings(**settings)
 
 
@@ -568,6 +605,16 @@ def _number(value: object, key: str, source: str, *, positive: bool = False, uni
     if not math.isfinite(number) or (positive and not number > 0):
         raise _fail(source, key, value, expected)
     return number
+
+
+def _count(value: object, key: str, source: str) -> int:
+    """A whole number in 1..MAX_NLP_STEPS (not a bool, not a float)."""
+    expected = f"a whole number from 1 to {MAX_NLP_STEPS}"
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise _fail(source, key, value, f"{expected} (got {type(value).__name__})")
+    if not 1 <= value <= MAX_NLP_STEPS:
+        raise _fail(source, key, value, expected)
+    return int(value)
 
 
 def _text(value: object, key: str, source: str, *, nonempty: bool = False) -> str:

@@ -105,6 +105,14 @@ class Solution:
     the start orientation. correction_*: one row per IK correction (K rows):
     the sample index, the TCP error before it [m], the TCP jump it made [m]
     and the change of q (K, 6); :attr:`corrections` gives them as objects.
+
+    The ``optimal`` strategy also fills: servo_t (S,), servo_q/qd/qdd (S, 6):
+    the Ruckig servo-rate trajectory; step_arc (M+1,) [m]: the NLP's segment
+    ends along the seam; step_margin (M,): speed margin of each segment (0.25 =
+    the limits allow 25 % more speed); step_binding (M,): the joint whose
+    limit sets it, step_binding_max (M,): whether that is its velocity_max.
+    Empty for the paper's strategies. metadata["pipeline"] holds the NLP
+    status, weld speed and the durations of the NLP and the retimed path.
     """
 
     problem_name: str
@@ -128,6 +136,14 @@ class Solution:
     correction_q_jump: np.ndarray
     stats: SolutionStats
     metadata: dict[str, Any] = field(default_factory=dict)
+    servo_t: np.ndarray = field(default_factory=lambda: _empty(()))
+    servo_q: np.ndarray = field(default_factory=lambda: _empty((6,)))
+    servo_qd: np.ndarray = field(default_factory=lambda: _empty((6,)))
+    servo_qdd: np.ndarray = field(default_factory=lambda: _empty((6,)))
+    step_arc: np.ndarray = field(default_factory=lambda: _empty(()))
+    step_margin: np.ndarray = field(default_factory=lambda: _empty(()))
+    step_binding: np.ndarray = field(default_factory=lambda: _empty((), np.int64))
+    step_binding_max: np.ndarray = field(default_factory=lambda: _empty((), bool))
 
     @property
     def corrections(self) -> tuple[Correction, ...]:
@@ -225,6 +241,12 @@ class Solution:
 # --------------------------------------------------------------------------- metrics
 
 
+def _empty(tail: tuple[int, ...], dtype: Any = float) -> np.ndarray:
+    array = np.zeros((0, *tail), dtype=dtype)
+    array.setflags(write=False)
+    return array
+
+
 def orientation_errors(rotations: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """(N,) rotation angle [rad] between each of (N, 3, 3) ``rotations`` and ``reference``."""
     relative = np.matmul(reference.T, rotations)
@@ -256,11 +278,15 @@ def build_solution(
     compute_time_s: float,
     phase_times_s: dict[str, float],
     ik_calls: int,
+    extra: dict[str, np.ndarray] | None = None,
+    metadata: dict[str, Any] | None = None,
 ) -> Solution:
     """Evaluate the TCP at every sample (contract FK) and assemble a :class:`Solution`.
 
     corrections: arrays ``sample``, ``error_before``, ``jump``, ``q_jump`` (see
-    :class:`Solution`), or None when no correction was made.
+    :class:`Solution`), or None when no correction was made. extra: the
+    optional ``servo_*`` and ``step_*`` arrays; metadata: added to the
+    package version and source.
     """
     if corrections is None:
         corrections = {
@@ -306,6 +332,7 @@ def build_solution(
         "position_error": position_error,
         "orientation_error": orientation_error,
         **{f"correction_{name}": value for name, value in corrections.items()},
+        **(extra or {}),
     }
     for array in arrays.values():
         array.setflags(write=False)
@@ -315,7 +342,11 @@ def build_solution(
         status=status,
         message=message,
         stats=stats,
-        metadata={"package_version": _package_version(), "source": problem.source},
+        metadata={
+            "package_version": _package_version(),
+            "source": problem.source,
+            **(metadata or {}),
+        },
         **arrays,
     )
 
@@ -342,6 +373,22 @@ _ARRAY_SHAPES: dict[str, tuple[int, ...]] = {
     "orientation_error": (),
 }
 
+_SERVO_SHAPES: dict[str, tuple[int, ...]] = {
+    "servo_t": (),
+    "servo_q": (6,),
+    "servo_qd": (6,),
+    "servo_qdd": (6,),
+}
+
+_STEP_SHAPES: dict[str, tuple[int, ...]] = {
+    "step_margin": (),
+    "step_binding": (),
+    "step_binding_max": (),
+}
+
+_STEP_ARC_SHAPES: dict[str, tuple[int, ...]] = {"step_arc": ()}
+_OPTIONAL_GROUPS = (_SERVO_SHAPES, _STEP_SHAPES, _STEP_ARC_SHAPES)
+
 _CORRECTION_SHAPES: dict[str, tuple[int, ...]] = {
     "correction_sample": (),
     "correction_error_before": (),
@@ -352,7 +399,8 @@ _CORRECTION_SHAPES: dict[str, tuple[int, ...]] = {
 
 def _write_npz(handle: Any, solution: Solution) -> None:
     header = solution.to_dict()
-    arrays = {name: getattr(solution, name) for name in (*_ARRAY_SHAPES, *_CORRECTION_SHAPES)}
+    names = [*_ARRAY_SHAPES, *_CORRECTION_SHAPES, *(n for g in _OPTIONAL_GROUPS for n in g)]
+    arrays = {name: getattr(solution, name) for name in names}
     for name in arrays:
         header.pop(name)
     np.savez(handle, header=np.array(json.dumps(header, allow_nan=False)), **arrays)
@@ -370,8 +418,9 @@ def load_solution(path: str | Path) -> Solution:
         if path.suffix.lower() == ".npz":
             with np.load(path, allow_pickle=False) as archive:
                 data = json.loads(str(archive["header"]))
-                for name in (*_ARRAY_SHAPES, *_CORRECTION_SHAPES):
-                    data[name] = archive[name]
+                for name in archive.files:
+                    if name != "header":
+                        data[name] = archive[name]
         elif path.suffix.lower() == ".json":
             data = json.loads(path.read_bytes().decode("utf-8"))
         else:
@@ -399,6 +448,9 @@ def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
         **_read_arrays(data, _ARRAY_SHAPES, fail),
         **_read_arrays(data, _CORRECTION_SHAPES, fail),
     }
+    for group in _OPTIONAL_GROUPS:
+        if any(name in data for name in group):
+            arrays.update(_read_arrays(data, group, fail))
     count = len(arrays["t"])
     corrections = len(arrays["correction_sample"])
     if np.any((arrays["correction_sample"] < 0) | (arrays["correction_sample"] >= max(count, 1))):
@@ -451,11 +503,19 @@ def _read_arrays(
     for name, tail in shapes.items():
         if name not in data:
             raise fail(name, "an array (missing)")
-        dtype = {"ik_used": bool, "phase": np.int8, "correction_sample": np.int64}.get(name, float)
+        dtype = {
+            "ik_used": bool,
+            "phase": np.int8,
+            "correction_sample": np.int64,
+            "step_binding": np.int64,
+            "step_binding_max": bool,
+        }.get(name, float)
         try:
             array = np.array(data[name], dtype=dtype)
         except (TypeError, ValueError, OverflowError) as error:
             raise fail(name, f"an array of numbers ({error})") from error
+        if array.size == 0 and array.ndim == 1:
+            array = array.reshape(0, *tail)  # JSON writes an empty (0, 6) array as []
         if count is None:
             count = len(array) if array.ndim else -1
         if array.shape != (count, *tail):

@@ -190,7 +190,7 @@ def test_paper_problem_is_the_paper_simulation() -> None:
     assert problem.seam.speed == pytest.approx(1e-3)
     assert problem.seam.length == pytest.approx(0.05)
     assert problem.planner.error_threshold == pytest.approx(5e-6)
-    assert problem.planner.strategy == "hybrid"
+    assert problem.planner.strategy == "optimal"
 
 
 @pytest.mark.parametrize("path", [PAPER, str(PAPER)], ids=["Path", "str"])
@@ -253,7 +253,7 @@ def test_missing_planner_gives_defaults(paper_mapping: dict) -> None:
     del data["planner"]
     planner = problem_from_mapping(data).planner
     assert planner == PlannerSettings()
-    assert (planner.strategy, planner.step, planner.error_threshold) == ("hybrid", 0.1, 5e-6)
+    assert (planner.strategy, planner.step, planner.error_threshold) == ("optimal", 0.1, 5e-6)
     assert (planner.servo_period, planner.objective) == (1e-3, "track")
 
 

@@ -99,7 +99,13 @@ def test_problem_plans_complete(path: Path, strategy: str):
     problem, solution = _problem(path), _solution(path, strategy)
     assert solution.status is PlanStatus.COMPLETE, solution.message
     assert solution.message == ""
-    assert solution.t[-1] == pytest.approx(problem.seam.duration, rel=1e-12)
+    if strategy == "optimal":  # retimed from rest to rest: the ramps take a little longer
+        assert solution.ideal_position[-1] == pytest.approx(
+            solution.ideal_position[0] + problem.seam.velocity * problem.seam.duration, abs=1e-12
+        )
+        assert problem.seam.duration < solution.t[-1] < 1.1 * problem.seam.duration
+    else:
+        assert solution.t[-1] == pytest.approx(problem.seam.duration, rel=1e-12)
     assert solution.stats.samples <= 2001  # keep the suite cheap
 
 

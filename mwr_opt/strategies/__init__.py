@@ -1,4 +1,4 @@
-"""Planning strategies of the paper: ``ik`` (traditional), ``screw`` and ``hybrid``.
+"""Planning strategies: ``optimal`` (the pipeline) and the paper's ``ik``, ``screw``, ``hybrid``.
 
 :func:`plan` is the one entry point; each strategy returns a
 :class:`~mwr_opt.solution.Solution` whose status says whether the whole seam
@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from mwr_opt.errors import ProblemError
-from mwr_opt.problem import STRATEGIES, Problem
+from mwr_opt.problem import OBJECTIVES, STRATEGIES, Problem
 from mwr_opt.solution import Solution
 
 __all__ = ["plan"]
@@ -20,12 +20,27 @@ def plan(
     problem: Problem,
     strategy: str | None = None,
     progress: Callable[[float], None] | None = None,
+    objective: str | None = None,
 ) -> Solution:
     """Plan the problem's seam with ``strategy`` (default: the problem's ``planner.strategy``).
 
+    strategy: "optimal" (NLP → hybrid tracking → TOPP-RA → Ruckig) or the
+    paper's "ik", "screw", "hybrid". objective: "track" or "min_time" for
+    "optimal" (default: the problem's ``planner.objective``).
     progress: optional callback receiving the planned fraction of the seam (0..1).
+
+    Raises:
+        InfeasibleError: ("optimal") the limits cannot hold the requested speed.
     """
     strategy = problem.planner.strategy if strategy is None else strategy
+    if objective is not None and objective not in OBJECTIVES:
+        raise ProblemError(
+            "<argument>", "objective", objective, f"one of {', '.join(map(repr, OBJECTIVES))}"
+        )
+    if strategy == "optimal":
+        from mwr_opt.strategies.optimal import plan_optimal
+
+        return plan_optimal(problem, progress, objective)
     if strategy == "ik":
         from mwr_opt.strategies.ik_points import plan_by_ik
 

@@ -40,11 +40,13 @@ CHUNK = 1024
 
 @functools.lru_cache(maxsize=32)
 def step_function(geometry: Geometry) -> ca.Function:
-    """``step(x=[q; t], h, v, p0, threshold, correct) -> (x', [q̇; q̈; error; used_ik])``.
+    """``step(x=[q; t], h, v, p0, threshold, correct, offset) -> (x', [q̇; q̈; error; used_ik])``.
 
-    q̇ and q̈ = (∂q̇/∂q)·q̇ (the exact acceleration along the screw flow) are
-    those of the state x before the step; error is the TCP's distance to the
-    ideal point after the screw step, before any correction.
+    q̇ = linear_rates(q, v) + offset (the offset carries a redundancy choice
+    of the NLP, zero for the paper's strategies) and q̈ = (∂q̇/∂q)·q̇, the
+    exact acceleration along that flow, are those of the state x before the
+    step; error is the TCP's distance to the ideal point after the screw step,
+    before any correction.
     """
     state = ca.SX.sym("x", 7)
     q, t = state[:6], state[6]
@@ -53,7 +55,8 @@ def step_function(geometry: Geometry) -> ca.Function:
     p0 = ca.SX.sym("p0", 3)
     threshold = ca.SX.sym("threshold")
     correct = ca.SX.sym("correct")
-    rates = linear_rates_expr(geometry, q, v)
+    offset = ca.SX.sym("offset", 6)
+    rates = linear_rates_expr(geometry, q, v) + offset
     acceleration = ca.mtimes(ca.jacobian(rates, q), rates)
     q_euler = q + h * rates
     target = p0 + v * (t + h)
@@ -71,13 +74,13 @@ def step_function(geometry: Geometry) -> ca.Function:
     q_next = ca.if_else(use_ik, ca.vertcat(*corrected), q_euler)
     return ca.Function(
         "mwr_step",
-        [state, h, v, p0, threshold, correct],
+        [state, h, v, p0, threshold, correct, offset],
         # dense outputs: the buffer interface sees nonzeros only, and ω1 = ω5 = 0 are structural
         [
             ca.densify(ca.vertcat(q_next, t + h)),
             ca.densify(ca.vertcat(rates, acceleration, error, use_ik)),
         ],
-        ["x", "h", "v", "p0", "threshold", "correct"],
+        ["x", "h", "v", "p0", "threshold", "correct", "offset"],
         ["x_next", "info"],
         {"cse": True},
     )
@@ -99,22 +102,34 @@ class _ChunkRunner:
         self.p0 = np.zeros((steps, 3))
         self.threshold = np.zeros(steps)
         self.correct = np.zeros(steps)
+        self.offset = np.zeros((steps, 6))
         self.states = np.zeros((steps, 7))
         self.info = np.zeros((steps, 14))
         self._function = function  # the buffer refers to it: keep it alive
         self._buffer, self._evaluate = function.buffer()
         # CasADi's stubs do not know the one-argument (memoryview) overloads
         buffer: Any = self._buffer
-        for i, array in enumerate((self.x, self.h, self.v, self.p0, self.threshold, self.correct)):
+        inputs = (self.x, self.h, self.v, self.p0, self.threshold, self.correct, self.offset)
+        for i, array in enumerate(inputs):
             buffer.set_arg(i, memoryview(array))  # type: ignore[arg-type]
         buffer.set_res(0, memoryview(self.states))  # type: ignore[arg-type]
         buffer.set_res(1, memoryview(self.info))  # type: ignore[arg-type]
 
     def run(
-        self, x: np.ndarray, h: float, seam: SeamReference, threshold: float, correct: bool
+        self,
+        x: np.ndarray,
+        h: float,
+        seam: SeamReference,
+        threshold: float,
+        correct: bool,
+        offset: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> dict[str, np.ndarray]:
-        """Steps from state x = [q; t]; per-step arrays (copies), one row per step."""
+        """Steps from state x = [q; t]; per-step arrays (copies), one row per step.
+
+        offset: maps the steps' start times (M,) [s] to rate offsets (M, 6).
+        """
         self.x[:] = x
+        self.offset[:] = 0.0 if offset is None else offset(x[6] + h * np.arange(self.steps))
         self.h[:] = h
         self.v[:] = seam.velocity
         self.p0[:] = seam.start
@@ -137,14 +152,18 @@ def _runner(geometry: Geometry, steps: int) -> _ChunkRunner:
     return _ChunkRunner(geometry, steps)
 
 
-def _chunk_within_limits(problem: Problem, chunk: dict[str, np.ndarray]) -> bool:
-    """Fast check that a chunk stays finite and inside the position and velocity limits."""
+def _chunk_within_limits(
+    problem: Problem, chunk: dict[str, np.ndarray], check_velocity: bool
+) -> bool:
+    """Fast check that a chunk stays finite and inside the position (and velocity) limits."""
     q, qd, limits = chunk["x_next"][:, :6], chunk["qd"], problem.limits
     with np.errstate(invalid="ignore"):
-        return bool(
-            np.all((q >= limits.position_min) & (q <= limits.position_max))
-            and np.all((qd >= limits.velocity_min) & (qd <= limits.velocity_max))
-        )
+        inside = np.all((q >= limits.position_min) & (q <= limits.position_max))
+        if check_velocity:
+            inside &= np.all((qd >= limits.velocity_min) & (qd <= limits.velocity_max))
+        else:
+            inside &= np.all(np.isfinite(qd))
+    return bool(inside)
 
 
 def _chunk_plan(remaining: float, step: float) -> tuple[int, float]:
@@ -157,13 +176,18 @@ def plan_by_steps(
     problem: Problem,
     correct: bool,
     progress: Callable[[float], None] | None = None,
+    *,
+    check_velocity: bool = True,
+    rate_offset: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> Solution:
     """Plan the seam with screw steps, with (``hybrid``) or without (``screw``) IK correction.
 
     progress: called with the planned fraction of the seam after each chunk.
     Stops at the first sample that is unreachable, singular or outside a
-    position or velocity limit; the samples before it are kept and the
-    Solution's status says what happened.
+    position limit, or (with ``check_velocity``) a velocity limit; the samples
+    before it are kept and the Solution's status says what happened.
+    rate_offset: maps times (M,) [s] to offsets (M, 6) added to the screw
+    rates (the optimal pipeline's redundancy choice; see :func:`step_function`).
     """
     started = time.perf_counter()
     geometry, settings = problem.robot, problem.planner
@@ -173,7 +197,7 @@ def plan_by_steps(
     chunks: list[dict[str, np.ndarray]] = []
     while seam.duration - x[6] > 1e-9 * settings.step:
         steps, h = _chunk_plan(seam.duration - x[6], settings.step)
-        chunk = _runner(geometry, steps).run(x, h, seam, threshold, correct)
+        chunk = _runner(geometry, steps).run(x, h, seam, threshold, correct, rate_offset)
         # step (2): no θ2/θ3 increment may exceed max_step_angle. Steps before the
         # first one that would are kept; from there, one nominal step is split.
         with np.errstate(invalid="ignore"):
@@ -185,17 +209,18 @@ def plan_by_steps(
                 chunk = {name: value[:first] for name, value in chunk.items()}
             else:
                 pieces = math.ceil(angles[0] / settings.max_step_angle)
-                chunk = _runner(geometry, pieces).run(x, h / pieces, seam, threshold, correct)
+                runner = _runner(geometry, pieces)
+                chunk = runner.run(x, h / pieces, seam, threshold, correct, rate_offset)
         chunks.append(chunk)
         x = chunk["x_next"][-1]
         if progress is not None:
             progress(min(1.0, x[6] / seam.duration))
-        if not _chunk_within_limits(problem, chunk):
+        if not _chunk_within_limits(problem, chunk, check_velocity):
             break
     stepping_time = time.perf_counter() - started
 
     states = np.vstack([np.append(problem.start_q, 0.0)[None, :], *(c["x_next"] for c in chunks)])
-    final = _runner(geometry, 1).run(x, 0.0, seam, math.inf, False)
+    final = _runner(geometry, 1).run(x, 0.0, seam, math.inf, False, rate_offset)
     qd = np.vstack([*(c["qd"] for c in chunks), final["qd"]])
     qdd = np.vstack([*(c["qdd"] for c in chunks), final["qdd"]])
     used = np.concatenate([[False], *(c["used_ik"] for c in chunks)])
@@ -203,7 +228,7 @@ def plan_by_steps(
     step_sizes = np.concatenate([[0.0], *(c["h"] for c in chunks)])
     t, q = states[:, 6], states[:, :6]
 
-    violation = first_violation(problem, t, q, qd)
+    violation = first_violation(problem, t, q, qd if check_velocity else None)
     count = len(t) if violation is None else max(1, violation.sample)
     status = PlanStatus.COMPLETE if violation is None else violation.status
     message = "" if violation is None else violation.message

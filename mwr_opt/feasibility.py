@@ -1,0 +1,136 @@
+"""Eq. 4 along a whole seam: the feasible weld speed at every step, its binding limits.
+
+At each sample of a path the joint rates are linear in the weld speed,
+``q̇_k = s · r_k`` with ``r_k`` the rates per unit speed [rad/m, m/m]. The
+velocity box then bounds s at every sample (:func:`mwr_opt.screw.speed_interval`
+at one configuration); the seam can be welded at speed s only if s lies inside
+every sample's interval. :func:`speed_profile` evaluates this vectorized;
+:func:`require_speed` raises :class:`InfeasibleError` naming the limit, the
+place along the seam and the fastest speed that would work there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
+from mwr_opt.errors import MwrError
+
+__all__ = ["InfeasibleError", "SpeedProfile", "require_speed", "speed_profile"]
+
+
+class InfeasibleError(MwrError):
+    """The limits cannot hold the requested weld speed somewhere along the seam.
+
+    Attributes:
+        joint: index of the binding joint (order y, θ1..θ5); side: "min" or "max";
+        limit: that velocity limit [m/s or rad/s]; s: arc length along the seam [m]
+        and t: time [s] where it binds first; fastest: the fastest speed that
+        works there [m/s]; requested: the speed asked for [m/s]; fastest_overall:
+        the fastest constant speed for the whole seam [m/s].
+    """
+
+    def __init__(
+        self,
+        joint: int,
+        side: str,
+        limit: float,
+        s: float,
+        t: float,
+        fastest: float,
+        requested: float,
+        fastest_overall: float,
+    ) -> None:
+        self.joint, self.side, self.limit = joint, side, float(limit)
+        self.s, self.t = float(s), float(t)
+        self.fastest, self.requested = float(fastest), float(requested)
+        self.fastest_overall = float(fastest_overall)
+        name, unit = JOINT_NAMES[joint], JOINT_UNITS[joint]
+        super().__init__(
+            f"infeasible weld speed {requested:.6g} m/s: {name} velocity_{side} = {limit:.6g} "
+            f"{unit}/s binds at s = {s:.6g} m along the seam (t = {t:.6g} s), where at most "
+            f"{fastest:.6g} m/s is possible; the fastest constant speed for the whole seam is "
+            f"{fastest_overall:.6g} m/s (lower the speed or raise that limit)"
+        )
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """Feasible weld speeds along a seam, one entry per sample.
+
+    arc: (N,) arc length [m]; t: (N,) time at the requested speed [s];
+    upper/lower: (N,) the interval of feasible signed speeds [m/s];
+    joint_upper, side_upper: (N,) which limit sets the upper end (index, "min"/"max");
+    limit_upper: (N,) its value.
+    """
+
+    arc: np.ndarray
+    t: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    joint_upper: np.ndarray
+    side_upper: np.ndarray
+    limit_upper: np.ndarray
+
+    @property
+    def fastest(self) -> float:
+        """The fastest constant forward speed feasible at every sample [m/s]."""
+        return float(self.upper.min())
+
+    def margin(self, speed: float) -> np.ndarray:
+        """(N,) relative speed margin ``upper / speed − 1`` at each sample."""
+        return self.upper / speed - 1.0
+
+
+def speed_profile(
+    arc: np.ndarray,
+    t: np.ndarray,
+    rates_per_speed: np.ndarray,
+    velocity_min: np.ndarray,
+    velocity_max: np.ndarray,
+) -> SpeedProfile:
+    """Eq. 4 at every sample: rates_per_speed (N, 6) → interval of speeds and binding limits."""
+    r = np.asarray(rates_per_speed, dtype=float)
+    lo = np.broadcast_to(velocity_min, r.shape)
+    hi = np.broadcast_to(velocity_max, r.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # s·r >= lo and s·r <= hi; a negative rate swaps the sides
+        upper_each = np.where(r > 0, hi / r, np.where(r < 0, lo / r, np.inf))
+        lower_each = np.where(r > 0, lo / r, np.where(r < 0, hi / r, -np.inf))
+    # a joint that must not move (r = 0) but whose box excludes zero allows no speed
+    blocked = (r == 0) & ((lo > 0) | (hi < 0))
+    upper_each = np.where(blocked, -np.inf, upper_each)
+    joint = np.argmin(upper_each, axis=1)
+    rows = np.arange(len(r))
+    rate = r[rows, joint]
+    side = np.where(rate < 0, "min", "max")
+    limit = np.where(rate < 0, lo[rows, joint], hi[rows, joint])
+    return SpeedProfile(
+        arc=np.asarray(arc, dtype=float),
+        t=np.asarray(t, dtype=float),
+        lower=lower_each.max(axis=1),
+        upper=upper_each[rows, joint],
+        joint_upper=joint,
+        side_upper=side,
+        limit_upper=limit,
+    )
+
+
+def require_speed(profile: SpeedProfile, speed: float) -> None:
+    """Raise :class:`InfeasibleError` where ``speed`` [m/s] exceeds the profile's upper bound."""
+    short = profile.upper < speed * (1 - 1e-12)
+    if not short.any():
+        return
+    k = int(np.argmax(short))
+    raise InfeasibleError(
+        joint=int(profile.joint_upper[k]),
+        side=str(profile.side_upper[k]),
+        limit=float(profile.limit_upper[k]),
+        s=float(profile.arc[k]),
+        t=float(profile.t[k]),
+        fastest=max(0.0, float(profile.upper[k])),
+        requested=speed,
+        fastest_overall=max(0.0, profile.fastest),
+    )

@@ -1,0 +1,311 @@
+"""The weld NLP: joint and vehicle velocities per seam segment, Eq. 4 limits as bounds.
+
+The seam is cut into K segments of arc length Δσ_k. Decision variables:
+
+- q_k (K+1 knots, 6 each): configurations; q_0 is the start;
+- q̇_k (K segments, 6 each): the vehicle and joint velocities of segment k, with
+  the velocity limits (the paper's Eq. 4, asymmetric min/max allowed) as
+  **bounds**;
+- s: the weld speed [m/s] (fixed for ``track``, free for ``min_time``);
+- μ: the largest limit-normalised rate over the seam (``track`` only).
+
+Constraints:
+
+- every knot's TCP lies on the seam, ``p(q_k) = p_0 + d·σ_k``, with the start
+  orientation (three linear equations in q: θ1, θ2+θ3+θ4 and θ5 fixed for a
+  tilted torch; θ2+θ3+θ4 and θ5 − cos φ·θ1 fixed for a vertical one, where J1
+  and J5 counter-rotating leave θ1 free);
+- the segment's velocities move between its knots in the segment's time
+  ``Δσ_k / s``: ``Δσ_k·q̇_k = s·(q_{k+1} − q_k)``, so the TCP moves along the
+  seam at speed s and the torch does not turn;
+- acceleration limits between segments: ``s·|q̇_{k+1} − q̇_k| ≤ a·Δσ_k``;
+- joint position limits as bounds on the knots.
+
+Objectives: ``track`` minimises normalised effort, vehicle rate, rate changes
+and μ (maximising the minimum speed margin 1/μ − 1) at the requested speed;
+``min_time`` maximises the constant weld speed s. The bilinear equalities make
+this an NLP, solved with IPOPT through CasADi, warm-started from a screw-model
+(hybrid) path. With a tilted torch the knots are fixed by the seam (the
+problem is square in q) and the NLP reproduces the screw model's rates; with a
+vertical torch it uses the J1/J5 redundancy when that helps the objective.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from mwr_opt.coordinates import JOINT_NAMES
+from mwr_opt.errors import MwrError
+from mwr_opt.ik import VERTICAL_TOLERANCE
+from mwr_opt.problem import Geometry, Problem
+from mwr_opt.robot import contract_points
+from mwr_opt.screw import tcp_position_expr
+
+__all__ = ["NLPError", "NLPResult", "solve_weld_nlp"]
+
+
+class NLPError(MwrError):
+    """IPOPT did not solve the weld NLP; keeps the raw solver status and the problem."""
+
+    def __init__(self, message: str, status: str, problem: Problem) -> None:
+        self.status = status
+        self.problem = problem
+        super().__init__(message)
+
+
+@dataclass(frozen=True)
+class NLPResult:
+    """The NLP's answer. Arrays are per knot (K+1) or per segment (K).
+
+    arc: (K+1,) [m]; q: (K+1, 6); qd: (K, 6) [m/s, rad/s]; speed: weld speed
+    [m/s]; margin: (K,) speed margin per segment (how much faster than
+    ``speed`` the limits allow, 0.25 = 25 %); binding: (K,) index of the joint
+    that limits each segment; binding_side: (K,) "min" or "max".
+    """
+
+    status: str
+    success: bool
+    iterations: int
+    solve_time_s: float
+    build_time_s: float
+    objective: str
+    speed: float
+    arc: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    margin: np.ndarray
+    binding: np.ndarray
+    binding_side: np.ndarray
+
+    @property
+    def min_margin(self) -> float:
+        """The smallest speed margin over the seam."""
+        return float(self.margin.min())
+
+    @property
+    def binding_summary(self) -> str:
+        """Which limit stops a faster weld and where, e.g. ``theta3 velocity_max at s = 0.02 m``."""
+        k = int(np.argmin(self.margin))
+        joint, side = JOINT_NAMES[int(self.binding[k])], str(self.binding_side[k])
+        return f"{joint} velocity_{side} at s = {0.5 * (self.arc[k] + self.arc[k + 1]):.6g} m"
+
+
+def segment_margins(
+    qd: np.ndarray, speed: float, velocity_min: np.ndarray, velocity_max: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per segment: speed margin, binding joint and side, from Eq. 4 with the rates qd (K, 6)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(qd > 0, velocity_max / qd, np.where(qd < 0, velocity_min / qd, np.inf))
+    joint = np.argmin(scale, axis=1)
+    rows = np.arange(len(qd))
+    side = np.where(qd[rows, joint] < 0, "min", "max")
+    return scale[rows, joint] - 1.0, joint, side
+
+
+def _orientation_rows(start_q: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(A, b, vertical): the start orientation as A·q = b (see the module docstring)."""
+    phi = start_q[2] + start_q[3] + start_q[4]
+    vertical = abs(math.sin(phi)) < VERTICAL_TOLERANCE
+    if vertical:
+        rows = np.array([[0, 0, 1, 1, 1, 0], [0, -math.cos(phi), 0, 0, 0, 1]], dtype=float)
+    else:
+        rows = np.array([[0, 1, 0, 0, 0, 0], [0, 0, 1, 1, 1, 0], [0, 0, 0, 0, 0, 1]], dtype=float)
+    return rows, rows @ start_q, vertical
+
+
+@dataclass(frozen=True)
+class _Builder:
+    """A compiled IPOPT solver for one geometry, segment count and orientation structure."""
+
+    solver: ca.Function
+    segments: int
+    equalities: int
+    build_time_s: float
+
+
+@functools.lru_cache(maxsize=16)
+def _solver(geometry: Geometry, segments: int, orientation_rows: int) -> _Builder:
+    started = time.perf_counter()
+    K = segments
+    q = ca.SX.sym("q", 6)
+    tcp = ca.Function("tcp", [q], [tcp_position_expr(geometry, q)]).map(K + 1)
+
+    # variables: per segment [q_k; q̇_k], then q_K, s, μ
+    z = ca.MX.sym("z", 12, K)
+    q_last = ca.MX.sym("q_last", 6)
+    speed = ca.MX.sym("s")
+    mu = ca.MX.sym("mu")
+    x = ca.vertcat(ca.vec(z), q_last, speed, mu)
+    knots = ca.horzcat(z[:6, :], q_last)
+    rates = z[6:, :]
+
+    # parameters
+    start = ca.MX.sym("p0", 3)
+    direction = ca.MX.sym("d", 3)
+    arc = ca.MX.sym("arc", 1, K + 1)
+    rows = ca.MX.sym("A", orientation_rows, 6)
+    targets = ca.MX.sym("b", orientation_rows)
+    acceleration = ca.MX.sym("a", 6)
+    velocity_scale = ca.MX.sym("vscale", 6)
+    margin_lo = ca.MX.sym("mlo", 6)  # velocity_min where the margin applies, else 0
+    margin_hi = ca.MX.sym("mhi", 6)
+    weights = ca.MX.sym("w", 5)  # effort, vehicle, smoothness, margin, time
+    p = ca.vertcat(
+        start, direction, ca.vec(arc), ca.vec(rows), targets, acceleration,
+        velocity_scale, margin_lo, margin_hi, weights,
+    )  # fmt: skip
+
+    delta = arc[1:] - arc[:-1]
+    on_seam = tcp(knots) - (ca.repmat(start, 1, K + 1) + ca.mtimes(direction, arc))
+    orientation = ca.mtimes(rows, knots) - ca.repmat(targets, 1, K + 1)
+    motion = ca.repmat(delta, 6, 1) * rates - speed * (knots[:, 1:] - knots[:, :-1])
+    change = rates[:, 1:] - rates[:, :-1]
+    reach = ca.repmat(acceleration, 1, K - 1) * ca.repmat(delta[:-1], 6, 1)
+    accel_upper = speed * change - reach
+    accel_lower = -speed * change - reach
+    margin_upper = rates - mu * ca.repmat(margin_hi, 1, K)
+    margin_lower = mu * ca.repmat(margin_lo, 1, K) - rates
+    # knot 0 is fixed (the start): its rows would hold no variable
+    equalities = ca.vertcat(ca.vec(on_seam[:, 1:]), ca.vec(orientation[:, 1:]), ca.vec(motion))
+    inequalities = ca.vertcat(
+        ca.vec(accel_upper), ca.vec(accel_lower), ca.vec(margin_upper), ca.vec(margin_lower)
+    )
+
+    normalised = rates / ca.repmat(velocity_scale, 1, K)
+    smooth = speed * change / reach  # rate change over what the acceleration limit allows
+    objective = (
+        weights[0] * ca.sumsqr(normalised) / K
+        + weights[1] * ca.sumsqr(normalised[0, :]) / K
+        + weights[2] * (ca.sumsqr(smooth) / max(K - 1, 1))
+        + weights[3] * mu
+        - weights[4] * speed
+    )
+    nlp: dict[str, Any] = {
+        "x": x,
+        "p": p,
+        "f": objective,
+        "g": ca.vertcat(equalities, inequalities),
+    }
+    options: dict[str, Any] = {
+        "print_time": False,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.tol": 1e-9,
+        "ipopt.mu_strategy": "adaptive",
+        "ipopt.constr_viol_tol": 1e-12,
+        "ipopt.max_iter": 200,
+    }
+    solver = ca.nlpsol("mwr_weld_nlp", "ipopt", nlp, options)
+    return _Builder(solver, K, int(equalities.shape[0]), time.perf_counter() - started)
+
+
+def solve_weld_nlp(
+    problem: Problem,
+    guess_arc: np.ndarray,
+    guess_q: np.ndarray,
+    objective: str | None = None,
+) -> NLPResult:
+    """Solve the weld NLP of ``problem`` warm-started from a path on the seam.
+
+    guess_arc: (M,) arc length of the guess samples [m]; guess_q: (M, 6) a
+    path that follows the seam (e.g. the hybrid strategy's samples). The NLP
+    uses ``planner.nlp_steps`` segments (at most M − 1), knots at guess samples.
+
+    Raises:
+        NLPError: IPOPT did not converge (the raw status is kept).
+    """
+    objective = problem.planner.objective if objective is None else objective
+    limits = problem.limits
+    samples = len(guess_arc)
+    segments = max(1, min(problem.planner.nlp_steps, samples - 1))
+    index = np.unique(np.round(np.linspace(0, samples - 1, segments + 1)).astype(int))
+    segments = len(index) - 1
+    arc, knots = guess_arc[index], guess_q[index]
+    rows, targets, _ = _orientation_rows(problem.start_q)
+    builder = _solver(problem.robot, segments, len(rows))
+
+    requested = problem.seam.speed
+    delta = np.diff(arc)
+    guess_rates = requested * np.diff(knots, axis=0) / delta[:, None]
+    lo, hi = limits.velocity_min, limits.velocity_max
+    scale = np.maximum(np.abs(lo), np.abs(hi))
+    two_sided = (lo < 0) & (hi > 0)
+    w = problem.planner.weights
+    track = objective == "track"
+    weights = (
+        [w.effort, w.vehicle, w.smoothness, w.margin if track else 0.0, 0.0]
+        if track
+        else [1e-6 * w.effort, 1e-6 * w.vehicle, 1e-6 * w.smoothness, 0.0, 1.0]
+    )
+    parameters = np.concatenate(
+        [
+            contract_points(problem.robot, problem.start_q)["tcp"],
+            problem.seam.direction,
+            arc,
+            rows.ravel(order="F"),
+            targets,
+            limits.acceleration,
+            scale,
+            np.where(two_sided, lo, 0.0),
+            np.where(two_sided, hi, 0.0),
+            weights,
+        ]
+    )
+    z_lower = np.tile(np.concatenate([limits.position_min, lo]), segments)
+    z_upper = np.tile(np.concatenate([limits.position_max, hi]), segments)
+    z_lower[:6] = z_upper[:6] = problem.start_q
+    speed_bounds = (requested, requested) if track else (1e-9, np.inf)
+    lbx = np.concatenate([z_lower, limits.position_min, [speed_bounds[0], 0.0]])
+    ubx = np.concatenate([z_upper, limits.position_max, [speed_bounds[1], np.inf]])
+    utilisation = np.max(np.abs(guess_rates) / scale) if two_sided.any() else 0.0
+    x0 = np.concatenate(
+        [
+            np.hstack([knots[:-1], np.clip(guess_rates, lo, hi)]).ravel(),
+            knots[-1],
+            [requested, utilisation],
+        ]
+    )
+    n_eq = builder.equalities
+    n_g = builder.solver.size1_out("g")
+    lbg = np.concatenate([np.zeros(n_eq), np.full(n_g - n_eq, -np.inf)])
+    ubg = np.zeros(n_g)
+    started = time.perf_counter()
+    result = builder.solver(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    solve_time = time.perf_counter() - started
+    stats = builder.solver.stats()
+    status = str(stats["return_status"])
+    if not stats["success"]:
+        raise NLPError(
+            f"the weld NLP did not converge: IPOPT returned {status!r} after "
+            f"{stats['iter_count']} iterations",
+            status,
+            problem,
+        )
+    x = np.asarray(result["x"]).ravel()
+    z = x[: 12 * segments].reshape(segments, 12)
+    q = np.vstack([z[:, :6], x[12 * segments : 12 * segments + 6]])
+    qd = z[:, 6:]
+    speed = float(x[12 * segments + 6])
+    margin, binding, side = segment_margins(qd, speed, lo, hi)
+    return NLPResult(
+        status=status,
+        success=True,
+        iterations=int(stats["iter_count"]),
+        solve_time_s=solve_time,
+        build_time_s=builder.build_time_s,
+        objective=objective,
+        speed=speed,
+        arc=arc,
+        q=q,
+        qd=qd,
+        margin=margin,
+        binding=binding,
+        binding_side=side,
+    )

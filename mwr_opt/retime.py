@@ -1,0 +1,110 @@
+"""Time-optimal retiming of a joint path with TOPP-RA: velocity, acceleration, TCP speed.
+
+The path is given by configurations at arc lengths σ along the seam. TOPP-RA
+finds the fastest path velocity σ̇(σ) that keeps every joint inside its
+velocity and acceleration limits, starting and ending at rest. The weld speed
+cap enters as a seventh path coordinate equal to σ itself, with velocity limit
+= the cap: since the seam is straight, σ̇ *is* the TCP speed, so the weld
+section runs at the cap and the ramps at both ends are time-optimal.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import toppra
+import toppra.algorithm
+import toppra.constraint
+
+from mwr_opt.errors import MwrError
+from mwr_opt.problem import Limits
+
+__all__ = ["RetimeError", "Retimed", "retime"]
+
+SAFETY = 0.98
+"""Fraction of the limits TOPP-RA plans with, so discretisation stays inside them."""
+
+TCP_ACCELERATION = 1.0
+"""Path acceleration bound [m/s²] of the TCP coordinate; the joints' limits bind first."""
+
+
+class RetimeError(MwrError):
+    """TOPP-RA found no feasible parametrisation of the path."""
+
+
+@dataclass(frozen=True)
+class Retimed:
+    """A time-parametrised path, at the path's own samples (the TOPP-RA grid points).
+
+    t: (N,) [s]; arc: (N,) [m]; path_speed: (N,) σ̇ [m/s] (the TCP speed);
+    q, qd, qdd: (N, 6) [m, rad, /s, /s²] (qdd of the segment starting at each
+    point, the last point repeating its segment's); solve_time_s: TOPP-RA time.
+    """
+
+    t: np.ndarray
+    arc: np.ndarray
+    path_speed: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    solve_time_s: float
+
+    @property
+    def duration(self) -> float:
+        """Total duration [s], ramps included."""
+        return float(self.t[-1])
+
+
+def retime(arc: np.ndarray, q: np.ndarray, limits: Limits, speed_cap: float) -> Retimed:
+    """Retime the path q (N, 6) at arc lengths ``arc`` (N,) [m] with TCP speed ≤ ``speed_cap``.
+
+    Raises:
+        RetimeError: TOPP-RA reports the path infeasible (e.g. a joint would
+            have to move at rest).
+    """
+    started = time.perf_counter()
+    arc = np.asarray(arc, dtype=float)
+    waypoints = np.hstack([np.asarray(q, dtype=float), arc[:, None]])
+    path = toppra.SplineInterpolator(arc, waypoints)
+    velocity = np.vstack(
+        [np.column_stack([limits.velocity_min, limits.velocity_max]), [-speed_cap, speed_cap]]
+    )
+    acceleration = np.vstack(
+        [
+            np.column_stack([-limits.acceleration, limits.acceleration]),
+            [-TCP_ACCELERATION, TCP_ACCELERATION],
+        ]
+    )
+    constraints = [
+        toppra.constraint.JointVelocityConstraint(SAFETY * velocity),
+        toppra.constraint.JointAccelerationConstraint(SAFETY * acceleration),
+    ]
+    instance = toppra.algorithm.TOPPRA(
+        constraints, path, gridpoints=arc, parametrizer="ParametrizeConstAccel"
+    )
+    sdd, sd, _ = instance.compute_parameterization(0.0, 0.0)
+    if sd is None or sdd is None or not np.all(np.isfinite(sd)):
+        raise RetimeError(
+            "TOPP-RA found no feasible time parametrisation of the path under the velocity "
+            "and acceleration limits"
+        )
+    sd = np.maximum(np.asarray(sd, dtype=float), 0.0)
+    sdd = np.asarray(sdd, dtype=float)
+    steps = np.diff(arc)
+    # constant path acceleration on each segment: Δt = 2·Δσ / (σ̇_i + σ̇_{i+1})
+    durations = 2.0 * steps / (sd[:-1] + sd[1:])
+    t = np.concatenate([[0.0], np.cumsum(durations)])
+    first = path(arc, 1)[:, :6]
+    second = path(arc, 2)[:, :6]
+    accel = np.concatenate([[0.0], sdd[1:], [0.0]])  # at rest at both ends, no jump from/to rest
+    return Retimed(
+        t=t,
+        arc=arc,
+        path_speed=sd,
+        q=np.asarray(q, dtype=float),
+        qd=first * sd[:, None],
+        qdd=second * sd[:, None] ** 2 + first * accel[:, None],
+        solve_time_s=time.perf_counter() - started,
+    )

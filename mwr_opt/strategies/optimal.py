@@ -1,0 +1,226 @@
+"""The ``optimal`` strategy: NLP → hybrid tracking with IK fallback → TOPP-RA → Ruckig.
+
+1. The seam's path: the hybrid step loop at the requested speed, velocity
+   limits not yet applied (the path's geometry does not depend on the speed).
+2. Eq. 4 along that path (:mod:`mwr_opt.feasibility`): the feasible speed at
+   every sample and the limits that bind.
+3. The weld NLP (:mod:`mwr_opt.nlp`): velocities per segment with the limits as
+   bounds, the redundancy chosen by the objective; ``min_time`` finds the
+   fastest constant weld speed. When the requested speed cannot be held,
+   :class:`~mwr_opt.feasibility.InfeasibleError` names the limit and the place.
+4. Hybrid tracking at the NLP's speed, following its redundancy choice, with
+   the IK correction as the fallback.
+5. TOPP-RA: the time-optimal motion from rest to rest with the weld speed as a
+   cap on the TCP speed (constant-speed weld, optimal ramps).
+6. Ruckig: every step interpolated at the servo period under velocity,
+   acceleration and jerk limits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from mwr_opt.feasibility import require_speed, speed_profile
+from mwr_opt.interpolate import interpolate_steps
+from mwr_opt.nlp import NLPError, NLPResult, solve_weld_nlp
+from mwr_opt.problem import Problem
+from mwr_opt.retime import retime
+from mwr_opt.screw import linear_rates_function
+from mwr_opt.solution import PHASES, Solution, build_solution
+from mwr_opt.strategies.common import SeamReference
+from mwr_opt.strategies.stepping import plan_by_steps
+
+__all__ = ["plan_optimal"]
+
+REDUNDANCY_RELATIVE = 1e-6
+"""NLP rates differing from the screw model's by more than this (relative) use the redundancy."""
+
+
+def plan_optimal(
+    problem: Problem,
+    progress: Callable[[float], None] | None = None,
+    objective: str | None = None,
+) -> Solution:
+    """Plan the seam with the full pipeline; see the module docstring.
+
+    Raises:
+        InfeasibleError: the limits cannot hold the requested speed (``track``).
+        NLPError: IPOPT failed for another reason.
+        RetimeError, InterpolationError: TOPP-RA or Ruckig failed.
+    """
+    objective = problem.planner.objective if objective is None else objective
+    started = time.perf_counter()
+    times: dict[str, float] = {}
+
+    def lap(name: str, since: float) -> float:
+        now = time.perf_counter()
+        times[name] = now - since
+        return now
+
+    speed = problem.seam.speed
+    reference = plan_by_steps(problem, correct=True, check_velocity=False)
+    clock = lap("reference", started)
+    if not reference.complete:
+        return dataclasses.replace(reference, strategy="optimal")
+    arc = speed * reference.t
+    profile = speed_profile(
+        arc,
+        reference.t,
+        reference.qd / speed,
+        problem.limits.velocity_min,
+        problem.limits.velocity_max,
+    )
+    try:
+        nlp = solve_weld_nlp(problem, arc, reference.q, objective)
+    except NLPError:
+        if objective == "track":
+            require_speed(profile, speed)  # names the binding limit when that is the cause
+        raise
+    clock = lap("nlp", clock)
+    if progress is not None:
+        progress(0.3)
+
+    weld_speed = _trackable_speed(problem, nlp)
+    weld = _at_speed(problem, weld_speed)
+    tracked = plan_by_steps(weld, correct=True, rate_offset=_redundancy_offset(weld, nlp))
+    clock = lap("tracking", clock)
+    if not tracked.complete:
+        return dataclasses.replace(tracked, strategy="optimal")
+    if progress is not None:
+        progress(0.6)
+
+    tracked_arc = weld_speed * tracked.t
+    retimed = retime(tracked_arc, tracked.q, problem.limits, weld_speed)
+    clock = lap("retime", clock)
+    servo = interpolate_steps(
+        retimed.t, retimed.q, retimed.qd, retimed.qdd, problem.limits, problem.planner.servo_period
+    )
+    clock = lap("interpolation", clock)
+    if progress is not None:
+        progress(1.0)
+
+    seam = SeamReference.of(problem)
+    corrections = None
+    if len(tracked.correction_sample):
+        corrections = {
+            "sample": tracked.correction_sample,
+            "error_before": tracked.correction_error_before,
+            "jump": tracked.correction_jump,
+            "q_jump": tracked.correction_q_jump,
+        }
+    extra = {
+        "servo_t": servo.t,
+        "servo_q": servo.q,
+        "servo_qd": servo.qd,
+        "servo_qdd": servo.qdd,
+        "step_arc": nlp.arc,
+        "step_margin": nlp.margin,
+        "step_binding": nlp.binding.astype(np.int64),
+        "step_binding_max": nlp.binding_side == "max",
+    }
+    metadata = {
+        "pipeline": {
+            "objective": objective,
+            "weld_speed_m_s": weld_speed,
+            "nlp_speed_m_s": nlp.speed,
+            "requested_speed_m_s": speed,
+            "nlp_status": nlp.status,
+            "nlp_iterations": nlp.iterations,
+            "nlp_segments": len(nlp.qd),
+            "nlp_duration_s": float(problem.seam.length / nlp.speed),
+            "weld_duration_s": float(problem.seam.length / weld_speed),
+            "retimed_duration_s": retimed.duration,
+            "servo_duration_s": float(servo.t[-1]),
+            "servo_samples": len(servo.t),
+            "min_speed_margin": nlp.min_margin,
+            "binding": nlp.binding_summary,
+            "eq4_fastest_speed_m_s": profile.fastest,
+        }
+    }
+    solution = build_solution(
+        problem,
+        "optimal",
+        tracked.status,
+        tracked.message,
+        retimed.t,
+        retimed.q,
+        retimed.qd,
+        retimed.qdd,
+        np.full(len(retimed.t), PHASES.index("seam")),
+        tracked.ik_used,
+        seam.start + np.multiply.outer(tracked_arc, problem.seam.direction),
+        corrections,
+        compute_time_s=0.0,
+        phase_times_s={},
+        ik_calls=tracked.stats.ik_calls,
+        extra=extra,
+        metadata=metadata,
+    )
+    lap("evaluation", clock)
+    stats = dataclasses.replace(
+        solution.stats, compute_time_s=time.perf_counter() - started, phase_times_s=times
+    )
+    return dataclasses.replace(solution, stats=stats)
+
+
+def _trackable_speed(problem: Problem, nlp: NLPResult) -> float:
+    """The NLP's speed, lowered where the tracker's instantaneous rates would pass a limit.
+
+    The NLP bounds each segment's mean rates; the step loop uses the screw
+    model's instantaneous ones, a little larger on a curved joint path. Rates
+    scale with the speed on a fixed path, so one trial run gives the factor.
+    """
+    if problem.planner.objective != "min_time" and nlp.objective != "min_time":
+        return nlp.speed
+    trial_problem = _at_speed(problem, nlp.speed)
+    trial = plan_by_steps(
+        trial_problem,
+        correct=True,
+        check_velocity=False,
+        rate_offset=_redundancy_offset(trial_problem, nlp),
+    )
+    limits = problem.limits
+    with np.errstate(divide="ignore", invalid="ignore"):
+        use = np.maximum(trial.qd / limits.velocity_max, trial.qd / limits.velocity_min)
+    excess = float(np.nanmax(np.where(np.isfinite(use), use, 0.0)))
+    return nlp.speed / excess if excess > 1.0 else nlp.speed
+
+
+def _at_speed(problem: Problem, speed: float) -> Problem:
+    """The same seam welded at ``speed`` [m/s] (same length, same step length along the seam)."""
+    seam = problem.seam
+    ratio = seam.speed / speed
+    return dataclasses.replace(
+        problem,
+        seam=dataclasses.replace(
+            seam, velocity=seam.direction * speed, duration=seam.length / speed
+        ),
+        planner=dataclasses.replace(problem.planner, step=problem.planner.step * ratio),
+    )
+
+
+def _redundancy_offset(weld: Problem, nlp: NLPResult) -> Callable[[np.ndarray], np.ndarray] | None:
+    """Per-segment offsets of the NLP's rates from the screw model's (θ1 fixed), or None.
+
+    Only a vertical torch leaves a redundancy (J1 and J5 counter-rotating with
+    the vehicle compensating); where the NLP does not use it, the offsets are
+    discretisation noise and the screw rates are followed exactly.
+    """
+    rates = linear_rates_function(weld.robot).map(len(nlp.qd))
+    screw = np.asarray(rates(nlp.q[:-1].T, np.tile(weld.seam.velocity[:, None], len(nlp.qd)))).T
+    offsets = nlp.qd - screw
+    if np.abs(offsets[:, 1]).max() <= REDUNDANCY_RELATIVE * np.abs(nlp.qd).max():
+        return None  # θ1 does not turn: the NLP reproduces the screw model
+    speed = weld.seam.speed
+
+    def offset(t: np.ndarray) -> np.ndarray:
+        segment = np.clip(
+            np.searchsorted(nlp.arc, speed * t, side="right") - 1, 0, len(offsets) - 1
+        )
+        return offsets[segment]
+
+    return offset
