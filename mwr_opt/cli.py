@@ -1,12 +1,18 @@
 """The ``mwr-opt`` command line: ``main(argv)`` plus a separate argument parser.
 
 Subcommands: ``check`` validates a problem and shows the model at its start;
-``plan`` plans the seam with one or all strategies, prints a report, and can
-save the solutions and draw the paper's Figs. 5–7.
+``plan`` plans the seam with the problem's strategy (``optimal``: NLP → hybrid
+tracking → TOPP-RA → Ruckig), one of the paper's, or all three of those, prints
+a report, and can save the solutions and draw a figure (the speed margins of
+``optimal``, or the paper's Figs. 5–7).
 
 Exit codes (stable, see README): 0 success; 1 the problem is valid but its
-requested motion is not feasible (``plan``: a plan stopped early); 2 invalid
-input (a named mwr-opt error).
+requested motion is not feasible (``check``: the speed lies outside the Eq. 4
+interval at the start; ``plan``: a plan stopped early at a limit, a singularity
+or out of reach, or the limits cannot hold the requested weld speed anywhere
+along the seam, :class:`~mwr_opt.feasibility.InfeasibleError`); 2 invalid input
+or another named mwr-opt error (e.g. IPOPT failed for another reason). Errors
+are one line on stderr, ``mwr-opt COMMAND: error: MESSAGE``, never a traceback.
 """
 
 from __future__ import annotations
@@ -20,6 +26,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from mwr_opt.errors import MwrError
+from mwr_opt.feasibility import InfeasibleError
+from mwr_opt.problem import OBJECTIVES, STRATEGIES
 
 if TYPE_CHECKING:
     from mwr_opt.problem import Problem
@@ -31,6 +39,9 @@ EXIT_INVALID = 2
 
 PLAN_STRATEGIES = ("ik", "screw", "hybrid")
 """Strategies ``plan --strategy all`` runs, in this order (the paper's Figs. 5, 6, 7)."""
+
+STRATEGY_CHOICES = (*STRATEGIES, "all")
+"""Values of ``plan --strategy``: optimal, ik, screw, hybrid, all."""
 
 SOLUTION_SUFFIXES = (".json", ".npz")
 
@@ -53,17 +64,28 @@ def build_parser() -> argparse.ArgumentParser:
         "plan",
         help="plan the seam and report errors, IK calls and compute time",
         description="Plan the seam of PROBLEM with one strategy (default: the problem's "
-        "planner.strategy) or all three, print a report, and optionally save the solutions "
-        "and a figure of the TCP motion (the paper's Figs. 5-7). Exit code 1 when a plan "
-        "stopped before the end of the seam.",
+        "planner.strategy, 'optimal' in the bundled problems: weld NLP, hybrid tracking, "
+        "TOPP-RA retiming, Ruckig servo interpolation) or the paper's three side by side, "
+        "print a report, and optionally save the solutions and a figure (optimal: speed "
+        "margin along the seam and TCP speed; the paper's strategies: Figs. 5-7). Exit code "
+        "1 when a plan stopped before the end of the seam or the limits cannot hold the "
+        "requested weld speed.",
     )
     plan.add_argument("problem", help="problem file (TOML)")
     plan.add_argument(
         "--strategy",
-        choices=(*PLAN_STRATEGIES, "all"),
+        choices=STRATEGY_CHOICES,
         default=None,
-        help="planning strategy, or 'all' for the three side by side "
-        "(default: the problem's planner.strategy)",
+        help="planning strategy, or 'all' for the paper's three (ik, screw, hybrid) side "
+        "by side (default: the problem's planner.strategy)",
+    )
+    plan.add_argument(
+        "--objective",
+        choices=OBJECTIVES,
+        default=None,
+        help="what the optimal strategy's NLP optimises: 'track' the requested speed with "
+        "the largest speed margin, or 'min_time' the fastest constant weld speed "
+        "(default: the problem's planner.objective; ignored by ik, screw, hybrid)",
     )
     plan.add_argument(
         "--out",
@@ -106,7 +128,7 @@ def _run_plan(args: argparse.Namespace) -> int:
     for strategy in strategies:
         name = strategy or problem.planner.strategy
         with _progress_bar(name, enabled=show_progress) as progress:
-            solutions.append(plan(problem, strategy, progress=progress))
+            solutions.append(plan(problem, strategy, progress=progress, objective=args.objective))
 
     print(_plan_header(problem))
     if len(solutions) == 1:
@@ -118,9 +140,12 @@ def _run_plan(args: argparse.Namespace) -> int:
             _save_solution(solution, path)
             print(f"saved     {solution.strategy}: {path}")
     if args.plot:
-        from mwr_opt.plots import save_figure, strategy_figure
+        from mwr_opt.plots import margin_figure, save_figure, strategy_figure
 
-        figure = strategy_figure(solutions, problem.planner.error_threshold)
+        if len(solutions) == 1 and _has_pipeline(solutions[0]):
+            figure = margin_figure(solutions[0])
+        else:
+            figure = strategy_figure(solutions, problem.planner.error_threshold)
         print(f"saved     figure: {save_figure(figure, args.plot)}")
     for solution in solutions:
         if not solution.complete:
@@ -188,15 +213,25 @@ def _plan_header(problem: Problem) -> str:
     )
 
 
+def _has_pipeline(solution: Solution) -> bool:
+    """Whether ``solution`` is a complete ``optimal`` plan (NLP margins and servo samples)."""
+    return "pipeline" in solution.metadata and len(solution.step_margin) > 0
+
+
 def _plan_report(solution: Solution) -> str:
     s = solution.stats
     status = solution.status.value
     if not solution.complete:
         status += f": {solution.message}"
+    strategy = solution.strategy
+    pipeline = _has_pipeline(solution)
+    if pipeline:
+        strategy += f"  (objective {solution.metadata['pipeline']['objective']})"
     return "\n".join(
         [
-            f"strategy  {solution.strategy}",
+            f"strategy  {strategy}",
             f"status    {status}",
+            *(_pipeline_lines(solution) if pipeline else []),
             f"samples   {s.samples} over {s.duration_s:.6g} s",
             f"position error     max {s.max_position_error_m * 1e6:.4g} µm, "
             f"RMS {s.rms_position_error_m * 1e6:.4g} µm",
@@ -206,6 +241,39 @@ def _plan_report(solution: Solution) -> str:
             f"compute   {s.compute_time_s * 1e3:.3f} ms ({_phase_text(solution, ' ms')})",
         ]
     )
+
+
+def _pipeline_lines(solution: Solution) -> list[str]:
+    """The ``optimal`` report lines: weld speed, binding limit and margin, NLP, durations."""
+    p = solution.metadata["pipeline"]
+    weld, requested = p["weld_speed_m_s"] * 1e3, p["requested_speed_m_s"] * 1e3
+    nlp, eq4 = p["nlp_speed_m_s"] * 1e3, p["eq4_fastest_speed_m_s"] * 1e3
+    margin = p["min_speed_margin"]
+    if p["objective"] == "min_time":
+        lowered = ""
+        if abs(nlp - weld) > 1e-9 * weld:
+            lowered = f"; NLP {nlp:.6g} mm/s, lowered to what the tracker holds"
+        speed = [
+            f"weld speed  {weld:.6g} mm/s, the fastest constant speed the limits allow "
+            f"(requested {requested:.6g} mm/s; Eq. 4 along the seam: {eq4:.6g} mm/s{lowered})",
+            f"binding     {p['binding']} stops a faster weld "
+            f"(min speed margin {margin * 100:.3g} %)",
+        ]
+    else:
+        speed = [
+            f"weld speed  {weld:.6g} mm/s (requested {requested:.6g} mm/s; the fastest "
+            f"constant speed by Eq. 4 along the seam: {eq4:.6g} mm/s)",
+            f"margin      min {margin * 100:.6g} % (the limits allow {1 + margin:.6g} × the weld "
+            f"speed), binding {p['binding']}",
+        ]
+    return [
+        *speed,
+        f"NLP         {p['nlp_status']} after {p['nlp_iterations']} iterations, "
+        f"{p['nlp_segments']} segments",
+        f"duration    NLP {p['nlp_duration_s']:.6g} s, TOPP-RA retimed "
+        f"{p['retimed_duration_s']:.6g} s, servo {p['servo_duration_s']:.6g} s "
+        f"({p['servo_samples']} servo samples)",
+    ]
 
 
 def _plan_table(solutions: Sequence[Solution]) -> str:
@@ -268,6 +336,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     runners = {"check": _run_check, "plan": _run_plan}
     try:
         return runners[args.command](args)
+    except InfeasibleError as error:  # before MwrError, its base: a valid but infeasible problem
+        print(f"mwr-opt {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_INFEASIBLE
     except MwrError as error:
         print(f"mwr-opt {args.command}: error: {error}", file=sys.stderr)
         return EXIT_INVALID

@@ -42,6 +42,15 @@ FLOAT_OPS = SimpleNamespace(
 )
 """Math functions for float evaluation of the shared closed form (acos clipped to [−1, 1])."""
 
+ARRAY_OPS = SimpleNamespace(
+    sin=np.sin,
+    cos=np.cos,
+    tan=np.tan,
+    atan2=np.arctan2,
+    acos=lambda x: np.arccos(np.clip(x, -1.0, 1.0)),
+)
+"""The same functions for numpy arrays: many configurations at once."""
+
 SYMBOLIC_OPS = SimpleNamespace(sin=ca.sin, cos=ca.cos, tan=ca.tan, atan2=ca.atan2, acos=ca.acos)
 """The same functions for CasADi expressions."""
 

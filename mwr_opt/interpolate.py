@@ -1,12 +1,17 @@
-"""Jerk-limited interpolation of each step with Ruckig, sampled at the servo period.
+"""Jerk-limited interpolation of the weld with Ruckig, sampled at the servo period.
 
-Between consecutive states (q, q̇, q̈) of a timed path, Ruckig computes the
-motion that reaches the next state exactly, within the velocity (asymmetric),
-acceleration and jerk limits, taking at least the step's planned duration
-(longer only where the jerk limit needs it). The motions are chained, so the
-servo samples are continuous in position, velocity and acceleration. This
-replaces the paper's polynomial interpolation of step (4); the ``ik`` strategy
-keeps its quintic polynomials (:meth:`mwr_opt.solution.Solution.interpolate`).
+Ruckig plans the motion in the **path coordinate** σ (arc length along the
+seam, the retimed path's own parameter) from rest to rest, with σ's velocity,
+acceleration and jerk bounded by what every joint allows along the whole
+path (``v_i / |q_i'(σ)|`` and alike, with a safety factor for the curvature
+terms), σ̇ ≥ 0 and the weld speed as a cap. The joints follow by the chain
+rule, ``q̇ = q'·σ̇``, ``q̈ = q''·σ̇² + q'·σ̈``, so every servo sample lies on
+the path and keeps the torch orientation (the spline preserves the linear
+invariants of the knots). Interpolating each joint and each step on its own,
+as first built, let the TCP leave the seam by up to 3 mm wherever the jerk
+limit stretched a step (docs/pipeline.md). This replaces the paper's
+polynomial interpolation of step (4); the ``ik`` strategy keeps its quintics
+(:meth:`mwr_opt.solution.Solution.interpolate`).
 """
 
 from __future__ import annotations
@@ -19,150 +24,99 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from mwr_opt.errors import MwrError
 from mwr_opt.problem import Limits
+from mwr_opt.retime import Retimed
 
-__all__ = ["InterpolationError", "ServoTrajectory", "interpolate_steps"]
+__all__ = ["InterpolationError", "ServoTrajectory", "interpolate_path"]
 
+SAFETY = 0.9
+"""Fraction of the joint limits mapped onto σ; the rest covers the curvature terms q''·σ̇²."""
 
-def _calculate(
-    otg: Ruckig,
-    parameters: InputParameter,
-    trajectory: Trajectory,
-    target_acceleration: np.ndarray,
-    step: int,
-    start: float,
-) -> None:
-    """Ruckig for one step; if the target's acceleration cannot be reached, reach it at rest.
-
-    TOPP-RA's accelerations switch between bounds from one grid point to the
-    next; where Ruckig cannot meet one within the jerk limit, the step ends
-    with zero acceleration instead (the velocity and position are still met).
-    """
-    for acceleration in (target_acceleration, np.zeros(6)):
-        parameters.target_acceleration = acceleration.tolist()
-        try:
-            result = otg.calculate(parameters, trajectory)
-        except RuckigError:
-            continue
-        if result in (Result.Working, Result.Finished):
-            return
-    raise InterpolationError(
-        f"Ruckig found no motion for step {step} (t = {start:.6g} s) within the velocity, "
-        "acceleration and jerk limits"
-    )
-
-
-def _reachable_accelerations(qd: np.ndarray, qdd: np.ndarray, limits: Limits) -> np.ndarray:
-    """Accelerations the jerk limit can bring to zero before a velocity limit is passed.
-
-    A state moving towards its velocity limit v_lim with acceleration a needs
-    a²/(2·j) of velocity headroom to stop accelerating. TOPP-RA's piecewise
-    constant accelerations can lack it near the limits; there the acceleration
-    is reduced to √(2·j·headroom), and Ruckig takes the step a little slower.
-    """
-    headroom_up = np.maximum(limits.velocity_max - qd, 0.0)
-    headroom_down = np.maximum(qd - limits.velocity_min, 0.0)
-    cap_up = np.sqrt(2.0 * limits.jerk * headroom_up)
-    cap_down = np.sqrt(2.0 * limits.jerk * headroom_down)
-    return np.clip(qdd, -cap_down, cap_up)
+_UNBOUNDED = 1e6
 
 
 class InterpolationError(MwrError):
-    """Ruckig rejected a step (its result code and the step index are in the message)."""
+    """Ruckig found no motion for a step (the step index and time are in the message)."""
 
 
 @dataclass(frozen=True)
 class ServoTrajectory:
-    """Servo samples: t (S,) [s] every ``period``; q, qd, qdd (S, 6); step (S,) index of the step.
+    """Servo samples every ``period`` [s]: t (S,); arc (S,) σ [m]; q, qd, qdd (S, 6).
 
-    step_durations: (N−1,) the duration Ruckig gave each step [s];
+    duration: Ruckig's duration of the weld [s] (the last sample holds the end);
     compute_time_s: time spent in Ruckig and sampling.
     """
 
     period: float
     t: np.ndarray
+    arc: np.ndarray
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
-    step: np.ndarray
-    step_durations: np.ndarray
+    duration: float
     compute_time_s: float
 
 
-def interpolate_steps(
-    t: np.ndarray,
-    q: np.ndarray,
-    qd: np.ndarray,
-    qdd: np.ndarray,
-    limits: Limits,
-    period: float,
-) -> ServoTrajectory:
-    """Chain Ruckig motions through the states at ``t`` (N,) and sample them every ``period`` [s].
+def _path_limits(
+    first: np.ndarray, limits: Limits, speed_cap: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """σ's velocity, acceleration and jerk bounds at each grid point from q'(σ) (N, 6)."""
+    with np.errstate(divide="ignore"):
+        velocity = np.where(
+            first > 0,
+            limits.velocity_max / first,
+            np.where(first < 0, limits.velocity_min / first, np.inf),
+        )
+        scale = 1.0 / np.abs(first)
+    v = np.minimum(SAFETY * velocity.min(axis=1), speed_cap)
+    a = SAFETY * (limits.acceleration * scale).min(axis=1)
+    j = SAFETY * (limits.jerk * scale).min(axis=1)
+    return v, np.minimum(a, _UNBOUNDED), np.minimum(j, _UNBOUNDED)
 
-    The path must start and end at rest (q̇ = q̈ = 0 at both ends), as a
-    TOPP-RA retiming does; the end state is held until the next servo tick.
+
+def interpolate_path(
+    retimed: Retimed, limits: Limits, period: float, speed_cap: float
+) -> ServoTrajectory:
+    """The weld from rest to rest along the retimed path, jerk-limited, sampled every ``period``.
+
+    Ruckig plans σ(t) from (0, 0, 0) to (L, 0, 0) under the tightest of the
+    joints' limits over the whole path mapped onto σ (and the weld speed cap),
+    so the cruise speed is feasible at every point of the seam.
+
+    Raises:
+        InterpolationError: Ruckig finds no trajectory.
     """
     started = time.perf_counter()
-    otg = Ruckig(6)
-    trajectory = Trajectory(6)
-    parameters = InputParameter(6)
-    parameters.max_velocity = limits.velocity_max.tolist()
-    parameters.min_velocity = limits.velocity_min.tolist()
-    parameters.max_acceleration = limits.acceleration.tolist()
-    parameters.max_jerk = limits.jerk.tolist()
-    qdd = _reachable_accelerations(qd, qdd, limits)
-    durations = np.empty(len(t) - 1)
-    capacity = int(np.ceil(t[-1] / period * 1.5)) + 16
-    times = np.empty(capacity)
-    positions = np.empty((capacity, 6))
-    velocities = np.empty((capacity, 6))
-    accelerations = np.empty((capacity, 6))
-    steps = np.empty(capacity, dtype=np.int64)
-    clock = 0.0  # start time of the current step
-    count = 0
-    parameters.current_position = q[0].tolist()
-    parameters.current_velocity = qd[0].tolist()
-    parameters.current_acceleration = qdd[0].tolist()
-    for k in range(len(t) - 1):
-        parameters.target_position = q[k + 1].tolist()
-        parameters.target_velocity = qd[k + 1].tolist()
-        parameters.minimum_duration = float(t[k + 1] - t[k])
-        _calculate(otg, parameters, trajectory, qdd[k + 1], k, t[k])
-        qdd[k + 1] = parameters.target_acceleration
-        duration = trajectory.duration
-        durations[k] = duration
-        end = clock + duration
-        if count + int(duration / period) + 2 > capacity:
-            capacity = 2 * capacity + int(duration / period) + 2
-            times, positions, velocities, accelerations, steps = (
-                np.resize(a, (capacity, *a.shape[1:]))
-                for a in (times, positions, velocities, accelerations, steps)
-            )
-        while count * period < end - 1e-12:
-            position, velocity, acceleration = trajectory.at_time(count * period - clock)
-            times[count] = count * period
-            positions[count] = position
-            velocities[count] = velocity
-            accelerations[count] = acceleration
-            steps[count] = k
-            count += 1
-        clock = end
-        # chain from where Ruckig actually ended (its targets are met to ~1e-8 only)
-        position, velocity, acceleration = trajectory.at_time(duration)
-        parameters.current_position = position
-        parameters.current_velocity = velocity
-        parameters.current_acceleration = acceleration
-    # the path ends at rest: hold the end state until the next servo tick
-    times[count], positions[count] = count * period, parameters.current_position
-    velocities[count], accelerations[count] = parameters.current_velocity, qdd[-1]
-    steps[count] = len(t) - 2
-    count += 1
+    arc = retimed.arc
+    first = retimed.path(arc, 1)[:, :6]
+    v_lim, a_lim, j_lim = _path_limits(first, limits, speed_cap)
+    otg = Ruckig(1)
+    trajectory = Trajectory(1)
+    parameters = InputParameter(1)
+    parameters.current_position = [float(arc[0])]
+    parameters.target_position = [float(arc[-1])]
+    parameters.max_velocity = [float(v_lim.min())]
+    parameters.min_velocity = [0.0]
+    parameters.max_acceleration = [float(a_lim.min())]
+    parameters.max_jerk = [float(j_lim.min())]
+    try:
+        result = otg.calculate(parameters, trajectory)
+    except RuckigError as error:
+        raise InterpolationError(f"Ruckig found no trajectory along the path: {error}") from error
+    if result not in (Result.Working, Result.Finished):
+        raise InterpolationError(f"Ruckig found no trajectory along the path: {result.name}")
+    count = int(np.floor(trajectory.duration / period)) + 2
+    times = np.arange(count) * period
+    sigma = np.array([trajectory.at_time(min(t, trajectory.duration)) for t in times])[:, :, 0]
+    s = np.clip(sigma[:, 0], arc[0], arc[-1])
+    s_dot, s_ddot = sigma[:, 1], sigma[:, 2]
+    first_path = retimed.path(s, 1)[:, :6]
     return ServoTrajectory(
         period=period,
-        t=times[:count].copy(),
-        q=positions[:count].copy(),
-        qd=velocities[:count].copy(),
-        qdd=accelerations[:count].copy(),
-        step=steps[:count].copy(),
-        step_durations=durations,
+        t=times,
+        arc=s,
+        q=retimed.path(s)[:, :6],
+        qd=first_path * s_dot[:, None],
+        qdd=retimed.path(s, 2)[:, :6] * s_dot[:, None] ** 2 + first_path * s_ddot[:, None],
+        duration=float(trajectory.duration),
         compute_time_s=time.perf_counter() - started,
     )

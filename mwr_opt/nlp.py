@@ -51,6 +51,10 @@ from mwr_opt.screw import tcp_position_expr
 __all__ = ["NLPError", "NLPResult", "solve_weld_nlp"]
 
 
+VELOCITY_HEADROOM = 1e-3
+"""Fraction of each velocity box the NLP leaves free for the tracking that follows it."""
+
+
 class NLPError(MwrError):
     """IPOPT did not solve the weld NLP; keeps the raw solver status and the problem."""
 
@@ -258,8 +262,11 @@ def solve_weld_nlp(
             weights,
         ]
     )
-    z_lower = np.tile(np.concatenate([limits.position_min, lo]), segments)
-    z_upper = np.tile(np.concatenate([limits.position_max, hi]), segments)
+    # the box shrunk by VELOCITY_HEADROOM about its centre: the step loop that follows
+    # the NLP uses instantaneous rates, a little off the segments' mean rates
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * (1 - VELOCITY_HEADROOM)
+    z_lower = np.tile(np.concatenate([limits.position_min, centre - half]), segments)
+    z_upper = np.tile(np.concatenate([limits.position_max, centre + half]), segments)
     z_lower[:6] = z_upper[:6] = problem.start_q
     speed_bounds = (requested, requested) if track else (1e-9, np.inf)
     lbx = np.concatenate([z_lower, limits.position_min, [speed_bounds[0], 0.0]])

@@ -1,4 +1,4 @@
-"""Figures of planned motions: the paper's Figs. 5–7 side by side, and atomic saving.
+"""Figures of planned motions: the paper's Figs. 5–7, the optimal plan's margins, saving.
 
 This is the only module that imports matplotlib. It uses the object API
 (:class:`matplotlib.figure.Figure`) and never pyplot, so it holds no global
@@ -15,6 +15,11 @@ against time [s]:
 3. ``components``: the error vector TCP − ideal, x, y, z [µm].
 
 Each row shares its y axis across the columns, so strategies compare at a glance.
+
+:func:`margin_figure` draws an ``optimal`` plan in two panels: the NLP's speed
+margin per segment along the seam [%] coloured by the limit that sets it, and
+the TCP speed of the retimed knots against time [mm/s] with the weld speed
+dashed (the TOPP-RA ramps and the constant-speed weld).
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import os
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.artist import Artist
@@ -31,6 +37,7 @@ from matplotlib.axes import Axes
 from matplotlib.backend_bases import FigureCanvasBase
 from matplotlib.figure import Figure
 
+from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import MwrError
 from mwr_opt.solution import PHASES, Solution
 
@@ -39,6 +46,7 @@ __all__ = [
     "PlotError",
     "angle_deviation",
     "check_figure_path",
+    "margin_figure",
     "save_figure",
     "seam_start",
     "strategy_figure",
@@ -59,6 +67,8 @@ _LISTED_CORRECTIONS = 4
 
 _AXIS_COLOURS = ("tab:red", "tab:green", "tab:blue")
 _CORRECTION_COLOUR = "tab:purple"
+_JOINT_COLOURS = ("tab:brown", "tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
+"""Colour of each coordinate (y, θ1..θ5) in :func:`margin_figure`."""
 
 
 class PlotError(MwrError, ValueError):
@@ -131,6 +141,42 @@ def strategy_figure(solutions: Sequence[Solution], threshold: float | None = Non
         ax.set_ylabel(ylabel)
     for row in grid:
         _row_legend(row)
+    return fig
+
+
+def margin_figure(solution: Solution) -> Figure:
+    """Speed margins along the seam and the TCP speed of an ``optimal`` plan; two axes.
+
+    ``fig.axes[0]``: the NLP's speed margin per segment [%] (``step_margin`` ×
+    100) against arc length along the seam [mm], a step line labelled
+    ``"margin"`` (a :class:`~matplotlib.patches.StepPatch` over ``step_arc``)
+    with a marker at each segment's middle in the colour of its binding limit
+    (lines labelled like ``"theta3 max"``: velocity_max of θ3), and a note
+    with the minimum margin and where it is. ``fig.axes[1]``: the TCP speed
+    |Δ tcp_position| / Δt between the knots [mm/s] against the middle of each
+    interval [s] (label ``"TCP speed"``), the weld speed dashed (label
+    ``"weld speed"``).
+
+    Raises:
+        PlotError: the solution has no step margins (not a complete ``optimal`` plan).
+    """
+    margin = np.asarray(solution.step_margin, dtype=float)
+    if margin.size == 0:
+        raise PlotError(
+            f"margin_figure needs a complete 'optimal' plan with step margins; "
+            f"{solution.problem_name!r} was planned with {solution.strategy!r} "
+            f"(status {solution.status.value})"
+        )
+    pipeline = solution.metadata.get("pipeline", {})
+    fig = Figure(figsize=(10.0, 7.5), layout="constrained")
+    top, bottom = fig.subplots(2, 1)
+    objective = pipeline.get("objective")
+    title = f"Optimal plan of {solution.problem_name}"
+    fig.suptitle(title + (f" (objective {objective})" if objective else ""), fontsize="large")
+    _margin_panel(top, solution, pipeline)
+    _speed_panel(bottom, solution, pipeline)
+    for ax in (top, bottom):
+        ax.grid(True, linewidth=0.4, alpha=0.5)
     return fig
 
 
@@ -250,6 +296,120 @@ def _component_row(ax: Axes, solution: Solution) -> None:
     ) * UM_PER_M
     ax.axhline(0.0, color="gray", linewidth=0.6)
     _three_lines(ax, solution.t, components, "xyz")
+
+
+def _margin_panel(ax: Axes, solution: Solution, pipeline: dict[str, Any]) -> None:
+    """Speed margin per NLP segment [%] along the seam [mm], coloured by the binding limit."""
+    margin = np.asarray(solution.step_margin, dtype=float) * 100.0
+    edges = np.asarray(solution.step_arc, dtype=float) * MM_PER_M
+    middle = 0.5 * (edges[:-1] + edges[1:])
+    joints = np.asarray(solution.step_binding, dtype=int)
+    upper = np.asarray(solution.step_binding_max, dtype=bool)
+    ax.stairs(margin, edges, color="0.55", linewidth=1.2, label="margin", zorder=2)
+    markersize = 5 if len(margin) <= 200 else 3
+    for joint, is_max in sorted(set(zip(joints.tolist(), upper.tolist(), strict=True))):
+        chosen = (joints == joint) & (upper == is_max)
+        ax.plot(
+            middle[chosen],
+            margin[chosen],
+            linestyle="none",
+            marker="^" if is_max else "v",
+            markersize=markersize,
+            color=_JOINT_COLOURS[joint],
+            label=f"{JOINT_NAMES[joint]} {'max' if is_max else 'min'}",
+            zorder=3,
+        )
+    k = int(np.argmin(margin))
+    ax.plot(
+        [middle[k]],
+        [margin[k]],
+        linestyle="none",
+        marker="o",
+        markersize=12,
+        markerfacecolor="none",
+        markeredgecolor="black",
+        markeredgewidth=1.3,
+        label="_minimum",
+        zorder=4,
+    )
+    side = "max" if upper[k] else "min"
+    text = (
+        f"min margin {_percent(margin[k])} % at s = {middle[k]:.4g} mm "
+        f"({JOINT_NAMES[joints[k]]} velocity_{side})"
+    )
+    weld = pipeline.get("weld_speed_m_s")
+    nlp = pipeline.get("nlp_speed_m_s", weld)  # the speed the margins are relative to
+    if isinstance(weld, float) and isinstance(nlp, float):
+        allowed = nlp * (1.0 + margin[k] / 100.0) * MM_PER_M
+        text += (
+            f"\nweld speed {weld * MM_PER_M:.4g} mm/s; the limits allow {allowed:.4g} mm/s there"
+        )
+    _note(ax, text, top=True)
+    low, high = float(margin.min()), float(margin.max())
+    span = max(high - low, 1e-3 * max(abs(high), 1.0))
+    bottom, top = low - 0.08 * span, high + 0.5 * span  # room for the note above the line
+    if bottom <= 0.0 <= top:
+        ax.axhline(0.0, color="tab:red", linestyle=":", linewidth=1.2, label="_at the limit")
+    ax.set_ylim(bottom, top)
+    ax.set_xlim(edges[0], edges[-1])
+    ax.set_xlabel("arc length along the seam [mm]")
+    ax.set_ylabel("speed margin [%]")
+    ax.set_title(
+        "NLP speed margin per segment: how much faster the limits allow", fontsize="medium"
+    )
+    handles, labels = ax.get_legend_handles_labels()
+    markers = [(h, label) for h, label in zip(handles, labels, strict=True) if label != "margin"]
+    ax.legend(
+        [h for h, _ in markers],
+        [label for _, label in markers],
+        title="binding limit",
+        loc="upper right",
+        fontsize="small",
+        title_fontsize="small",
+    )
+
+
+def _percent(value: float) -> str:
+    """A margin [%] for a note: thousands separated when large, 4 digits otherwise."""
+    return f"{value:,.0f}" if abs(value) >= 1000 else f"{value:.4g}"
+
+
+def _speed_panel(ax: Axes, solution: Solution, pipeline: dict[str, Any]) -> None:
+    """The knots' TCP speed [mm/s] against time [s], the weld speed dashed."""
+    t = np.asarray(solution.t, dtype=float)
+    tcp = np.asarray(solution.tcp_position, dtype=float)
+    speed = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / np.diff(t) * MM_PER_M
+    ax.plot(0.5 * (t[:-1] + t[1:]), speed, color="black", linewidth=1.4, label="TCP speed")
+    top = float(speed.max(initial=0.0))
+    text = f"peak {top:.4g} mm/s"
+    weld = pipeline.get("weld_speed_m_s")
+    if isinstance(weld, float):
+        ax.axhline(
+            weld * MM_PER_M, color="tab:orange", linestyle="--", linewidth=1.4, label="weld speed"
+        )
+        top = max(top, weld * MM_PER_M)
+        text = f"weld speed {weld * MM_PER_M:.4g} mm/s, TCP {text}"
+    durations = ", ".join(
+        f"{name} {pipeline[key]:.4g} s"
+        for name, key in (
+            ("NLP", "nlp_duration_s"),
+            ("retimed", "retimed_duration_s"),
+            ("servo", "servo_duration_s"),
+        )
+        if isinstance(pipeline.get(key), float)
+    )
+    if durations:
+        text += f"\nduration: {durations}"
+    _note(ax, text, top=True)
+    ax.set_xlim(t[0], t[-1])
+    ax.set_ylim(0.0, top * 1.45 if top > 0 else 1.0)  # room for the legend above the line
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("TCP speed [mm/s]")
+    ax.set_title(
+        "TCP speed between the retimed knots: TOPP-RA ramps and the constant-speed weld",
+        fontsize="medium",
+    )
+    ax.legend(loc="upper right", fontsize="small")
 
 
 def _three_lines(ax: Axes, t: np.ndarray, values: np.ndarray, names: str) -> None:

@@ -39,13 +39,17 @@ class Retimed:
     """A time-parametrised path, at the path's own samples (the TOPP-RA grid points).
 
     t: (N,) [s]; arc: (N,) [m]; path_speed: (N,) σ̇ [m/s] (the TCP speed);
-    q, qd, qdd: (N, 6) [m, rad, /s, /s²] (qdd of the segment starting at each
-    point, the last point repeating its segment's); solve_time_s: TOPP-RA time.
+    path_acceleration: (N,) σ̈ [m/s²] of the segment starting at each point
+    (zero at both ends, at rest); q, qd, qdd: (N, 6) [m, rad, /s, /s²];
+    path: the cubic spline q(σ) (7 coordinates, the last is σ itself);
+    solve_time_s: TOPP-RA time.
     """
 
     t: np.ndarray
     arc: np.ndarray
     path_speed: np.ndarray
+    path_acceleration: np.ndarray
+    path: toppra.SplineInterpolator
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
@@ -55,6 +59,32 @@ class Retimed:
     def duration(self) -> float:
         """Total duration [s], ramps included."""
         return float(self.t[-1])
+
+
+def _jerk_feasible_ends(arc: np.ndarray, first: np.ndarray, limits: Limits) -> np.ndarray:
+    """The fastest σ̇ a jerk-limited start from rest (and stop to rest) allows at each grid point.
+
+    TOPP-RA assumes acceleration can jump. To reach path speed v from rest
+    and arrive with zero acceleration, jerk j and acceleration a need at least
+    the distance σ(v) = v·(2a/j + t_a)/2 with t_a = max(0, (v − a²/j)/a) (for
+    v ≤ a²/j: σ = v·√(v/j)); the speed allowed at a distance Δσ from either end
+    is the inverse. The joint limits map onto σ through q'(σ), with the
+    retiming's safety factor.
+    """
+    with np.errstate(divide="ignore"):
+        scale = 1.0 / np.abs(first)
+    jerk = SAFETY * float((limits.jerk * scale).min())
+    acceleration = SAFETY * float((limits.acceleration * scale).min())
+    top = np.sqrt(2 * acceleration * (arc[-1] - arc[0])) + acceleration**2 / jerk
+    speed = np.linspace(0.0, top, 2000)
+    short = speed <= acceleration**2 / jerk
+    hold = np.maximum(0.0, (speed - acceleration**2 / jerk) / acceleration)
+    distance = np.where(
+        short, speed * np.sqrt(speed / jerk), speed * (2 * acceleration / jerk + hold) / 2
+    )
+    from_start = np.interp(arc - arc[0], distance, speed, right=np.inf)
+    to_end = np.interp(arc[-1] - arc, distance, speed, right=np.inf)
+    return np.minimum(from_start, to_end)
 
 
 def retime(arc: np.ndarray, q: np.ndarray, limits: Limits, speed_cap: float) -> Retimed:
@@ -91,18 +121,22 @@ def retime(arc: np.ndarray, q: np.ndarray, limits: Limits, speed_cap: float) -> 
             "and acceleration limits"
         )
     sd = np.maximum(np.asarray(sd, dtype=float), 0.0)
-    sdd = np.asarray(sdd, dtype=float)
     steps = np.diff(arc)
+    first = path(arc, 1)[:, :6]
+    sd = np.minimum(sd, _jerk_feasible_ends(arc, first, limits))
+    # constant path acceleration on each segment between the grid points
+    sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * steps)
     # constant path acceleration on each segment: Δt = 2·Δσ / (σ̇_i + σ̇_{i+1})
     durations = 2.0 * steps / (sd[:-1] + sd[1:])
     t = np.concatenate([[0.0], np.cumsum(durations)])
-    first = path(arc, 1)[:, :6]
     second = path(arc, 2)[:, :6]
     accel = np.concatenate([[0.0], sdd[1:], [0.0]])  # at rest at both ends, no jump from/to rest
     return Retimed(
         t=t,
         arc=arc,
         path_speed=sd,
+        path_acceleration=accel,
+        path=path,
         q=np.asarray(q, dtype=float),
         qd=first * sd[:, None],
         qdd=second * sd[:, None] ** 2 + first * accel[:, None],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -159,3 +160,109 @@ def test_plan_progress_bar_on_a_terminal_unless_quiet(monkeypatch, capsys, quiet
     assert main(argv) == EXIT_OK
     err = capsys.readouterr().err
     assert ("planning screw" in err) is not quiet
+
+
+# --------------------------------------------------------------------------- plan: optimal
+
+
+def _infeasible_problem(tmp_path: Path) -> Path:
+    """The paper's 50 mm seam at 0.3 m/s: θ3/θ4 allow at most 0.175 m/s (0.5 rad/s)."""
+    text = (
+        Path(PAPER)
+        .read_text(encoding="utf-8")
+        .replace("velocity = [0.001, 0.0, 0.0]", "velocity = [0.3, 0.0, 0.0]")
+        .replace("duration = 50.0", "length = 0.05")
+    )
+    path = tmp_path / "infeasible.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def _report_line(out: str, label: str) -> str:
+    (found,) = [line for line in out.splitlines() if line.startswith(label)]
+    return found
+
+
+def _weld_speed_mm_s(out: str) -> float:
+    match = re.match(r"weld speed\s+([0-9.eE+-]+) mm/s", _report_line(out, "weld speed"))
+    assert match is not None
+    return float(match.group(1))
+
+
+def test_plan_defaults_to_the_problems_optimal_strategy(capsys):
+    assert main(["plan", PAPER]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "strategy  optimal  (objective track)" in out and "status    complete" in out
+    assert _weld_speed_mm_s(out) == pytest.approx(1.0, rel=1e-9)
+    assert "requested 1 mm/s" in _report_line(out, "weld speed")
+    assert _report_line(out, "NLP").split()[1] == "Solve_Succeeded"
+    assert "binding theta" in _report_line(out, "margin")
+    duration = _report_line(out, "duration")
+    assert "NLP 50 s" in duration and "TOPP-RA retimed" in duration and "servo samples" in duration
+    compute = _report_line(out, "compute")
+    assert all(phase in compute for phase in ("reference", "nlp", "retime", "interpolation"))
+
+
+def test_plan_min_time_names_the_limit_that_stops_a_faster_weld(capsys):
+    assert main(["plan", PAPER, "--objective", "min_time"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "(objective min_time)" in out
+    assert _weld_speed_mm_s(out) == pytest.approx(175.0, rel=0.01)
+    assert "the fastest constant speed the limits allow" in _report_line(out, "weld speed")
+    binding = _report_line(out, "binding")
+    assert "stops a faster weld" in binding
+    assert re.search(r"theta[34] velocity_(min|max) at s = ", binding)
+
+
+def test_plan_infeasible_speed_exits_1_naming_the_limit(tmp_path: Path, capsys):
+    path = _infeasible_problem(tmp_path)
+    assert main(["plan", str(path)]) == EXIT_INFEASIBLE
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert err.startswith("mwr-opt plan: error: infeasible weld speed 0.3 m/s")
+    assert "theta3" in err or "theta4" in err
+    assert "\n" not in err and "Traceback" not in err
+    assert captured.out == ""
+
+
+def test_plan_infeasible_speed_from_the_console_has_no_traceback(tmp_path: Path):
+    result = subprocess.run(
+        [sys.executable, "-m", "mwr_opt.cli", "plan", str(_infeasible_problem(tmp_path))],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
+    assert result.returncode == EXIT_INFEASIBLE
+    assert "Traceback" not in result.stderr and "infeasible weld speed" in result.stderr
+
+
+def test_plan_optimal_writes_a_json_with_the_servo_samples(tmp_path: Path, capsys):
+    from mwr_opt.solution import load_solution
+
+    out_path = tmp_path / "sol.json"
+    assert main(["plan", PAPER, "--strategy", "optimal", "--out", str(out_path)]) == EXIT_OK
+    assert f"saved     optimal: {out_path}" in capsys.readouterr().out
+    solution = load_solution(out_path)
+    pipeline = solution.metadata["pipeline"]
+    assert solution.strategy == "optimal" and solution.complete
+    assert len(solution.servo_t) == pipeline["servo_samples"] > len(solution.t)
+    for name in ("servo_q", "servo_qd", "servo_qdd"):
+        assert getattr(solution, name).shape == (len(solution.servo_t), 6)
+    assert len(solution.step_margin) == pipeline["nlp_segments"] == len(solution.step_arc) - 1
+    assert pipeline["nlp_status"] == "Solve_Succeeded"
+
+
+def test_plan_optimal_plot_draws_the_margin_figure(tmp_path: Path, capsys):
+    import matplotlib.image
+
+    png = tmp_path / "margin.png"
+    assert main(["plan", PAPER, "--plot", str(png)]) == EXIT_OK
+    assert f"saved     figure: {png}" in capsys.readouterr().out
+    assert matplotlib.image.imread(png).ndim == 3
+
+
+def test_plan_rejects_unknown_objective(capsys):
+    with pytest.raises(SystemExit) as raised:
+        main(["plan", PAPER, "--objective", "fastest"])
+    assert raised.value.code == 2
+    assert "invalid choice: 'fastest'" in capsys.readouterr().err

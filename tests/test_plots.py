@@ -1,4 +1,4 @@
-"""The strategy figure (the paper's Figs. 5–7): layout, units, threshold, corrections, files."""
+"""The strategy figure (the paper's Figs. 5–7) and the optimal plan's margin figure."""
 
 from __future__ import annotations
 
@@ -12,7 +12,15 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from mwr_opt.plots import ROWS, PlotError, angle_deviation, save_figure, strategy_figure
+from mwr_opt.coordinates import JOINT_NAMES
+from mwr_opt.plots import (
+    ROWS,
+    PlotError,
+    angle_deviation,
+    margin_figure,
+    save_figure,
+    strategy_figure,
+)
 from mwr_opt.problem import load_problem
 from mwr_opt.solution import Solution
 from mwr_opt.strategies import plan
@@ -174,3 +182,70 @@ def test_legend_lists_corrections_even_when_the_last_column_has_none(solutions):
         "threshold",
         "IK correction",
     ]
+
+
+# --------------------------------------------------------------------------- margin figure
+
+
+@pytest.fixture(scope="module")
+def optimal() -> Solution:
+    return plan(load_problem(REPO / "problems" / "paper_line.toml"), "optimal")
+
+
+@pytest.fixture(scope="module")
+def margins(optimal):
+    return margin_figure(optimal)
+
+
+def test_margin_figure_has_a_margin_and_a_speed_panel(margins):
+    assert len(margins.axes) == 2
+    top, bottom = margins.axes
+    assert top.get_xlabel() == "arc length along the seam [mm]"
+    assert top.get_ylabel() == "speed margin [%]"
+    assert bottom.get_xlabel() == "time [s]" and bottom.get_ylabel() == "TCP speed [mm/s]"
+
+
+def test_margin_steps_are_the_step_margins_in_percent_over_the_arc_in_mm(margins, optimal):
+    (steps,) = [p for p in margins.axes[0].patches if p.get_label() == "margin"]
+    data = steps.get_data()
+    np.testing.assert_allclose(data.values, optimal.step_margin * 100, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(data.edges, optimal.step_arc * 1e3, rtol=1e-12, atol=0)
+
+
+def test_margin_markers_are_coloured_by_the_binding_limit(margins, optimal):
+    names = [
+        f"{JOINT_NAMES[j]} {'max' if m else 'min'}"
+        for j, m in zip(optimal.step_binding, optimal.step_binding_max, strict=True)
+    ]
+    legend = [text.get_text() for text in margins.axes[0].get_legend().get_texts()]
+    assert sorted(legend) == sorted(set(names))  # one entry per binding limit
+    middle = 0.5 * (optimal.step_arc[:-1] + optimal.step_arc[1:]) * 1e3
+    for name in legend:
+        chosen = np.array([n == name for n in names])
+        markers = line(margins.axes[0], name)
+        np.testing.assert_allclose(markers.get_xdata(), middle[chosen], rtol=1e-12)
+        np.testing.assert_allclose(
+            markers.get_ydata(), optimal.step_margin[chosen] * 100, rtol=1e-12
+        )
+    assert any(name.startswith(("theta3", "theta4")) for name in legend)
+
+
+def test_speed_panel_shows_the_tcp_speed_and_the_weld_speed_dashed(margins, optimal):
+    bottom = margins.axes[1]
+    weld = line(bottom, "weld speed")
+    assert weld.get_linestyle() == "--"
+    expected = optimal.metadata["pipeline"]["weld_speed_m_s"] * 1e3
+    np.testing.assert_allclose(weld.get_ydata(), [expected, expected], rtol=1e-12)
+    assert expected == pytest.approx(1.0)  # the paper's 1 mm/s
+    speed = line(bottom, "TCP speed")
+    tcp = np.asarray(optimal.tcp_position)
+    distance = np.sqrt(((tcp[1:] - tcp[:-1]) ** 2).sum(axis=1))
+    np.testing.assert_allclose(
+        speed.get_ydata(), distance / np.diff(optimal.t) * 1e3, rtol=1e-12, atol=1e-12
+    )
+    assert speed.get_ydata()[0] < speed.get_ydata()[len(optimal.t) // 2]  # a ramp from rest
+
+
+def test_margin_figure_of_a_paper_strategy_is_a_plot_error(solutions):
+    with pytest.raises(PlotError, match=r"'optimal' plan.*'hybrid'"):
+        margin_figure(solutions[2])

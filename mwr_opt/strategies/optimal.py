@@ -24,8 +24,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mwr_opt.feasibility import require_speed, speed_profile
-from mwr_opt.interpolate import interpolate_steps
+from mwr_opt.feasibility import InfeasibleError, SpeedProfile, require_speed, speed_profile
+from mwr_opt.ik import ARRAY_OPS, arm_position_ik
+from mwr_opt.interpolate import interpolate_path
 from mwr_opt.nlp import NLPError, NLPResult, solve_weld_nlp
 from mwr_opt.problem import Problem
 from mwr_opt.retime import retime
@@ -35,6 +36,9 @@ from mwr_opt.strategies.common import SeamReference
 from mwr_opt.strategies.stepping import plan_by_steps
 
 __all__ = ["plan_optimal"]
+
+TRACKING_HEADROOM = 1e-4
+"""Relative speed reserve of a ``min_time`` weld below the tracker's own limit."""
 
 REDUNDANCY_RELATIVE = 1e-6
 """NLP rates differing from the screw model's by more than this (relative) use the redundancy."""
@@ -78,7 +82,7 @@ def plan_optimal(
         nlp = solve_weld_nlp(problem, arc, reference.q, objective)
     except NLPError:
         if objective == "track":
-            require_speed(profile, speed)  # names the binding limit when that is the cause
+            _diagnose(problem, arc, reference.q, profile)
         raise
     clock = lap("nlp", clock)
     if progress is not None:
@@ -94,11 +98,10 @@ def plan_optimal(
         progress(0.6)
 
     tracked_arc = weld_speed * tracked.t
-    retimed = retime(tracked_arc, tracked.q, problem.limits, weld_speed)
+    path = _onto_seam(problem, tracked_arc, tracked.q)
+    retimed = retime(tracked_arc, path, problem.limits, weld_speed)
     clock = lap("retime", clock)
-    servo = interpolate_steps(
-        retimed.t, retimed.q, retimed.qd, retimed.qdd, problem.limits, problem.planner.servo_period
-    )
+    servo = interpolate_path(retimed, problem.limits, problem.planner.servo_period, weld_speed)
     clock = lap("interpolation", clock)
     if progress is not None:
         progress(1.0)
@@ -167,6 +170,55 @@ def plan_optimal(
     return dataclasses.replace(solution, stats=stats)
 
 
+def _onto_seam(problem: Problem, arc: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The tracked knots moved exactly onto the seam by the closed-form IK, all at once.
+
+    The hybrid's knots lie within the error threshold, and each IK correction
+    leaves a kink: a spline through them would demand accelerations q''·σ̇²
+    far beyond the limits at a fast weld. With θ1, φ and θ5 kept (the NLP's
+    redundancy choice, the torch orientation) and the elbow of each knot, the
+    same closed form as the correction puts every knot on the seam.
+    """
+    points = SeamReference.of(problem).start + np.multiply.outer(arc, problem.seam.direction)
+    phi = q[:, 2] + q[:, 3] + q[:, 4]
+    exact = arm_position_ik(
+        ARRAY_OPS, problem.robot, q[:, 1], phi, q[:, 5], points.T, np.sign(q[:, 3])
+    )
+    return np.column_stack(exact)
+
+
+def _diagnose(problem: Problem, arc: np.ndarray, q: np.ndarray, profile: SpeedProfile) -> None:
+    """Raise :class:`InfeasibleError` if the requested speed is beyond what the limits allow.
+
+    The fastest feasible weld comes from the ``min_time`` NLP, which may use
+    the vertical torch's redundancy and beat the θ1-fixed Eq. 4 bound; the
+    Eq. 4 profile along the seam is the fallback when that NLP fails too.
+    """
+    speed = problem.seam.speed
+    try:
+        fastest = solve_weld_nlp(problem, arc, q, "min_time")
+    except NLPError:
+        require_speed(profile, speed)
+        return
+    if fastest.speed >= speed * (1 - 1e-9):
+        return  # the speed is feasible: the track NLP failed for another reason
+    k = int(np.argmin(fastest.margin))
+    joint, side = int(fastest.binding[k]), str(fastest.binding_side[k])
+    limits = problem.limits
+    limit = limits.velocity_max[joint] if side == "max" else limits.velocity_min[joint]
+    where = float(fastest.arc[k])
+    raise InfeasibleError(
+        joint=joint,
+        side=side,
+        limit=float(limit),
+        s=where,
+        t=where / speed,
+        fastest=fastest.speed * (1 + float(fastest.margin[k])),
+        requested=speed,
+        fastest_overall=fastest.speed,
+    )
+
+
 def _trackable_speed(problem: Problem, nlp: NLPResult) -> float:
     """The NLP's speed, lowered where the tracker's instantaneous rates would pass a limit.
 
@@ -187,7 +239,8 @@ def _trackable_speed(problem: Problem, nlp: NLPResult) -> float:
     with np.errstate(divide="ignore", invalid="ignore"):
         use = np.maximum(trial.qd / limits.velocity_max, trial.qd / limits.velocity_min)
     excess = float(np.nanmax(np.where(np.isfinite(use), use, 0.0)))
-    return nlp.speed / excess if excess > 1.0 else nlp.speed
+    # the IK corrections of the real run fall elsewhere than in the trial: keep a little slack
+    return nlp.speed / (max(excess, 1.0) * (1 + TRACKING_HEADROOM))
 
 
 def _at_speed(problem: Problem, speed: float) -> Problem:
@@ -212,15 +265,15 @@ def _redundancy_offset(weld: Problem, nlp: NLPResult) -> Callable[[np.ndarray], 
     """
     rates = linear_rates_function(weld.robot).map(len(nlp.qd))
     screw = np.asarray(rates(nlp.q[:-1].T, np.tile(weld.seam.velocity[:, None], len(nlp.qd)))).T
-    offsets = nlp.qd - screw
+    offsets = nlp.qd * (weld.seam.speed / nlp.speed) - screw  # rates scale with the speed
     if np.abs(offsets[:, 1]).max() <= REDUNDANCY_RELATIVE * np.abs(nlp.qd).max():
         return None  # θ1 does not turn: the NLP reproduces the screw model
     speed = weld.seam.speed
 
+    knots = np.vstack([offsets, offsets[-1]])
+
     def offset(t: np.ndarray) -> np.ndarray:
-        segment = np.clip(
-            np.searchsorted(nlp.arc, speed * t, side="right") - 1, 0, len(offsets) - 1
-        )
-        return offsets[segment]
+        arc = speed * np.asarray(t)
+        return np.column_stack([np.interp(arc, nlp.arc, knots[:, i]) for i in range(6)])
 
     return offset

@@ -1,0 +1,310 @@
+"""Compute time of the ``optimal`` pipeline by phase, and of the weld NLP alone.
+
+1. Every problem in ``problems/*.toml`` whose ``optimal`` plan completes, in one
+   process: one warm-up ``plan(problem, "optimal")``, then ``--repeat`` timed
+   plans. Reported: the median of each phase of ``stats.phase_times_s``
+   (reference, nlp, tracking, retime, interpolation, evaluation) and of
+   ``stats.compute_time_s`` (end to end), the tracking steps (``len(solution.t)``),
+   NLP segments and iterations, servo samples and the Ruckig time per servo
+   cycle (interpolation time / servo samples).
+2. The NLP alone (:func:`mwr_opt.nlp.solve_weld_nlp`) on ``paper_line`` with
+   ``planner.step`` = 0.05 s (a 1001-sample hybrid guess) and
+   ``planner.nlp_steps`` = 100 and 500, both objectives. "Cold" is the first
+   solve of a new problem size: the solver cache is cleared first, so the
+   CasADi/IPOPT build is included (reported separately from the solve);
+   "warm" is the median of ``--repeat`` further solves with the built solver.
+
+Prints the tables (plain text, or Markdown with ``--markdown``) and the
+targets with a pass/fail word each, computed from the measured numbers.
+
+Usage: ``python benchmarks/pipeline.py [--repeat N] [--markdown]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import platform
+import statistics
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+PROBLEMS = REPO / "problems"
+PAPER = PROBLEMS / "paper_line.toml"
+PHASES = ("reference", "nlp", "tracking", "retime", "interpolation", "evaluation")
+
+NLP_STEP = 0.05  # [s]: the reference has 1001 samples, enough knots for 500 segments
+NLP_SEGMENTS = (100, 500)
+NLP_OBJECTIVES = ("track", "min_time")
+
+END_TO_END_TARGET_S = 0.1  # paper_line, optimal, median of stats.compute_time_s
+RUCKIG_TARGET_S = 20e-6  # per servo cycle, every problem
+NLP_WARM_TARGET_S = 50e-3  # warm solve with 500 segments, both objectives
+
+PIPELINE_HEADER = (
+    "problem",
+    "objective",
+    *(f"{phase} [ms]" for phase in PHASES),
+    "end to end [ms]",
+    "tracking steps",
+    "NLP segments",
+    "NLP iterations",
+    "servo samples",
+    "Ruckig [µs/cycle]",
+)
+NLP_HEADER = (
+    "segments",
+    "objective",
+    "status",
+    "iterations",
+    "cold build [ms]",
+    "cold solve [ms]",
+    "warm solve median [ms]",
+    "warm solve min [ms]",
+    "warm call median [ms]",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser of this script."""
+    parser = argparse.ArgumentParser(
+        description="Time the optimal pipeline on problems/*.toml and the weld NLP alone."
+    )
+    parser.add_argument(
+        "--repeat", type=int, default=3, help="timed calls per measurement (default: 3)"
+    )
+    parser.add_argument("--markdown", action="store_true", help="print Markdown tables")
+    return parser
+
+
+# --------------------------------------------------------------------------- measurements
+
+
+def measure_pipeline(path: Path, repeat: int) -> dict[str, Any]:
+    """One warm-up plan and ``repeat`` timed plans of ``path``; a row, or one with ``skipped``."""
+    from mwr_opt.errors import MwrError
+    from mwr_opt.problem import load_problem
+    from mwr_opt.strategies import plan
+
+    problem = load_problem(path)
+    row: dict[str, Any] = {"problem": problem.name, "objective": problem.planner.objective}
+    try:
+        warm_up = plan(problem, "optimal")
+    except MwrError as error:
+        return {**row, "skipped": f"{type(error).__name__}: {error}"}
+    if not warm_up.complete:
+        return {**row, "skipped": f"{warm_up.status.value}: {warm_up.message}"}
+    solutions = [plan(problem, "optimal") for _ in range(repeat)]
+    last = solutions[-1]
+    pipeline = last.metadata["pipeline"]
+    phases = {
+        phase: statistics.median(s.stats.phase_times_s[phase] for s in solutions)
+        for phase in PHASES
+    }
+    return {
+        **row,
+        "phases_s": phases,
+        "compute_time_s": statistics.median(s.stats.compute_time_s for s in solutions),
+        "tracking_steps": len(last.t),
+        "nlp_segments": pipeline["nlp_segments"],
+        "nlp_iterations": pipeline["nlp_iterations"],
+        "servo_samples": pipeline["servo_samples"],
+        "ruckig_s_per_cycle": phases["interpolation"] / pipeline["servo_samples"],
+    }
+
+
+def measure_nlp(repeat: int) -> list[dict[str, Any]]:
+    """Cold (build + first solve) and warm solves of paper_line's NLP, per size and objective."""
+    import time
+
+    from mwr_opt import nlp
+    from mwr_opt.problem import load_problem
+    from mwr_opt.strategies.stepping import plan_by_steps
+
+    base = load_problem(PAPER)
+    rows = []
+    for segments in NLP_SEGMENTS:
+        problem = dataclasses.replace(
+            base,
+            planner=dataclasses.replace(base.planner, step=NLP_STEP, nlp_steps=segments),
+        )
+        reference = plan_by_steps(problem, True, check_velocity=False)
+        guess_arc, guess_q = problem.seam.speed * reference.t, reference.q
+        for objective in NLP_OBJECTIVES:
+            nlp._solver.cache_clear()
+            cold = nlp.solve_weld_nlp(problem, guess_arc, guess_q, objective)
+            warm, calls = [], []
+            for _ in range(repeat):
+                started = time.perf_counter()
+                warm.append(nlp.solve_weld_nlp(problem, guess_arc, guess_q, objective))
+                calls.append(time.perf_counter() - started)
+            solves = [result.solve_time_s for result in warm]
+            rows.append(
+                {
+                    "segments": len(cold.qd),
+                    "reference_samples": len(reference.t),
+                    "objective": objective,
+                    "status": warm[-1].status,
+                    "iterations": warm[-1].iterations,
+                    "cold_build_s": cold.build_time_s,
+                    "cold_solve_s": cold.solve_time_s,
+                    "warm_solve_median_s": statistics.median(solves),
+                    "warm_solve_min_s": min(solves),
+                    "warm_call_median_s": statistics.median(calls),
+                }
+            )
+    return rows
+
+
+# --------------------------------------------------------------------------- output
+
+
+def _ms(seconds: float) -> str:
+    return f"{seconds * 1e3:.3f}"
+
+
+def pipeline_cells(row: dict[str, Any]) -> tuple[str, ...]:
+    """One row of the pipeline table."""
+    return (
+        row["problem"],
+        row["objective"],
+        *(_ms(row["phases_s"][phase]) for phase in PHASES),
+        _ms(row["compute_time_s"]),
+        str(row["tracking_steps"]),
+        str(row["nlp_segments"]),
+        str(row["nlp_iterations"]),
+        str(row["servo_samples"]),
+        f"{row['ruckig_s_per_cycle'] * 1e6:.2f}",
+    )
+
+
+def nlp_cells(row: dict[str, Any]) -> tuple[str, ...]:
+    """One row of the NLP table."""
+    return (
+        str(row["segments"]),
+        row["objective"],
+        row["status"],
+        str(row["iterations"]),
+        _ms(row["cold_build_s"]),
+        _ms(row["cold_solve_s"]),
+        _ms(row["warm_solve_median_s"]),
+        _ms(row["warm_solve_min_s"]),
+        _ms(row["warm_call_median_s"]),
+    )
+
+
+def format_table(
+    header: Sequence[str], cells: Sequence[Sequence[str]], left: int, markdown: bool
+) -> str:
+    """An aligned plain-text table or a Markdown table; the first ``left`` columns are text."""
+    numeric = [i >= left for i in range(len(header))]
+    if markdown:
+        rule = ["---:" if right else "---" for right in numeric]
+        lines = [tuple(header), tuple(rule), *map(tuple, cells)]
+        return "\n".join("| " + " | ".join(line) + " |" for line in lines)
+    widths = [max(len(line[i]) for line in (header, *cells)) for i in range(len(header))]
+
+    def join(line: Sequence[str]) -> str:
+        return "  ".join(
+            text.rjust(width) if right else text.ljust(width)
+            for text, width, right in zip(line, widths, numeric, strict=True)
+        ).rstrip()
+
+    return "\n".join([join(header), join(["-" * w for w in widths]), *map(join, cells)])
+
+
+def targets(
+    pipeline_rows: list[dict[str, Any]], nlp_rows: list[dict[str, Any]]
+) -> list[tuple[str, bool, str]]:
+    """(target, passed, measured) for the README's three targets, from the measured rows."""
+    results = []
+    paper = [
+        row for row in pipeline_rows if row["problem"] == "paper_line" and "skipped" not in row
+    ]
+    if paper:
+        seconds = paper[0]["compute_time_s"]
+        measured = f"{seconds * 1e3:.1f} ms"
+        results.append(
+            (
+                f"paper problem end to end < {END_TO_END_TARGET_S:g} s",
+                seconds < END_TO_END_TARGET_S,
+                measured,
+            )
+        )
+    else:
+        results.append(
+            (f"paper problem end to end < {END_TO_END_TARGET_S:g} s", False, "did not complete")
+        )
+    planned = [row for row in pipeline_rows if "skipped" not in row]
+    if planned:
+        worst = max(planned, key=lambda row: row["ruckig_s_per_cycle"])
+        per_cycle = worst["ruckig_s_per_cycle"]
+        results.append(
+            (
+                f"Ruckig < {RUCKIG_TARGET_S * 1e6:g} µs per servo cycle (every problem)",
+                per_cycle < RUCKIG_TARGET_S,
+                f"worst {per_cycle * 1e6:.2f} µs ({worst['problem']}), "
+                + ", ".join(f"{r['problem']} {r['ruckig_s_per_cycle'] * 1e6:.2f}" for r in planned),
+            )
+        )
+    large = [row for row in nlp_rows if row["segments"] == max(NLP_SEGMENTS)]
+    warm = {row["objective"]: row["warm_solve_median_s"] for row in large}
+    results.append(
+        (
+            f"NLP warm solve < {NLP_WARM_TARGET_S * 1e3:g} ms for {max(NLP_SEGMENTS)} segments "
+            "(median, both objectives)",
+            bool(large) and all(seconds < NLP_WARM_TARGET_S for seconds in warm.values()),
+            ", ".join(f"{name} {seconds * 1e3:.1f} ms" for name, seconds in warm.items()),
+        )
+    )
+    return results
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the benchmark; return 0 (the targets are reported, not enforced)."""
+    args = build_parser().parse_args(argv)
+    if args.repeat < 1:
+        build_parser().error("--repeat must be at least 1")
+    if str(REPO) not in sys.path:
+        sys.path.insert(0, str(REPO))
+    from mwr_opt import __version__
+
+    pipeline_rows = [
+        measure_pipeline(path, args.repeat) for path in sorted(PROBLEMS.glob("*.toml"))
+    ]
+    nlp_rows = measure_nlp(args.repeat)
+    bullet = "- " if args.markdown else "  "
+
+    print(
+        f"mwr-opt {__version__}, Python {platform.python_version()} on {platform.machine()}; "
+        f"one process, medians of {args.repeat} timed calls after one warm-up."
+    )
+    print()
+    print('Pipeline: plan(problem, "optimal") on problems/*.toml, times by phase')
+    print()
+    planned = [row for row in pipeline_rows if "skipped" not in row]
+    print(format_table(PIPELINE_HEADER, [pipeline_cells(r) for r in planned], 2, args.markdown))
+    for row in pipeline_rows:
+        if "skipped" in row:
+            print(f"{bullet}skipped {row['problem']}: {row['skipped']}")
+    print()
+    print(
+        f"NLP alone: solve_weld_nlp on paper_line, planner.step {NLP_STEP:g} s "
+        f"({nlp_rows[0]['reference_samples']} reference samples); cold = solver cache "
+        "cleared first (build, then the first solve), warm = later solves (IPOPT time; "
+        "'call' includes the Python set-up)"
+    )
+    print()
+    print(format_table(NLP_HEADER, [nlp_cells(r) for r in nlp_rows], 3, args.markdown))
+    print()
+    print("Targets:")
+    for text, passed, value in targets(pipeline_rows, nlp_rows):
+        print(f"{bullet}{'PASS' if passed else 'FAIL'}  {text}: measured {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

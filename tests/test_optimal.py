@@ -1,0 +1,262 @@
+"""The optimal pipeline: NLP bounds, square-case rates, min_time, infeasibility, servo limits."""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import PROBLEM_FILES, REPO
+
+from mwr_opt.feasibility import InfeasibleError, speed_profile
+from mwr_opt.ik import solve_ik
+from mwr_opt.nlp import VELOCITY_HEADROOM, solve_weld_nlp
+from mwr_opt.problem import Problem, Weights, load_problem
+from mwr_opt.robot import contract_points, contract_tool_rotation
+from mwr_opt.screw import linear_rates
+from mwr_opt.solution import PlanStatus
+from mwr_opt.strategies import plan
+from mwr_opt.strategies.common import SeamReference
+from mwr_opt.strategies.stepping import plan_by_steps
+
+COMPLETE = [p for p in PROBLEM_FILES if p.stem != "runs_into_limit"]
+SERVO_TOLERANCE = 1e-6
+"""Relative slack for finite differences of Ruckig's samples (its own numerical tolerance)."""
+
+
+@cache
+def _problem(stem: str) -> Problem:
+    return load_problem(REPO / "problems" / f"{stem}.toml")
+
+
+@cache
+def _nlp(stem: str, objective: str):
+    problem = _problem(stem)
+    reference = plan_by_steps(problem, True, check_velocity=False)
+    return problem, solve_weld_nlp(
+        problem, problem.seam.speed * reference.t, reference.q, objective
+    )
+
+
+@cache
+def _optimal(stem: str, objective: str = "track"):
+    return plan(_problem(stem), "optimal", objective=objective)
+
+
+def _with(problem: Problem, velocity=None, **planner) -> Problem:
+    seam = problem.seam
+    if velocity is not None:
+        velocity = np.asarray(velocity, dtype=float)
+        seam = dataclasses.replace(
+            seam, velocity=velocity, duration=seam.length / np.linalg.norm(velocity)
+        )
+    return dataclasses.replace(
+        problem, seam=seam, planner=dataclasses.replace(problem.planner, **planner)
+    )
+
+
+@pytest.mark.parametrize("objective", ["track", "min_time"])
+@pytest.mark.parametrize("stem", [p.stem for p in COMPLETE])
+def test_nlp_solution_satisfies_every_constraint(stem: str, objective: str):
+    problem, result = _nlp(stem, objective)
+    limits, tol = problem.limits, 1e-9
+    assert result.success
+    assert np.all(result.qd >= limits.velocity_min - tol) and np.all(
+        result.qd <= limits.velocity_max + tol
+    )
+    assert np.all(result.q >= limits.position_min - tol) and np.all(
+        result.q <= limits.position_max + tol
+    )
+    seam = SeamReference.of(problem)
+    tcp = contract_points(problem.robot, result.q)["tcp"]
+    np.testing.assert_allclose(tcp, seam.point(result.arc / problem.seam.speed), atol=1e-9)
+    rotations = contract_tool_rotation(result.q)
+    assert np.abs(rotations - seam.rotation).max() < 1e-9
+    delta = np.diff(result.arc)
+    np.testing.assert_allclose(
+        delta[:, None] * result.qd, result.speed * np.diff(result.q, axis=0), atol=1e-11
+    )
+    changes = result.speed * np.abs(np.diff(result.qd, axis=0))
+    assert np.all(changes <= limits.acceleration * delta[:-1, None] + tol)
+    if objective == "track":
+        assert result.speed == problem.seam.speed
+
+
+def test_square_problem_reproduces_the_closed_form_rates():
+    """Tilted torch: the seam fixes every knot, the NLP's rates are the screw model's."""
+    problem, result = _nlp("diagonal_seam", "track")
+    robot, rotation = problem.robot, SeamReference.of(problem).rotation
+    seam = SeamReference.of(problem)
+    for k in range(0, len(result.qd), 7):
+        middle = 0.5 * (result.arc[k] + result.arc[k + 1]) / problem.seam.speed
+        ik = solve_ik(robot, seam.point(middle), rotation, result.q[k])
+        assert ik.found
+        expected = linear_rates(robot, ik.q, problem.seam.velocity)
+        np.testing.assert_allclose(result.qd[k], expected, rtol=1e-5, atol=1e-12)
+
+
+def test_min_time_speed_is_the_eq4_bound_along_the_seam():
+    """Independent check: IK at the NLP's knots, secant rates, Eq. 4 minimum over the seam."""
+    problem, result = _nlp("diagonal_seam", "min_time")
+    seam, rotation = SeamReference.of(problem), SeamReference.of(problem).rotation
+    knots = [problem.start_q]
+    for arc in result.arc[1:]:
+        ik = solve_ik(problem.robot, seam.point(arc / problem.seam.speed), rotation, knots[-1])
+        assert ik.found
+        knots.append(ik.q)
+    rates_per_speed = np.diff(np.array(knots), axis=0) / np.diff(result.arc)[:, None]
+    lo, hi = problem.limits.velocity_min, problem.limits.velocity_max
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * (1 - VELOCITY_HEADROOM)
+    profile = speed_profile(
+        result.arc[:-1], result.arc[:-1], rates_per_speed, centre - half, centre + half
+    )
+    assert result.speed == pytest.approx(profile.fastest, rel=1e-6)
+    # the limits bind, less the headroom the NLP keeps for the tracking
+    assert result.min_margin == pytest.approx(1 / (1 - VELOCITY_HEADROOM) - 1, abs=1e-6)
+    k = int(np.argmin(profile.upper))
+    assert result.binding[int(np.argmin(result.margin))] == profile.joint_upper[k]
+
+
+@pytest.mark.parametrize(
+    ("stem", "factor", "joint"),
+    [("paper_line", 1.1, (3, 4)), ("diagonal_seam", 1.1, (0,)), ("vertical_seam", 1.1, (2, 3, 4))],
+)
+def test_infeasible_speed_names_the_binding_limit(stem: str, factor: float, joint: tuple[int, ...]):
+    problem = _problem(stem)
+    reference = plan_by_steps(problem, True, check_velocity=False)
+    fastest = speed_profile(
+        problem.seam.speed * reference.t, reference.t, reference.qd / problem.seam.speed,
+        problem.limits.velocity_min, problem.limits.velocity_max,
+    ).fastest  # fmt: skip
+    too_fast = _with(problem, velocity=problem.seam.direction * fastest * factor)
+    with pytest.raises(InfeasibleError) as raised:
+        plan(too_fast, "optimal")
+    error = raised.value
+    assert error.joint in joint
+    # the min_time NLP (its secant rates, its redundancy) agrees with Eq. 4 to its discretisation
+    assert error.fastest_overall == pytest.approx(fastest, rel=5e-3)
+    assert error.requested == pytest.approx(fastest * factor)
+    assert "infeasible weld speed" in str(error) and "binds at s =" in str(error)
+
+
+def test_vertical_torch_redundancy_welds_faster_than_the_theta1_fixed_bound():
+    """long_seam_y: the vehicle limit binds with θ1 fixed; turning θ1 lets the arm help."""
+    problem = _problem("long_seam_y")
+    reference = plan_by_steps(problem, True, check_velocity=False)
+    fastest_fixed = speed_profile(
+        problem.seam.speed * reference.t, reference.t, reference.qd / problem.seam.speed,
+        problem.limits.velocity_min, problem.limits.velocity_max,
+    ).fastest  # fmt: skip
+    faster = _with(problem, velocity=problem.seam.direction * fastest_fixed * 1.1)
+    solution = plan(faster, "optimal")
+    assert solution.complete
+    assert np.all(solution.servo_qd[:, 0] <= problem.limits.velocity_max[0] * (1 + 1e-6))
+    with pytest.raises(InfeasibleError) as raised:
+        plan(_with(problem, velocity=problem.seam.direction * fastest_fixed * 20), "optimal")
+    assert raised.value.fastest_overall > fastest_fixed * 1.1
+
+
+def test_min_time_pipeline_welds_at_the_fastest_speed_the_limits_allow():
+    solution = _optimal("paper_line", "min_time")
+    pipeline = solution.metadata["pipeline"]
+    assert solution.complete
+    assert pipeline["weld_speed_m_s"] == pytest.approx(0.175, rel=2e-3)
+    assert pipeline["weld_speed_m_s"] <= pipeline["nlp_speed_m_s"]
+    assert "theta3" in pipeline["binding"] or "theta4" in pipeline["binding"]
+
+
+@pytest.mark.parametrize("objective", ["track", "min_time"])
+@pytest.mark.parametrize("path", COMPLETE, ids=[p.stem for p in COMPLETE])
+def test_servo_samples_respect_velocity_acceleration_and_jerk_limits(path: Path, objective: str):
+    solution = _optimal(path.stem, objective)
+    limits = _problem(path.stem).limits
+    period = _problem(path.stem).planner.servo_period
+    assert solution.complete
+    np.testing.assert_allclose(np.diff(solution.servo_t), period, rtol=1e-9)
+    slack = 1 + SERVO_TOLERANCE
+    velocity = np.diff(solution.servo_q, axis=0) / period
+    assert np.all(velocity <= limits.velocity_max * slack) and np.all(
+        velocity >= limits.velocity_min * slack
+    )
+    acceleration = np.abs(np.diff(solution.servo_qd, axis=0)) / period
+    assert np.all(acceleration <= limits.acceleration * slack)
+    jerk = np.abs(np.diff(solution.servo_qdd, axis=0)) / period
+    assert np.all(jerk <= limits.jerk * slack)
+    # third differences of the positions themselves: Ruckig's steps are chained continuously
+    jerk_from_positions = np.abs(np.diff(solution.servo_q, 3, axis=0)) / period**3
+    assert np.all(jerk_from_positions <= limits.jerk * (1 + 1e-3))
+    assert np.all(np.abs(solution.servo_qd[[0, -1]]) < 1e-9)  # from rest to rest
+
+
+@pytest.mark.parametrize("path", COMPLETE, ids=[p.stem for p in COMPLETE])
+def test_retimed_path_stays_on_the_seam(path: Path):
+    problem, solution = _problem(path.stem), _optimal(path.stem)
+    seam = SeamReference.of(problem)
+    tcp = contract_points(problem.robot, solution.servo_q)["tcp"]
+    offset = tcp - seam.start
+    along = offset @ problem.seam.direction
+    across = np.linalg.norm(offset - np.outer(along, problem.seam.direction), axis=1)
+    # the knots lie within the threshold; the spline through them overshoots a little
+    # next to an IK correction, and the servo samples pass exactly through the knots
+    assert across.max() <= problem.planner.error_threshold * 1.2
+    assert along[-1] == pytest.approx(problem.seam.length, abs=problem.planner.error_threshold)
+    assert np.all(np.diff(along) > -1e-9)  # never backwards along the seam
+    rotations = contract_tool_rotation(solution.servo_q)
+    assert np.abs(rotations - seam.rotation).max() < 1e-9
+
+
+def test_ik_correction_is_no_longer_a_position_jump():
+    problem, solution = _problem("paper_line"), _optimal("paper_line")
+    assert len(solution.correction_sample) >= 1
+    tcp = contract_points(problem.robot, solution.servo_q)["tcp"]
+    speed = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / problem.planner.servo_period
+    weld_speed = solution.metadata["pipeline"]["weld_speed_m_s"]
+    # the 5 µm correction is spread over its step: at most a few % above the weld speed
+    assert speed.max() <= 1.1 * weld_speed
+
+
+def test_weld_section_runs_at_the_capped_speed():
+    solution = _optimal("paper_line")
+    pipeline = solution.metadata["pipeline"]
+    speed = np.linalg.norm(np.diff(solution.tcp_position, axis=0), axis=1) / np.diff(solution.t)
+    middle = speed[len(speed) // 4 : 3 * len(speed) // 4]
+    np.testing.assert_allclose(middle, pipeline["weld_speed_m_s"], rtol=0.06)
+    assert (
+        pipeline["nlp_duration_s"]
+        < pipeline["retimed_duration_s"]
+        < 1.1 * pipeline["nlp_duration_s"]
+    )
+
+
+def test_redundancy_lets_the_arm_take_over_the_vehicle_share():
+    """Vertical torch, seam along y: with a high vehicle weight θ1 turns instead."""
+    problem = _with(
+        _problem("paper_line"),
+        velocity=[0.0, 0.002, 0.0],
+        weights=Weights(effort=1.0, vehicle=100.0, smoothness=0.1, margin=0.0),
+    )
+    solution = plan(problem, "optimal")
+    assert solution.complete and solution.stats.max_position_error_m <= 5e-6
+    assert abs(solution.q[-1, 1] - solution.q[0, 1]) > 0.01  # θ1 turned
+    vehicle_share = abs(solution.q[-1, 0] - solution.q[0, 0]) / problem.seam.length
+    assert vehicle_share < 0.1
+    paper = plan(problem, "hybrid")  # the paper's rule keeps θ1: the vehicle drives it all
+    assert abs(paper.q[-1, 0] - paper.q[0, 0]) == pytest.approx(problem.seam.length, rel=1e-6)
+
+
+def test_limited_problem_keeps_the_valid_part():
+    solution = plan(_problem("runs_into_limit"), "optimal")
+    assert solution.status is PlanStatus.POSITION_LIMIT and "theta4" in solution.message
+    assert len(solution.t) > 1
+
+
+def test_optimal_solution_round_trips_with_servo_arrays(tmp_path: Path):
+    from mwr_opt.solution import load_solution
+
+    solution = _optimal("vertical_seam")
+    loaded = load_solution(solution.save(tmp_path / "s.npz"))
+    np.testing.assert_array_equal(loaded.servo_q, solution.servo_q)
+    np.testing.assert_array_equal(loaded.step_margin, solution.step_margin)
+    assert loaded.metadata["pipeline"] == solution.metadata["pipeline"]
