@@ -16,6 +16,7 @@ polynomial interpolation of step (4); the ``ik`` strategy keeps its quintics
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -80,24 +81,78 @@ def interpolate_path(
 
     Ruckig plans σ(t) from (0, 0, 0) to (L, 0, 0) under the tightest of the
     joints' limits over the whole path mapped onto σ (and the weld speed cap),
-    so the cruise speed is feasible at every point of the seam.
+    so the cruise speed is feasible at every point of the seam. The samples
+    are then checked joint by joint, curvature terms included; where a limit
+    is passed, σ's bound for that order is tightened by the excess and the
+    motion planned again (at most ``_TIGHTENINGS`` times).
 
     Raises:
-        InterpolationError: Ruckig finds no trajectory.
+        InterpolationError: Ruckig finds no trajectory, or the limits still do
+            not hold after tightening.
     """
     started = time.perf_counter()
     arc = retimed.arc
-    first = retimed.path(arc, 1)[:, :6]
-    v_lim, a_lim, j_lim = _path_limits(first, limits, speed_cap)
+    v_lim, a_lim, j_lim = _path_limits(retimed.path(arc, 1)[:, :6], limits, speed_cap)
+    bounds = np.array([v_lim.min(), a_lim.min(), j_lim.min()])
+    for _ in range(_TIGHTENINGS):
+        servo = _sample(retimed, period, bounds)
+        excess = _excess(servo, limits, period)
+        if excess.max() <= 1.0:
+            return dataclasses.replace(servo, compute_time_s=time.perf_counter() - started)
+        bounds = bounds / np.maximum(excess, 1.0) * (1 - 1e-3)
+    raise InterpolationError(
+        "the joint limits still do not hold along the path after tightening the path "
+        f"bounds {_TIGHTENINGS} times (excess velocity/acceleration/jerk: {excess})"
+    )
+
+
+_TIGHTENINGS = 5
+
+
+def _excess(servo: ServoTrajectory, limits: Limits, period: float) -> np.ndarray:
+    """Largest ratio to its limit of the joints' velocity, acceleration and jerk (3,)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        velocity = np.maximum(servo.qd / limits.velocity_max, servo.qd / limits.velocity_min)
+    acceleration = np.abs(servo.qdd) / limits.acceleration
+    jerk = np.abs(np.diff(servo.qdd, axis=0)) / period / limits.jerk
+    return np.array([np.nanmax(velocity), acceleration.max(), jerk.max(initial=0.0)])
+
+
+def _evaluate(trajectory: Trajectory, times: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Position, velocity, acceleration of a 1-DOF Ruckig trajectory at many times at once.
+
+    Ruckig's profile is seven phases of constant jerk with the state at each
+    phase start; this evaluates the cubic pieces with numpy instead of one
+    ``at_time`` call per servo sample.
+    """
+    profile = trajectory.profiles[0][0]
+    if profile.brake.duration > 0 or profile.accel.duration > 0:  # not from rest: no shortcut
+        states = np.array([trajectory.at_time(float(t)) for t in times])[:, :, 0]
+        return states[:, 0], states[:, 1], states[:, 2]
+    durations = np.asarray(profile.t)
+    starts = np.concatenate([[0.0], np.cumsum(durations)])
+    phase = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(durations) - 1)
+    dt = times - starts[phase]
+    jerk = np.asarray(profile.j)[phase]
+    a0, v0, p0 = (np.asarray(x)[phase] for x in (profile.a, profile.v, profile.p))
+    position = p0 + v0 * dt + a0 * dt**2 / 2 + jerk * dt**3 / 6
+    velocity = v0 + a0 * dt + jerk * dt**2 / 2
+    acceleration = a0 + jerk * dt
+    return position, velocity, acceleration
+
+
+def _sample(retimed: Retimed, period: float, bounds: np.ndarray) -> ServoTrajectory:
+    """Ruckig in σ under ``bounds`` = (velocity, acceleration, jerk), sampled every ``period``."""
+    arc = retimed.arc
     otg = Ruckig(1)
     trajectory = Trajectory(1)
     parameters = InputParameter(1)
     parameters.current_position = [float(arc[0])]
     parameters.target_position = [float(arc[-1])]
-    parameters.max_velocity = [float(v_lim.min())]
+    parameters.max_velocity = [float(bounds[0])]
     parameters.min_velocity = [0.0]
-    parameters.max_acceleration = [float(a_lim.min())]
-    parameters.max_jerk = [float(j_lim.min())]
+    parameters.max_acceleration = [float(bounds[1])]
+    parameters.max_jerk = [float(bounds[2])]
     try:
         result = otg.calculate(parameters, trajectory)
     except RuckigError as error:
@@ -106,9 +161,8 @@ def interpolate_path(
         raise InterpolationError(f"Ruckig found no trajectory along the path: {result.name}")
     count = int(np.floor(trajectory.duration / period)) + 2
     times = np.arange(count) * period
-    sigma = np.array([trajectory.at_time(min(t, trajectory.duration)) for t in times])[:, :, 0]
-    s = np.clip(sigma[:, 0], arc[0], arc[-1])
-    s_dot, s_ddot = sigma[:, 1], sigma[:, 2]
+    s, s_dot, s_ddot = _evaluate(trajectory, np.minimum(times, trajectory.duration))
+    s = np.clip(s, arc[0], arc[-1])
     first_path = retimed.path(s, 1)[:, :6]
     return ServoTrajectory(
         period=period,
@@ -118,5 +172,5 @@ def interpolate_path(
         qd=first_path * s_dot[:, None],
         qdd=retimed.path(s, 2)[:, :6] * s_dot[:, None] ** 2 + first_path * s_ddot[:, None],
         duration=float(trajectory.duration),
-        compute_time_s=time.perf_counter() - started,
+        compute_time_s=0.0,
     )

@@ -135,20 +135,22 @@ class _Builder:
 
 
 @functools.lru_cache(maxsize=16)
-def _solver(geometry: Geometry, segments: int, orientation_rows: int) -> _Builder:
+def _solver(geometry: Geometry, segments: int, orientation_rows: int, free_speed: bool) -> _Builder:
     started = time.perf_counter()
     K = segments
     q = ca.SX.sym("q", 6)
     tcp = ca.Function("tcp", [q], [tcp_position_expr(geometry, q)]).map(K + 1)
 
-    # variables: per segment [q_k; q̇_k], then q_K, s, μ
-    z = ca.MX.sym("z", 12, K)
+    # variables: per segment [q_k; q̇_k; s_k; μ_k], then q_K. The speed s and the
+    # utilisation μ are single numbers, held equal along the seam by s_{k+1} = s_k
+    # and μ_{k+1} = μ_k: one shared variable would couple every segment (a dense
+    # column in IPOPT's linear systems), the chain keeps them banded.
+    z = ca.MX.sym("z", 14, K)
     q_last = ca.MX.sym("q_last", 6)
-    speed = ca.MX.sym("s")
-    mu = ca.MX.sym("mu")
-    x = ca.vertcat(ca.vec(z), q_last, speed, mu)
+    x = ca.vertcat(ca.vec(z), q_last)
     knots = ca.horzcat(z[:6, :], q_last)
-    rates = z[6:, :]
+    rates = z[6:12, :]
+    speed, mu = z[12, :], z[13, :]
 
     # parameters
     start = ca.MX.sym("p0", 3)
@@ -169,27 +171,36 @@ def _solver(geometry: Geometry, segments: int, orientation_rows: int) -> _Builde
     delta = arc[1:] - arc[:-1]
     on_seam = tcp(knots) - (ca.repmat(start, 1, K + 1) + ca.mtimes(direction, arc))
     orientation = ca.mtimes(rows, knots) - ca.repmat(targets, 1, K + 1)
-    motion = ca.repmat(delta, 6, 1) * rates - speed * (knots[:, 1:] - knots[:, :-1])
+    motion = ca.repmat(delta, 6, 1) * rates - ca.repmat(speed, 6, 1) * (
+        knots[:, 1:] - knots[:, :-1]
+    )
     change = rates[:, 1:] - rates[:, :-1]
     reach = ca.repmat(acceleration, 1, K - 1) * ca.repmat(delta[:-1], 6, 1)
-    accel_upper = speed * change - reach
-    accel_lower = -speed * change - reach
-    margin_upper = rates - mu * ca.repmat(margin_hi, 1, K)
-    margin_lower = mu * ca.repmat(margin_lo, 1, K) - rates
+    step_speed = ca.repmat(speed[:-1], 6, 1)
+    accel_upper = step_speed * change - reach
+    accel_lower = -step_speed * change - reach
+    margin_upper = rates - ca.repmat(mu, 6, 1) * ca.repmat(margin_hi, 1, K)
+    margin_lower = ca.repmat(mu, 6, 1) * ca.repmat(margin_lo, 1, K) - rates
+    # with the speed fixed by its bounds (track) its chain would be redundant rows
+    chain = ca.vec(mu[1:] - mu[:-1])
+    if free_speed:
+        chain = ca.vertcat(ca.vec(speed[1:] - speed[:-1]), chain)
     # knot 0 is fixed (the start): its rows would hold no variable
-    equalities = ca.vertcat(ca.vec(on_seam[:, 1:]), ca.vec(orientation[:, 1:]), ca.vec(motion))
+    equalities = ca.vertcat(
+        ca.vec(on_seam[:, 1:]), ca.vec(orientation[:, 1:]), ca.vec(motion), chain
+    )
     inequalities = ca.vertcat(
         ca.vec(accel_upper), ca.vec(accel_lower), ca.vec(margin_upper), ca.vec(margin_lower)
     )
 
     normalised = rates / ca.repmat(velocity_scale, 1, K)
-    smooth = speed * change / reach  # rate change over what the acceleration limit allows
+    smooth = step_speed * change / reach  # rate change over what the acceleration allows
     objective = (
         weights[0] * ca.sumsqr(normalised) / K
         + weights[1] * ca.sumsqr(normalised[0, :]) / K
         + weights[2] * (ca.sumsqr(smooth) / max(K - 1, 1))
-        + weights[3] * mu
-        - weights[4] * speed
+        + weights[3] * mu[0]
+        - weights[4] * speed[0]
     )
     nlp: dict[str, Any] = {
         "x": x,
@@ -233,7 +244,7 @@ def solve_weld_nlp(
     segments = len(index) - 1
     arc, knots = guess_arc[index], guess_q[index]
     rows, targets, _ = _orientation_rows(problem.start_q)
-    builder = _solver(problem.robot, segments, len(rows))
+    builder = _solver(problem.robot, segments, len(rows), objective == "min_time")
 
     requested = problem.seam.speed
     delta = np.diff(arc)
@@ -265,18 +276,22 @@ def solve_weld_nlp(
     # the box shrunk by VELOCITY_HEADROOM about its centre: the step loop that follows
     # the NLP uses instantaneous rates, a little off the segments' mean rates
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * (1 - VELOCITY_HEADROOM)
-    z_lower = np.tile(np.concatenate([limits.position_min, centre - half]), segments)
-    z_upper = np.tile(np.concatenate([limits.position_max, centre + half]), segments)
-    z_lower[:6] = z_upper[:6] = problem.start_q
     speed_bounds = (requested, requested) if track else (1e-9, np.inf)
-    lbx = np.concatenate([z_lower, limits.position_min, [speed_bounds[0], 0.0]])
-    ubx = np.concatenate([z_upper, limits.position_max, [speed_bounds[1], np.inf]])
+    z_lower = np.tile(
+        np.concatenate([limits.position_min, centre - half, [speed_bounds[0], 0.0]]), segments
+    )
+    z_upper = np.tile(
+        np.concatenate([limits.position_max, centre + half, [speed_bounds[1], np.inf]]), segments
+    )
+    z_lower[:6] = z_upper[:6] = problem.start_q
+    lbx = np.concatenate([z_lower, limits.position_min])
+    ubx = np.concatenate([z_upper, limits.position_max])
     utilisation = np.max(np.abs(guess_rates) / scale) if two_sided.any() else 0.0
+    per_segment = np.full((segments, 2), [requested, utilisation])
     x0 = np.concatenate(
         [
-            np.hstack([knots[:-1], np.clip(guess_rates, lo, hi)]).ravel(),
+            np.hstack([knots[:-1], np.clip(guess_rates, lo, hi), per_segment]).ravel(),
             knots[-1],
-            [requested, utilisation],
         ]
     )
     n_eq = builder.equalities
@@ -296,10 +311,10 @@ def solve_weld_nlp(
             problem,
         )
     x = np.asarray(result["x"]).ravel()
-    z = x[: 12 * segments].reshape(segments, 12)
-    q = np.vstack([z[:, :6], x[12 * segments : 12 * segments + 6]])
-    qd = z[:, 6:]
-    speed = float(x[12 * segments + 6])
+    z = x[: 14 * segments].reshape(segments, 14)
+    q = np.vstack([z[:, :6], x[14 * segments : 14 * segments + 6]])
+    qd = z[:, 6:12]
+    speed = float(z[0, 12])
     margin, binding, side = segment_margins(qd, speed, lo, hi)
     return NLPResult(
         status=status,

@@ -98,18 +98,22 @@ def retime(arc: np.ndarray, q: np.ndarray, limits: Limits, speed_cap: float) -> 
     arc = np.asarray(arc, dtype=float)
     waypoints = np.hstack([np.asarray(q, dtype=float), arc[:, None]])
     path = toppra.SplineInterpolator(arc, waypoints)
+    # the joints plan with SAFETY of their limits; the weld speed cap holds exactly
     velocity = np.vstack(
-        [np.column_stack([limits.velocity_min, limits.velocity_max]), [-speed_cap, speed_cap]]
+        [
+            SAFETY * np.column_stack([limits.velocity_min, limits.velocity_max]),
+            [-speed_cap, speed_cap],
+        ]
     )
     acceleration = np.vstack(
         [
-            np.column_stack([-limits.acceleration, limits.acceleration]),
+            SAFETY * np.column_stack([-limits.acceleration, limits.acceleration]),
             [-TCP_ACCELERATION, TCP_ACCELERATION],
         ]
     )
     constraints = [
-        toppra.constraint.JointVelocityConstraint(SAFETY * velocity),
-        toppra.constraint.JointAccelerationConstraint(SAFETY * acceleration),
+        toppra.constraint.JointVelocityConstraint(velocity),
+        toppra.constraint.JointAccelerationConstraint(acceleration),
     ]
     instance = toppra.algorithm.TOPPRA(
         constraints, path, gridpoints=arc, parametrizer="ParametrizeConstAccel"
