@@ -92,8 +92,16 @@ def plan_optimal(
     weld = _at_speed(problem, weld_speed)
     tracked = plan_by_steps(weld, correct=True, rate_offset=_redundancy_offset(weld, nlp))
     clock = lap("tracking", clock)
-    if not tracked.complete:
-        return dataclasses.replace(tracked, strategy="optimal")
+    if not tracked.complete:  # keep the valid part, and what the NLP found
+        partial = {
+            "objective": objective,
+            "weld_speed_m_s": weld_speed,
+            "nlp_status": nlp.status,
+            "min_speed_margin": nlp.min_margin,
+            "binding": nlp.binding_summary,
+        }
+        metadata = {**tracked.metadata, "pipeline": partial}
+        return dataclasses.replace(tracked, strategy="optimal", metadata=metadata)
     if progress is not None:
         progress(0.6)
 
