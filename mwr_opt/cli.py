@@ -18,6 +18,7 @@ are one line on stderr, ``mwr-opt COMMAND: error: MESSAGE``, never a traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from collections.abc import Callable, Iterator, Sequence
@@ -25,6 +26,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from mwr_opt.commands import MODULES
 from mwr_opt.errors import MwrError
 from mwr_opt.feasibility import InfeasibleError
 from mwr_opt.problem import OBJECTIVES, STRATEGIES
@@ -97,6 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot", metavar="FILE", help="draw the TCP motion to FILE (.png, .pdf, .svg, ...)"
     )
     plan.add_argument("--quiet", action="store_true", help="no progress bar")
+    for name in MODULES:
+        importlib.import_module(name).add_parser(commands)
     return parser
 
 
@@ -335,7 +339,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     runners = {"check": _run_check, "plan": _run_plan}
     try:
-        return runners[args.command](args)
+        return runners[args.command](args) if args.command in runners else args.run(args)
     except InfeasibleError as error:  # before MwrError, its base: a valid but infeasible problem
         print(f"mwr-opt {args.command}: error: {error}", file=sys.stderr)
         return EXIT_INFEASIBLE

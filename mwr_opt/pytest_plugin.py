@@ -1,0 +1,1 @@
+"""pytest plugin of mwr-opt (being written)."""
