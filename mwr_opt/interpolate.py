@@ -24,6 +24,7 @@ import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from mwr_opt.errors import MwrError
+from mwr_opt.feasibility import speed_profile
 from mwr_opt.problem import Limits
 from mwr_opt.retime import Retimed
 
@@ -60,15 +61,15 @@ class ServoTrajectory:
 def _path_limits(
     first: np.ndarray, limits: Limits, speed_cap: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """σ's velocity, acceleration and jerk bounds at each grid point from q'(σ) (N, 6)."""
+    """σ's velocity, acceleration and jerk bounds at each grid point from q'(σ) (N, 6).
+
+    The velocity bound is Eq. 4 with q' as the rates per unit speed.
+    """
+    arc = np.zeros(len(first))
+    fastest = speed_profile(arc, arc, first, limits.velocity_min, limits.velocity_max).upper
     with np.errstate(divide="ignore"):
-        velocity = np.where(
-            first > 0,
-            limits.velocity_max / first,
-            np.where(first < 0, limits.velocity_min / first, np.inf),
-        )
         scale = 1.0 / np.abs(first)
-    v = np.minimum(SAFETY * velocity.min(axis=1), speed_cap)
+    v = np.minimum(SAFETY * fastest, speed_cap)
     a = SAFETY * (limits.acceleration * scale).min(axis=1)
     j = SAFETY * (limits.jerk * scale).min(axis=1)
     return v, np.minimum(a, _UNBOUNDED), np.minimum(j, _UNBOUNDED)

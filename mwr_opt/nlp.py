@@ -43,6 +43,7 @@ import numpy as np
 
 from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import MwrError
+from mwr_opt.feasibility import speed_profile
 from mwr_opt.ik import VERTICAL_TOLERANCE
 from mwr_opt.problem import Geometry, Problem
 from mwr_opt.robot import contract_points
@@ -105,12 +106,9 @@ def segment_margins(
     qd: np.ndarray, speed: float, velocity_min: np.ndarray, velocity_max: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per segment: speed margin, binding joint and side, from Eq. 4 with the rates qd (K, 6)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(qd > 0, velocity_max / qd, np.where(qd < 0, velocity_min / qd, np.inf))
-    joint = np.argmin(scale, axis=1)
-    rows = np.arange(len(qd))
-    side = np.where(qd[rows, joint] < 0, "min", "max")
-    return scale[rows, joint] - 1.0, joint, side
+    arc = np.zeros(len(qd))
+    profile = speed_profile(arc, arc, qd / speed, velocity_min, velocity_max)
+    return profile.margin(speed), profile.joint_upper, profile.side_upper
 
 
 def _orientation_rows(start_q: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
