@@ -20,14 +20,20 @@ Each row shares its y axis across the columns, so strategies compare at a glance
 margin per segment along the seam [%] coloured by the limit that sets it, and
 the TCP speed of the retimed knots against time [mm/s] with the weld speed
 dashed (the TOPP-RA ramps and the constant-speed weld).
+
+:func:`sweep_figure` draws a sweep (:func:`mwr_opt.sweeps.sweep`): the fastest
+weld speed against one swept parameter, or as a heatmap over two with the
+binding limit of every cell beside it; infeasible and failed points marked.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 import tempfile
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +56,7 @@ __all__ = [
     "save_figure",
     "seam_start",
     "strategy_figure",
+    "sweep_figure",
 ]
 
 ROWS = ("position", "angles", "error", "components")
@@ -500,3 +507,442 @@ def _shade_phases(ax: Axes, solution: Solution) -> None:
     edges = np.flatnonzero(np.diff(np.concatenate([[False], outside, [False]]).astype(int)))
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
         ax.axvspan(solution.t[start], solution.t[stop - 1], color="0.92", zorder=0)
+
+
+# --------------------------------------------------------------------------- sweeps
+
+_SWEEP_VALUES = {
+    "fastest_speed_m_s": ("fastest weld speed", "mm/s", MM_PER_M),
+    "weld_speed_m_s": ("weld speed", "mm/s", MM_PER_M),
+    "requested_speed_m_s": ("requested weld speed", "mm/s", MM_PER_M),
+    "duration_s": ("duration", "s", 1.0),
+    "max_error_m": ("max tracking error", "µm", UM_PER_M),
+    "solve_time_s": ("solve time", "ms", 1e3),
+    "ik_calls": ("IK calls", "", 1.0),
+    "binding_s_m": ("binding limit's place along the seam", "mm", MM_PER_M),
+}
+"""Result columns :func:`sweep_figure` can draw: label, unit, scale from the SI value."""
+
+_SWEEP_COLUMNS = ("ok", "feasible", "binding_joint", "binding_side")
+
+_PARAMETER_UNITS = (
+    (r"limits\.(velocity|velocity_min|velocity_max)\[0\]", "m/s"),
+    (r"limits\.(velocity|velocity_min|velocity_max)\[[1-5]\]", "rad/s"),
+    (r"limits\.acceleration\[0\]", "m/s²"),
+    (r"limits\.acceleration\[[1-5]\]", "rad/s²"),
+    (r"limits\.jerk\[0\]", "m/s³"),
+    (r"limits\.jerk\[[1-5]\]", "rad/s³"),
+    (r"limits\.position_(min|max)\[0\]|start\.q(_deg)?\[0\]", "m"),
+    (r"limits\.position_(min|max)\[[1-5]\]|start\.q\[[1-5]\]", "rad"),
+    (r"start\.q_deg\[[1-5]\]", "deg"),
+    (r"seam\.velocity\[[0-2]\]", "m/s"),
+    (r"seam\.duration|planner\.step|planner\.servo_period", "s"),
+    (r"seam\.length|planner\.error_threshold|robot\.(a1|a2|a3|d5|base_offset\[[0-2]\])", "m"),
+    (r"planner\.max_step_angle", "rad"),
+)
+"""The unit of a key path, for axis labels."""
+
+_INFEASIBLE_HATCH = "////"
+_REQUESTED_STYLE: dict[str, Any] = {"color": "tab:orange", "linestyle": "--", "linewidth": 1.4}
+_FAILED_COLOUR = "tab:red"
+
+
+def sweep_figure(
+    frame: Any, x: str, y: str | None = None, value: str = "fastest_speed_m_s"
+) -> Figure:
+    """The result of a sweep (:func:`mwr_opt.sweeps.sweep`) over one or two swept parameters.
+
+    frame: the sweep's DataFrame; x, y: parameter columns (key paths, numeric);
+    value: the result column drawn, by default the fastest weld speed [mm/s].
+
+    One parameter (``y`` None): ``fig.axes[0]`` plots ``value`` against x, a
+    marker per point in the colour of its binding limit (▲ velocity_max,
+    ▼ velocity_min, as in :func:`margin_figure`), open for infeasible points,
+    a red ``x`` on the x axis for failed points (label ``"failed"``) and the
+    requested weld speed dashed (label ``"requested speed"``).
+
+    Two parameters: ``fig.axes[0]`` is a heatmap of ``value`` over the grid
+    (a colour bar beside it), infeasible cells hatched, failed cells grey with
+    an ``x``; ``fig.axes[1]`` (after the colour bar's axes) maps the binding
+    limit of every cell. Points that do not form a full grid (random mode) are
+    drawn as scattered markers instead. Geometric values get log axes.
+
+    Raises:
+        PlotError: a column is missing or not numeric, the frame is empty, or
+            points share one (x, y) cell (a third parameter varies: select one
+            value of it first).
+    """
+    missing = [
+        name for name in (x, *([y] if y else []), value, *_SWEEP_COLUMNS) if name not in frame
+    ]
+    if missing:
+        parameters = frame.attrs.get("parameters") or [
+            column for column in frame.columns if "." in str(column)
+        ]
+        raise PlotError(
+            f"sweep_figure: no column {', '.join(map(repr, missing))} in the sweep frame; "
+            f"its parameters are {', '.join(map(str, parameters)) or 'none'}"
+        )
+    if len(frame) == 0:
+        raise PlotError("sweep_figure: the sweep frame has no rows")
+    for name in (x, *([y] if y else [])):
+        if not np.issubdtype(np.asarray(frame[name]).dtype, np.number):
+            raise PlotError(f"sweep_figure: parameter {name!r} is not numeric")
+    cells = [x] if y is None else [x, y]
+    shared = int(frame.duplicated(cells).sum())
+    if shared:
+        raise PlotError(
+            f"sweep_figure: {shared} points share a value of ({', '.join(cells)}) with "
+            "another point: the sweep varies another parameter; select one value of it "
+            "first, e.g. frame[frame[PATH] == VALUE]"
+        )
+    data = _SweepData.of(frame, x, y, value)
+    name = frame.attrs.get("problem")
+    if y is None:
+        fig = Figure(figsize=(9.5, 5.5), layout="constrained")
+        ax = fig.subplots()
+        _sweep_line(ax, data)
+    else:
+        fig = Figure(figsize=(14.0, 5.8), layout="constrained")
+        left, right = fig.subplots(1, 2)
+        _sweep_map(fig, left, right, data)
+    title = f"Sweep of {name}" if name else "Sweep"
+    fig.suptitle(f"{title}: {data.counts_text()}", fontsize="large")
+    return fig
+
+
+@dataclass(frozen=True)
+class _SweepData:
+    """The columns of a sweep frame that :func:`sweep_figure` draws, as arrays (one per point).
+
+    value: the drawn column in display units, NaN where a point failed; binding:
+    ``"theta3 velocity_max"`` or ""; requested: the requested speed [mm/s];
+    speed: whether the value is a speed (the requested speed is then drawn).
+    """
+
+    x: np.ndarray
+    y: np.ndarray | None
+    x_name: str
+    y_name: str | None
+    value: np.ndarray
+    label: str
+    ok: np.ndarray
+    feasible: np.ndarray
+    binding: np.ndarray
+    requested: np.ndarray
+    speed: bool
+
+    @classmethod
+    def of(cls, frame: Any, x: str, y: str | None, value: str) -> _SweepData:
+        label, unit, scale = _SWEEP_VALUES.get(value, (value, "", 1.0))
+        ok = np.asarray(frame["ok"], dtype=bool)
+        feasible = np.asarray(frame["feasible"].fillna(False), dtype=bool) & ok
+        joint = np.asarray(frame["binding_joint"].fillna(""), dtype=str)
+        side = np.asarray(frame["binding_side"].fillna(""), dtype=str)
+        binding = np.array(
+            [f"{j} velocity_{s}" if j else "" for j, s in zip(joint, side, strict=True)],
+            dtype=object,
+        )
+        values = np.asarray(frame[value].astype(float), dtype=float) * scale
+        requested = np.full(len(frame), np.nan)
+        if "requested_speed_m_s" in frame:
+            requested = np.asarray(frame["requested_speed_m_s"], dtype=float) * MM_PER_M
+        return cls(
+            x=np.asarray(frame[x], dtype=float),
+            y=None if y is None else np.asarray(frame[y], dtype=float),
+            x_name=x,
+            y_name=y,
+            value=np.where(ok, values, np.nan),
+            label=f"{label} [{unit}]" if unit else label,
+            ok=ok,
+            feasible=feasible,
+            binding=binding,
+            requested=requested,
+            speed=value.endswith("speed_m_s"),
+        )
+
+    def counts_text(self) -> str:
+        total, feasible = len(self.ok), int(self.feasible.sum())
+        failed = int((~self.ok).sum())
+        return (
+            f"{total} points, {feasible} feasible, {total - feasible - failed} infeasible, "
+            f"{failed} failed"
+        )
+
+
+def _binding_colour(binding: str) -> Any:
+    """The colour of ``"theta3 velocity_max"``: the joint's colour, lighter for velocity_min."""
+    from matplotlib.colors import to_rgba
+
+    joint, _, side = binding.partition(" velocity_")
+    colour = np.array(to_rgba(_JOINT_COLOURS[JOINT_NAMES.index(joint)]))
+    if side == "min":
+        colour[:3] = 0.55 * colour[:3] + 0.45
+    return tuple(colour)
+
+
+def _parameter_label(path: str) -> str:
+    for pattern, unit in _PARAMETER_UNITS:
+        if re.fullmatch(pattern, path):
+            return f"{path} [{unit}]"
+    return path
+
+
+def _geometric(values: np.ndarray) -> bool:
+    """Whether sorted distinct values are evenly spaced in log but not in linear terms."""
+    unique = np.unique(values[np.isfinite(values)])
+    if len(unique) < 3 or unique[0] <= 0:
+        return False
+    steps, ratios = np.diff(unique), np.diff(np.log(unique))
+    even = bool(np.allclose(steps, steps[0], rtol=1e-6))
+    return not even and bool(np.allclose(ratios, ratios[0], rtol=1e-6))
+
+
+def _cell_edges(centres: np.ndarray, log: bool) -> np.ndarray:
+    """Edges of cells around sorted centres: midpoints, half a step beyond the ends."""
+    values = np.log(centres) if log else np.asarray(centres, dtype=float)
+    if len(values) == 1:
+        half = 0.05 * abs(values[0]) if values[0] != 0 else 0.5
+        edges = np.array([values[0] - half, values[0] + half])
+    else:
+        middle = 0.5 * (values[:-1] + values[1:])
+        edges = np.concatenate(
+            [
+                [values[0] - (middle[0] - values[0])],
+                middle,
+                [values[-1] + (values[-1] - middle[-1])],
+            ]
+        )
+    return np.exp(edges) if log else edges
+
+
+def _requested_line(ax: Axes, data: _SweepData, x: np.ndarray, order: np.ndarray) -> None:
+    """The requested weld speed: dashed, a horizontal line when it is the same everywhere."""
+    requested = data.requested
+    if not data.speed or not np.isfinite(requested).any():
+        return
+    style = {**_REQUESTED_STYLE, "zorder": 2}
+    finite = requested[np.isfinite(requested)]
+    if np.allclose(finite, finite[0], rtol=1e-12):
+        ax.axhline(finite[0], label="requested speed", **style)
+    else:
+        ax.plot(x[order], requested[order], label="requested speed", **style)
+
+
+def _sweep_line(ax: Axes, data: _SweepData) -> None:
+    """The value against the one swept parameter, markers by binding limit."""
+    order = np.argsort(data.x, kind="stable")
+    shown = order[data.ok[order] & np.isfinite(data.value[order])]
+    ax.plot(data.x[shown], data.value[shown], color="0.6", linewidth=1.2, zorder=2)
+    size = 6 if len(data.x) <= 60 else 3.5
+    for binding in sorted(set(data.binding[data.ok])):
+        for feasible in (True, False):
+            chosen = data.ok & (data.feasible == feasible) & (data.binding == binding)
+            if not chosen.any():
+                continue
+            colour = _binding_colour(binding) if binding else "black"
+            ax.plot(
+                data.x[chosen],
+                data.value[chosen],
+                linestyle="none",
+                marker="v" if binding.endswith("_min") else "^" if binding else "o",
+                markersize=size,
+                color=colour,
+                markerfacecolor=colour if feasible else "none",
+                label=(binding or "no binding limit") if feasible else "_infeasible",
+                zorder=3,
+            )
+    if (data.ok & ~data.feasible).any():
+        ax.plot(
+            [],
+            [],
+            linestyle="none",
+            marker="o",
+            markerfacecolor="none",
+            color="black",
+            label="infeasible (open)",
+        )
+    failed = ~data.ok
+    if failed.any():
+        ax.plot(
+            data.x[failed],
+            np.full(int(failed.sum()), 0.03),
+            transform=ax.get_xaxis_transform(),
+            linestyle="none",
+            marker="x",
+            markersize=7,
+            color=_FAILED_COLOUR,
+            label="failed",
+            zorder=4,
+        )
+    _requested_line(ax, data, data.x, order)
+    if _geometric(data.x):
+        ax.set_xscale("log")
+    top = float(np.nanmax(data.value, initial=0.0)) if np.isfinite(data.value).any() else 1.0
+    ax.set_ylim(0.0, top * 1.12 if top > 0 else 1.0)
+    if shown.size:
+        best = shown[int(np.nanargmax(data.value[shown]))]
+        name, _, unit = data.label.partition(" [")
+        unit = f" {unit.rstrip(']')}" if unit else ""
+        _note(
+            ax,
+            f"max {name}: {data.value[best]:.4g}{unit} at {data.x_name} = {data.x[best]:.4g}",
+            top=True,
+        )
+    ax.set_xlabel(_parameter_label(data.x_name))
+    ax.set_ylabel(data.label)
+    ax.grid(True, linewidth=0.4, alpha=0.5)
+    ax.legend(loc="lower right", fontsize="small", title="binding limit", title_fontsize="small")
+
+
+def _sweep_map(fig: Figure, left: Axes, right: Axes, data: _SweepData) -> None:
+    """Heatmap of the value and map of the binding limits over two swept parameters."""
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    assert data.y is not None and data.y_name is not None
+    xs, ys = np.unique(data.x), np.unique(data.y)
+    grid = len(xs) * len(ys) == len(data.x)
+    categories = sorted(set(data.binding[data.ok]) - {""})
+    colours = [_binding_colour(name) for name in categories]
+    code = np.array([categories.index(b) if b in categories else -1 for b in data.binding])
+    log_x, log_y = _geometric(data.x), _geometric(data.y)
+    cmap = _viridis_grey()
+    mesh: Any
+    if grid:
+        column, row = np.searchsorted(xs, data.x), np.searchsorted(ys, data.y)
+        xe, ye = _cell_edges(xs, log_x), _cell_edges(ys, log_y)
+        value = np.full((len(ys), len(xs)), np.nan)
+        value[row, column] = data.value
+        binding = np.full((len(ys), len(xs)), np.nan)
+        binding[row, column] = np.where(code >= 0, code, np.nan)
+        mesh = left.pcolormesh(xe, ye, np.ma.masked_invalid(value), cmap=cmap, shading="flat")
+        if categories:
+            right.pcolormesh(
+                xe,
+                ye,
+                np.ma.masked_invalid(binding),
+                cmap=ListedColormap(colours).with_extremes(bad="0.85"),
+                norm=BoundaryNorm(np.arange(len(categories) + 1) - 0.5, len(categories)),
+                shading="flat",
+            )
+        infeasible = data.ok & ~data.feasible
+        for ax in (left, right):
+            _hatch_cells(ax, xe, ye, column[infeasible], row[infeasible])
+        contour = _requested_contour(left, data, xs, ys, value)
+    else:
+        contour = False
+        mesh = left.scatter(data.x, data.y, c=data.value, cmap=cmap, s=28, zorder=3)
+        for index, colour in enumerate(colours):
+            chosen = code == index
+            right.scatter(data.x[chosen], data.y[chosen], color=colour, s=28, zorder=3)
+        infeasible = data.ok & ~data.feasible
+        for ax in (left, right):
+            ax.scatter(
+                data.x[infeasible],
+                data.y[infeasible],
+                s=90,
+                facecolors="none",
+                edgecolors="black",
+                linewidths=1.0,
+                zorder=4,
+            )
+    fig.colorbar(mesh, ax=left, label=data.label)
+    failed = ~data.ok
+    for ax in (left, right):
+        if failed.any():
+            ax.plot(
+                data.x[failed],
+                data.y[failed],
+                linestyle="none",
+                marker="x",
+                color=_FAILED_COLOUR,
+                markersize=7,
+                label="failed",
+                zorder=5,
+            )
+        if log_x:
+            ax.set_xscale("log")
+        if log_y:
+            ax.set_yscale("log")
+        ax.set_xlabel(_parameter_label(data.x_name))
+        ax.set_ylabel(_parameter_label(data.y_name))
+    left.set_title(data.label.split(" [")[0], fontsize="medium")
+    right.set_title("binding velocity limit (stops a faster weld)", fontsize="medium")
+    marks: list[Artist] = [
+        Patch(
+            facecolor="white" if grid else "none",
+            edgecolor="black",
+            hatch=_INFEASIBLE_HATCH if grid else None,
+            label="infeasible" + ("" if grid else " (ringed)"),
+        )
+    ]
+    if failed.any():
+        marks.append(Patch(facecolor="0.85", edgecolor=_FAILED_COLOUR, label="failed (x)"))
+    if contour:
+        marks.append(Line2D([], [], **_REQUESTED_STYLE, label="requested speed (left)"))
+    handles = [
+        Patch(facecolor=colour, label=name)
+        for name, colour in zip(categories, colours, strict=True)
+    ]
+    right.legend(
+        handles=handles + marks,
+        loc="upper left",
+        bbox_to_anchor=(1.02, 1.0),
+        fontsize="small",
+        borderaxespad=0,
+    )
+
+
+def _viridis_grey() -> Any:
+    from matplotlib import colormaps
+
+    return colormaps["viridis"].with_extremes(bad="0.85")
+
+
+def _hatch_cells(
+    ax: Axes, xe: np.ndarray, ye: np.ndarray, columns: np.ndarray, rows: np.ndarray
+) -> None:
+    """Hatch the cells (columns[i], rows[i]) of a mesh with edges xe, ye."""
+    from matplotlib.collections import PolyCollection
+
+    if len(columns) == 0:
+        return
+    cells = [
+        [(xe[c], ye[r]), (xe[c + 1], ye[r]), (xe[c + 1], ye[r + 1]), (xe[c], ye[r + 1])]
+        for c, r in zip(columns, rows, strict=True)
+    ]
+    ax.add_collection(
+        PolyCollection(
+            cells,
+            facecolors="none",
+            edgecolors=(0.1, 0.1, 0.1, 0.55),
+            linewidths=0.0,
+            hatch=_INFEASIBLE_HATCH,
+            zorder=3,
+        )
+    )
+
+
+def _requested_contour(
+    ax: Axes, data: _SweepData, xs: np.ndarray, ys: np.ndarray, value: np.ndarray
+) -> bool:
+    """The requested speed's contour on a speed heatmap, where feasibility ends; drawn or not."""
+    finite = data.requested[np.isfinite(data.requested)]
+    if not data.speed or finite.size == 0 or not np.allclose(finite, finite[0], rtol=1e-12):
+        return False
+    level = float(finite[0])
+    shown = value[np.isfinite(value)]
+    if len(xs) < 2 or len(ys) < 2 or not (shown.min() < level < shown.max()):
+        return False
+    ax.contour(
+        xs,
+        ys,
+        np.ma.masked_invalid(value),
+        levels=[level],
+        colors=_REQUESTED_STYLE["color"],
+        linestyles=_REQUESTED_STYLE["linestyle"],
+        linewidths=_REQUESTED_STYLE["linewidth"],
+    )
+    return True

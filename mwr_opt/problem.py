@@ -33,6 +33,8 @@ __all__ = [
     "Weights",
     "load_problem",
     "problem_from_mapping",
+    "problem_to_mapping",
+    "with_values",
 ]
 
 STRATEGIES = ("optimal", "ik", "screw", "hybrid")
@@ -237,6 +239,181 @@ def problem_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> 
         planner=planner,
         source=source,
     )
+
+
+# --- back to a mapping; changed values -----------------------------------------------------
+
+_PATH_KEY = "<key path>"
+"""The key of a ProblemError whose value is a key path that names no entry of the problem."""
+
+_KEY_PATH = re.compile(r"([A-Za-z0-9_-]+(?:\.[A-Za-z0-9_-]+)*)(?:\[(\d+)\])?")
+_PATH_EXAMPLES = "e.g. limits.velocity[3], planner.step, seam.velocity[0], planner.weights.vehicle"
+_OTHER_FORMS = ("limits.velocity_min", "limits.velocity_max", "seam.length", "start.q_deg")
+"""Entries :func:`with_values` can set although :func:`problem_to_mapping` writes the other form."""
+
+
+def problem_to_mapping(problem: Problem) -> dict[str, Any]:
+    """The TOML structure of ``problem``, which :func:`problem_from_mapping` turns back into it.
+
+    Plain Python values (floats, ints, strings, lists), every table and planner
+    setting written out: velocity limits as ``velocity`` when symmetric
+    (``velocity_min == -velocity_max``, all positive), else as ``velocity_min``
+    and ``velocity_max``; the start as ``q`` [m, rad]; the seam as ``velocity``
+    [m/s] and ``duration`` [s]; the planner with its nested ``weights``.
+    """
+    robot, limits, planner = problem.robot, problem.limits, problem.planner
+    velocity: dict[str, list[float]]
+    if np.array_equal(limits.velocity_min, -limits.velocity_max) and bool(
+        np.all(limits.velocity_max > 0)
+    ):
+        velocity = {"velocity": limits.velocity_max.tolist()}
+    else:
+        velocity = {
+            "velocity_min": limits.velocity_min.tolist(),
+            "velocity_max": limits.velocity_max.tolist(),
+        }
+    return {
+        "name": problem.name,
+        "description": problem.description,
+        "robot": {
+            **{name: float(getattr(robot, name)) for name in _LINK_KEYS},
+            "base_offset": [float(value) for value in robot.base_offset],
+        },
+        "limits": {
+            **velocity,
+            "acceleration": limits.acceleration.tolist(),
+            "jerk": limits.jerk.tolist(),
+            "position_min": limits.position_min.tolist(),
+            "position_max": limits.position_max.tolist(),
+        },
+        "start": {"q": problem.start_q.tolist()},
+        "seam": {
+            "velocity": problem.seam.velocity.tolist(),
+            "duration": float(problem.seam.duration),
+        },
+        "planner": {
+            "strategy": planner.strategy,
+            "step": float(planner.step),
+            "error_threshold": float(planner.error_threshold),
+            "max_step_angle": float(planner.max_step_angle),
+            "servo_period": float(planner.servo_period),
+            "objective": planner.objective,
+            "nlp_steps": int(planner.nlp_steps),
+            "weights": {name: float(getattr(planner.weights, name)) for name in _WEIGHT_KEYS},
+        },
+    }
+
+
+def with_values(problem: Problem, assignments: Mapping[str, object]) -> Problem:
+    """``problem`` with the entries at key paths set to new values, validated again.
+
+    assignments: key path → value, e.g. ``{"limits.velocity[3]": 0.2, "planner.step": 0.05,
+    "seam.velocity[0]": 0.002, "planner.weights.vehicle": 2.0}``; a path names an
+    entry of :func:`problem_to_mapping` (a table, an array or, with ``[i]``, one
+    array element), or the other form of one: ``limits.velocity_min``/``velocity_max``
+    (symmetric limits become a min/max pair), ``seam.length`` [m] (replaces the
+    duration: the seam keeps its length when its velocity changes) and
+    ``start.q_deg`` [m, deg]. Assignments apply in order; the result keeps
+    ``problem.source``.
+
+    Raises:
+        ProblemError: a path names no entry (key ``"<key path>"``, the path as the
+            value, with the closest path as a suggestion), or the new problem is
+            invalid (the key of the bad entry, as :func:`problem_from_mapping`).
+    """
+    data = problem_to_mapping(problem)
+    for path, value in assignments.items():
+        _assign(data, path, value, problem.source)
+    return problem_from_mapping(data, problem.source)
+
+
+def _assign(data: dict[str, Any], path: object, value: object, source: str) -> None:
+    """Set ``value`` at key path ``path`` of the mapping ``data`` (in place)."""
+    match = _KEY_PATH.fullmatch(path) if isinstance(path, str) else None
+    if match is None or not isinstance(path, str):
+        raise _fail(source, _PATH_KEY, path, f"a key path ({_PATH_EXAMPLES})")
+    names, index = match.group(1).split("."), match.group(2)
+    _use_form(data, names, path, index is not None, source)
+    table: object = data
+    for name in names[:-1]:
+        table = table.get(name) if isinstance(table, dict) else None
+    last = names[-1]
+    if not (isinstance(table, dict) and last in table):
+        raise _unknown_path(data, path, source)
+    if index is None:
+        table[last] = value
+        return
+    array = table[last]
+    if not isinstance(array, list):
+        raise _fail(source, _PATH_KEY, path, f"a key path; {match.group(1)} is not an array")
+    if int(index) >= len(array):
+        raise _fail(
+            source,
+            _PATH_KEY,
+            path,
+            f"an index from 0 to {len(array) - 1} into {match.group(1)}",
+        )
+    array[int(index)] = value
+
+
+def _use_form(
+    data: dict[str, Any], names: list[str], path: str, indexed: bool, source: str
+) -> None:
+    """Switch an entry to the form ``names`` refers to (min/max limits, seam length, degrees)."""
+    table = data.get(names[0]) if len(names) == 2 else None
+    if not isinstance(table, dict):
+        return
+    key = ".".join(names)
+    if key in ("limits.velocity_min", "limits.velocity_max") and "velocity" in table:
+        speed = table["velocity"]
+        if isinstance(speed, list):
+            del table["velocity"]
+            table["velocity_min"] = [-value for value in speed]
+            table["velocity_max"] = list(speed)
+    elif key == "limits.velocity" and "velocity" not in table:
+        if indexed:
+            raise _fail(
+                source,
+                _PATH_KEY,
+                path,
+                "limits.velocity_min[i] or limits.velocity_max[i]: the velocity limits of "
+                "this problem are not symmetric",
+            )
+        table.pop("velocity_min", None)
+        table.pop("velocity_max", None)
+        table["velocity"] = None
+    elif key == "seam.length" and "length" not in table:
+        table.pop("duration", None)
+        table["length"] = None
+    elif key == "start.q_deg" and "q_deg" not in table:
+        q = table.pop("q", None)
+        table["q_deg"] = (
+            [q[0], *(math.degrees(angle) for angle in q[1:])] if isinstance(q, list) else None
+        )
+
+
+def _unknown_path(data: Mapping[str, Any], path: str, source: str) -> ProblemError:
+    """A ProblemError for a path that names no entry, suggesting the closest one."""
+    known = (*_key_paths(data, ""), *_OTHER_FORMS)
+    return _fail(
+        source,
+        _PATH_KEY,
+        path,
+        f"a key path of the problem ({_PATH_EXAMPLES}){_did_you_mean(path, known)}",
+    )
+
+
+def _key_paths(table: Mapping[str, Any], prefix: str) -> list[str]:
+    """Every key path of a mapping: tables, entries and array elements ``name[i]``."""
+    paths = []
+    for name, value in table.items():
+        path = f"{prefix}{name}"
+        paths.append(path)
+        if isinstance(value, Mapping):
+            paths.extend(_key_paths(value, f"{path}."))
+        elif isinstance(value, list):
+            paths.extend(f"{path}[{index}]" for index in range(len(value)))
+    return paths
 
 
 # --- the file ------------------------------------------------------------------------------

@@ -8,10 +8,19 @@ IK corrections, a status saying whether the whole seam was planned, and stats.
 Files are plain JSON (``.json``) or NumPy archives read with
 ``allow_pickle=False`` (``.npz``); :func:`load_solution` validates shapes,
 finiteness and consistency and raises :class:`SolutionError`.
+
+The metadata written by the planners holds ``package_version``, ``source``
+(the problem file), ``problem_hash`` (:func:`mwr_opt.fingerprint.problem_hash`:
+SHA-256 of the problem's content without its source), ``strategy`` (the one
+that built the samples) and ``solver_settings`` (the problem's planner
+settings as a dict). ``Solution.save(path, servo=False)`` writes the servo
+arrays empty and records ``servo_omitted``, ``servo_samples``,
+``servo_duration_s``, ``servo_q_end`` and ``servo_qd_max_abs`` instead.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import json
 import math
@@ -25,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from mwr_opt.errors import MwrError
+from mwr_opt.fingerprint import planner_settings, problem_hash
 from mwr_opt.problem import Geometry, Problem
 from mwr_opt.robot import contract_points, contract_tool_rotation, fixed_xyz_angles
 
@@ -211,8 +221,41 @@ class Solution:
             data[item.name] = value
         return data
 
-    def save(self, path: str | Path) -> Path:
-        """Write the solution to ``path`` (``.json`` or ``.npz``) atomically; return the path."""
+    def without_servo(self) -> Solution:
+        """This solution with empty servo arrays and a summary of them in the metadata.
+
+        The metadata gets ``servo_omitted`` (True), ``servo_samples``,
+        ``servo_duration_s`` [s], ``servo_q_end`` (6,) [m, rad] and
+        ``servo_qd_max_abs`` (6,) [m/s, rad/s], so that a comparison can still
+        check the servo trajectory. A solution without servo samples is
+        returned unchanged.
+        """
+        if len(self.servo_t) == 0:
+            return self
+        summary = {
+            "servo_omitted": True,
+            "servo_samples": len(self.servo_t),
+            "servo_duration_s": float(self.servo_t[-1] - self.servo_t[0]),
+            "servo_q_end": [float(v) for v in self.servo_q[-1]],
+            "servo_qd_max_abs": [float(v) for v in np.abs(self.servo_qd).max(axis=0)],
+        }
+        return dataclasses.replace(
+            self,
+            metadata={**self.metadata, **summary},
+            servo_t=_empty(()),
+            servo_q=_empty((6,)),
+            servo_qd=_empty((6,)),
+            servo_qdd=_empty((6,)),
+        )
+
+    def save(self, path: str | Path, servo: bool = True) -> Path:
+        """Write the solution to ``path`` (``.json`` or ``.npz``) atomically; return the path.
+
+        servo: False writes the (large) servo arrays empty and a summary of them
+        in the metadata instead (see :meth:`without_servo`).
+        """
+        if not servo:
+            return self.without_servo().save(path)
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix not in (".json", ".npz"):
@@ -286,7 +329,7 @@ def build_solution(
     corrections: arrays ``sample``, ``error_before``, ``jump``, ``q_jump`` (see
     :class:`Solution`), or None when no correction was made. extra: the
     optional ``servo_*`` and ``step_*`` arrays; metadata: added to the
-    package version and source.
+    package version, source, problem_hash, strategy and solver_settings.
     """
     if corrections is None:
         corrections = {
@@ -345,6 +388,9 @@ def build_solution(
         metadata={
             "package_version": _package_version(),
             "source": problem.source,
+            "problem_hash": problem_hash(problem),
+            "strategy": strategy,
+            "solver_settings": planner_settings(problem.planner),
             **(metadata or {}),
         },
         **arrays,

@@ -69,7 +69,8 @@ def plan_optimal(
     reference = plan_by_steps(problem, correct=True, check_velocity=False)
     clock = lap("reference", started)
     if not reference.complete:
-        return dataclasses.replace(reference, strategy="optimal")
+        metadata = {**reference.metadata, "strategy": "optimal"}
+        return dataclasses.replace(reference, strategy="optimal", metadata=metadata)
     arc = speed * reference.t
     profile = speed_profile(
         arc,
@@ -100,7 +101,7 @@ def plan_optimal(
             "min_speed_margin": nlp.min_margin,
             "binding": nlp.binding_summary,
         }
-        metadata = {**tracked.metadata, "pipeline": partial}
+        metadata = {**tracked.metadata, "strategy": "optimal", "pipeline": partial}
         return dataclasses.replace(tracked, strategy="optimal", metadata=metadata)
     if progress is not None:
         progress(0.6)

@@ -1,0 +1,171 @@
+"""Points per second of a 1,000-point feasibility sweep, serial against local processes.
+
+The sweep: ``paper_line`` over a 40 × 25 grid of θ3's and θ4's velocity limits
+(``limits.velocity[3]`` = 0.05…0.5 rad/s, ``limits.velocity[4]`` = 0.05…0.5 rad/s),
+``feasibility_only`` (the reference path and Eq. 4 along it, no NLP), with a
+results file and its journal (one fsynced line per point), as ``mwr-opt sweep``
+runs it. Each run is a fresh Python process, so the CasADi compilation of the
+first point and the start of the worker processes are counted, as for the
+command line; the interpreter start and the imports are not. Reported: the
+median of ``--repeat`` runs of the sweep's wall time, points per second, and
+the speed-up of each executor over ``serial``.
+
+Usage: ``python benchmarks/sweep.py [--repeat N] [--workers N ...] [--markdown]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER = REPO / "problems" / "paper_line.toml"
+PARAMETERS = ("limits.velocity[3]=0.05:0.5:40", "limits.velocity[4]=0.05:0.5:25")
+POINTS = 40 * 25
+
+HEADER = ("executor", "workers", "points", "wall [s]", "points/s", "vs serial", "per point [ms]")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeat", type=int, default=3, help="runs per executor (median)")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        nargs="*",
+        help="process counts to measure (default: every CPU this process may use)",
+    )
+    parser.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    parser.add_argument("--one", nargs=2, metavar=("EXECUTOR", "WORKERS"), help=argparse.SUPPRESS)
+    return parser
+
+
+def run_once(executor: str, workers: int) -> dict[str, Any]:
+    """One sweep in this process; its wall time and the mean solve time per point."""
+    from mwr_opt.problem import load_problem
+    from mwr_opt.sweeps import sweep
+
+    problem = load_problem(PAPER)
+    with tempfile.TemporaryDirectory() as folder:
+        frame = sweep(
+            problem,
+            list(PARAMETERS),
+            feasibility_only=True,
+            executor=executor,
+            workers=None if executor == "serial" else workers,
+            out=Path(folder) / "results.parquet",
+            progress=False,
+        )
+    if len(frame) != POINTS or not frame["ok"].all():
+        raise SystemExit(f"the sweep gave {len(frame)} rows, {int((~frame['ok']).sum())} failed")
+    return {
+        "wall_s": frame.attrs["wall_time_s"],
+        "solve_s": float(frame["solve_time_s"].mean()),
+        "workers": frame.attrs["workers"],
+    }
+
+
+def measure(executor: str, workers: int, repeat: int) -> dict[str, Any]:
+    """The median of ``repeat`` runs, each in a fresh interpreter."""
+    runs = []
+    for _ in range(repeat):
+        result = subprocess.run(
+            [sys.executable, __file__, "--one", executor, str(workers)],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, "PYTHONPATH": str(REPO)},
+        )
+        runs.append(json.loads(result.stdout.strip().splitlines()[-1]))
+    wall = statistics.median(run["wall_s"] for run in runs)
+    return {
+        "executor": executor,
+        "workers": runs[0]["workers"],
+        "wall_s": wall,
+        "rate": POINTS / wall,
+        "solve_s": statistics.median(run["solve_s"] for run in runs),
+    }
+
+
+def format_table(
+    header: Sequence[str], cells: Sequence[Sequence[str]], left: int, markdown: bool
+) -> str:
+    """An aligned plain-text table or a Markdown table; the first ``left`` columns are text."""
+    numeric = [i >= left for i in range(len(header))]
+    if markdown:
+        rule = ["---:" if right else "---" for right in numeric]
+        lines = [tuple(header), tuple(rule), *map(tuple, cells)]
+        return "\n".join("| " + " | ".join(line) + " |" for line in lines)
+    widths = [max(len(line[i]) for line in (header, *cells)) for i in range(len(header))]
+
+    def join(line: Sequence[str]) -> str:
+        return "  ".join(
+            text.rjust(width) if right else text.ljust(width)
+            for text, width, right in zip(line, widths, numeric, strict=True)
+        ).rstrip()
+
+    return "\n".join([join(header), join(["-" * w for w in widths]), *map(join, cells)])
+
+
+def _cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the benchmark and print the table; return 0."""
+    args = build_parser().parse_args(argv)
+    if args.one:
+        print(json.dumps(run_once(args.one[0], int(args.one[1]))))
+        return 0
+    if args.repeat < 1:
+        build_parser().error("--repeat must be at least 1")
+    counts = args.workers or [_cpus()]
+    if any(count < 1 for count in counts):
+        build_parser().error("--workers must be at least 1")
+    if str(REPO) not in sys.path:
+        sys.path.insert(0, str(REPO))
+    from mwr_opt import __version__
+
+    rows = [measure("serial", 1, args.repeat)]
+    rows += [measure("process", count, args.repeat) for count in counts]
+    serial = rows[0]["rate"]
+    cells = [
+        (
+            row["executor"],
+            str(row["workers"]),
+            str(POINTS),
+            f"{row['wall_s']:.3f}",
+            f"{row['rate']:.0f}",
+            f"{row['rate'] / serial:.2f}×",
+            f"{row['solve_s'] * 1e3:.2f}",
+        )
+        for row in rows
+    ]
+    print(
+        f"mwr-opt {__version__}, Python {platform.python_version()} on {platform.machine()}, "
+        f"{_cpus()} CPUs; median of {args.repeat} runs, each in a fresh process."
+    )
+    print()
+    print(
+        f"Feasibility sweep of paper_line, {POINTS} points ({' × '.join(PARAMETERS)}), "
+        "results file and journal written"
+    )
+    print()
+    print(format_table(HEADER, cells, 1, args.markdown))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

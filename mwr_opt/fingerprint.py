@@ -1,0 +1,82 @@
+"""Fingerprints of a problem: a content hash and the planner settings as plain data.
+
+:func:`problem_hash` is the SHA-256 of a canonical JSON of everything in a
+:class:`~mwr_opt.problem.Problem` except where it was read from
+(:attr:`~mwr_opt.problem.Problem.source`): the same problem read from another
+path, or built from a mapping, hashes the same; changing any limit, the start,
+the seam, the geometry or a planner setting changes the hash. Solutions record
+it in ``metadata["problem_hash"]`` so a regression comparison can say "the
+problem changed" instead of only "the numbers moved".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from typing import Any
+
+import numpy as np
+
+from mwr_opt.problem import PlannerSettings, Problem
+
+__all__ = ["HASH_SCHEME", "planner_settings", "problem_content", "problem_hash"]
+
+HASH_SCHEME = "mwr_opt.problem/1"
+"""Hashed together with the content; bumped when the canonical form changes."""
+
+
+def problem_content(problem: Problem) -> dict[str, Any]:
+    """All fields of ``problem`` except ``source`` as JSON-ready data (arrays as lists)."""
+    content = _fields(problem)
+    del content["source"]
+    return content
+
+
+def problem_hash(problem: Problem) -> str:
+    """SHA-256 (64 hex digits) of the canonical JSON of :func:`problem_content`.
+
+    Canonical: keys sorted, no whitespace, floats as Python's shortest
+    round-trip repr (the same double gives the same text on every platform).
+    """
+    text = json.dumps(
+        {"scheme": HASH_SCHEME, "problem": problem_content(problem)},
+        sort_keys=True,
+        separators=(",", ":"),
+        ensure_ascii=False,
+        allow_nan=False,
+    )
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def planner_settings(settings: PlannerSettings) -> dict[str, Any]:
+    """The planner settings as a plain dict (the ``solver_settings`` of a solution's metadata).
+
+    Keys: strategy, step [s], error_threshold [m], max_step_angle [rad],
+    servo_period [s], objective, nlp_steps, weights (a dict of the four weights).
+    """
+    return _fields(settings)
+
+
+def _fields(value: Any) -> dict[str, Any]:
+    """The fields of a dataclass instance as a dict of plain values."""
+    return {item.name: _plain(getattr(value, item.name)) for item in dataclasses.fields(value)}
+
+
+def _plain(value: Any) -> Any:
+    """Dataclasses → dicts, arrays and tuples → lists, numpy scalars → Python numbers."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _fields(value)
+    if isinstance(value, np.ndarray):
+        return [_plain(item) for item in value.tolist()]
+    if isinstance(value, list | tuple):
+        return [_plain(item) for item in value]
+    if isinstance(value, dict):
+        return {str(key): _plain(item) for key, item in value.items()}
+    if isinstance(value, bool | str) or value is None:
+        return value
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return float(value) + 0.0  # -0.0 and 0.0 are the same limit
+    raise TypeError(f"cannot fingerprint a {type(value).__name__}")

@@ -1,0 +1,799 @@
+"""Regression tests on solutions: what differs from a golden solution, where, and by how much.
+
+:func:`compare_solutions` lists the differences between a solution and a
+golden one as :class:`Difference` objects; :func:`assert_solution_close`
+raises :class:`SolutionMismatch` (an ``AssertionError``) with one readable
+line per differing quantity: its name, the worst sample, its time, the joint
+(y, theta1..theta5) or axis, the actual and golden values and the difference.
+``mwr-opt compare A B`` and the pytest fixture ``golden_solution`` use them.
+
+What is compared, and how:
+
+- exactly: problem name, strategy, status, message, the number of samples,
+  phases, which samples used the IK, the IK corrections' samples, the NLP's
+  binding joints, ``stats.ik_calls``, the servo sample count;
+- within absolute tolerances: time stamps (``atol_time`` [s]), q and the TCP
+  angles (``atol_q`` [m, rad], TCP angles modulo 2π), q̇ (``atol_qd``), q̈
+  (``atol_qdd``), TCP and ideal positions, errors and correction jumps
+  (``atol_position`` [m]);
+- within ``rtol_stats`` (relative, plus the quantity's absolute tolerance):
+  the summary stats, the NLP's speed margins and the numbers in
+  ``metadata["pipeline"]``; compute times are never compared, nor the NLP's
+  iteration count (it changes with solver round-off while the answer does not);
+- with ``check_metadata``: ``problem_hash`` ("the problem changed") and
+  ``solver_settings`` (the planner settings), when both files have them.
+
+The default tolerances are a margin over floating-point noise and far below
+real changes; docs/regression.md gives the measurements behind them.
+Importing this module is cheap (numpy only); solutions are loaded on use.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
+
+if TYPE_CHECKING:  # importing mwr_opt.solution loads Pinocchio: only when comparing
+    from mwr_opt.solution import Solution
+
+__all__ = [
+    "ATOL_POSITION",
+    "ATOL_Q",
+    "ATOL_QD",
+    "ATOL_QDD",
+    "ATOL_TIME",
+    "RTOL_STATS",
+    "Difference",
+    "SolutionMismatch",
+    "assert_solution_close",
+    "compare_solutions",
+    "format_differences",
+]
+
+ATOL_POSITION = 1e-9
+"""Default tolerance of TCP positions, tracking errors and correction jumps [m]."""
+
+ATOL_Q = 1e-7
+"""Default tolerance of q and of the TCP angles [m for y, rad for θ1..θ5]."""
+
+ATOL_QD = 1e-8
+"""Default tolerance of q̇ [m/s, rad/s]."""
+
+ATOL_QDD = 1e-6
+"""Default tolerance of q̈ [m/s², rad/s²]."""
+
+ATOL_TIME = 1e-8
+"""Default tolerance of time stamps and durations [s]."""
+
+RTOL_STATS = 1e-6
+"""Default relative tolerance of summary numbers (stats, NLP margins, pipeline metadata)."""
+
+IGNORED_PIPELINE_KEYS = frozenset({"nlp_iterations"})
+"""Keys of ``metadata["pipeline"]`` never compared."""
+
+AXES = ("x", "y", "z")
+ANGLES = ("alpha", "beta", "gamma")
+
+
+@dataclass(frozen=True)
+class Difference:
+    """One quantity that differs between a solution and its golden.
+
+    quantity: e.g. ``"q"``, ``"status"``, ``"samples"``, ``"stats.ik_calls"``,
+    ``"problem_hash"``, ``"solver_settings.step"``; text: the readable line.
+    For arrays: sample (the worst index; a servo sample, a correction or an
+    NLP segment for those arrays), time [s] of that sample (golden's), the
+    component (joint or axis), the values, the difference (actual − golden),
+    the tolerance it exceeds, and count: how many samples exceed it.
+    """
+
+    quantity: str
+    text: str
+    sample: int | None = None
+    time: float | None = None
+    component: str | None = None
+    actual: Any = None
+    golden: Any = None
+    difference: float | None = None
+    tolerance: float | None = None
+    count: int | None = None
+
+    def __str__(self) -> str:
+        return self.text
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready data (NaN-free; numpy values as Python numbers)."""
+        return {name: _plain(value) for name, value in vars(self).items()}
+
+
+class SolutionMismatch(AssertionError):
+    """A solution differs from its golden; ``differences`` lists what, where and by how much."""
+
+    def __init__(
+        self,
+        differences: Sequence[Difference],
+        title: str = "solution",
+        golden: str | Path | None = None,
+        hint: str = "",
+    ) -> None:
+        self.differences = list(differences)
+        text = format_differences(self.differences, title, golden)
+        super().__init__(f"{text}\n{hint}" if hint else text)
+
+
+@dataclass(frozen=True)
+class _Tolerances:
+    position: float
+    q: float
+    qd: float
+    qdd: float
+    time: float
+    stats: float
+
+
+def compare_solutions(
+    actual: Solution | str | Path,
+    golden: Solution | str | Path,
+    *,
+    atol_position: float = ATOL_POSITION,
+    atol_q: float = ATOL_Q,
+    atol_qd: float = ATOL_QD,
+    atol_qdd: float = ATOL_QDD,
+    atol_time: float = ATOL_TIME,
+    rtol_stats: float = RTOL_STATS,
+    check_metadata: bool = True,
+) -> list[Difference]:
+    """The differences of ``actual`` from ``golden`` (solutions or solution files); [] if none.
+
+    atol_position [m], atol_q [m, rad], atol_qd [m/s, rad/s], atol_qdd
+    [m/s², rad/s²], atol_time [s]: absolute tolerances; rtol_stats: relative
+    tolerance of the summary numbers; check_metadata: also compare
+    ``problem_hash`` and ``solver_settings``. See the module docstring.
+
+    Raises:
+        SolutionError: a file is unreadable or invalid.
+        ValueError: a tolerance is negative or not finite.
+    """
+    given = {
+        "atol_position": atol_position,
+        "atol_q": atol_q,
+        "atol_qd": atol_qd,
+        "atol_qdd": atol_qdd,
+        "atol_time": atol_time,
+        "rtol_stats": rtol_stats,
+    }
+    for name, value in given.items():
+        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    tolerances = _Tolerances(*(float(value) for value in given.values()))
+    a, g = _solution(actual), _solution(golden)
+    found: list[Difference] = []
+    if check_metadata:
+        found += _metadata_differences(a, g)
+    found += _header_differences(a, g)
+    found += _sample_differences(a, g, tolerances)
+    found += _correction_differences(a, g, tolerances)
+    found += _step_differences(a, g, tolerances)
+    found += _servo_differences(a, g, tolerances)
+    found += _stats_differences(a, g, tolerances)
+    found += _pipeline_differences(a, g, tolerances)
+    return found
+
+
+def assert_solution_close(
+    actual: Solution | str | Path,
+    golden: Solution | str | Path,
+    *,
+    atol_position: float = ATOL_POSITION,
+    atol_q: float = ATOL_Q,
+    atol_qd: float = ATOL_QD,
+    atol_qdd: float = ATOL_QDD,
+    atol_time: float = ATOL_TIME,
+    rtol_stats: float = RTOL_STATS,
+    check_metadata: bool = True,
+) -> None:
+    """Raise :class:`SolutionMismatch` listing every difference of ``actual`` from ``golden``.
+
+    Same arguments as :func:`compare_solutions`.
+    """
+    a, g = _solution(actual), _solution(golden)
+    differences = compare_solutions(
+        a,
+        g,
+        atol_position=atol_position,
+        atol_q=atol_q,
+        atol_qd=atol_qd,
+        atol_qdd=atol_qdd,
+        atol_time=atol_time,
+        rtol_stats=rtol_stats,
+        check_metadata=check_metadata,
+    )
+    if differences:
+        title = f"solution {a.problem_name!r} ({a.strategy})"
+        if isinstance(actual, str | Path):
+            title += f" in {actual}"
+        raise SolutionMismatch(
+            differences, title, golden if isinstance(golden, str | Path) else None
+        )
+
+
+def format_differences(
+    differences: Sequence[Difference], title: str = "solution", golden: str | Path | None = None
+) -> str:
+    """``"<title> differs from the golden [<golden>] in N quantities:"`` and one line per
+    difference, or ``"<title>: equal"``."""
+    if not differences:
+        return f"{title}: equal"
+    count = len(differences)
+    against = f"the golden solution {golden}" if golden is not None else "the golden"
+    lines = [f"{title} differs from {against} in {count} quantit{'y' if count == 1 else 'ies'}:"]
+    lines += [f"  - {difference.text}" for difference in differences]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- header, metadata
+
+
+def _solution(value: Solution | str | Path) -> Solution:
+    from mwr_opt.solution import Solution, load_solution
+
+    return value if isinstance(value, Solution) else load_solution(value)
+
+
+def _metadata_differences(a: Solution, g: Solution) -> list[Difference]:
+    found = []
+    actual_hash, golden_hash = a.metadata.get("problem_hash"), g.metadata.get("problem_hash")
+    if actual_hash is not None and golden_hash is not None and actual_hash != golden_hash:
+        found.append(
+            Difference(
+                "problem_hash",
+                f"the problem changed: problem_hash actual {str(actual_hash)[:12]}… vs golden "
+                f"{str(golden_hash)[:12]}… (geometry, limits, start, seam or planner settings "
+                "differ from those the golden was planned with)",
+                actual=actual_hash,
+                golden=golden_hash,
+            )
+        )
+    actual_settings = a.metadata.get("solver_settings")
+    golden_settings = g.metadata.get("solver_settings")
+    if isinstance(actual_settings, dict) and isinstance(golden_settings, dict):
+        flat_a, flat_g = _flatten(actual_settings), _flatten(golden_settings)
+        for key in sorted(flat_a.keys() | flat_g.keys()):
+            if flat_a.get(key) != flat_g.get(key):
+                found.append(_value_difference(f"solver_settings.{key}", flat_a, flat_g, key))
+    return found
+
+
+def _header_differences(a: Solution, g: Solution) -> list[Difference]:
+    found = []
+    for name in ("problem_name", "strategy", "status", "message"):
+        actual, golden = getattr(a, name), getattr(g, name)
+        if actual != golden:
+            shown_a = getattr(actual, "value", actual)
+            shown_g = getattr(golden, "value", golden)
+            text = f"{name}: actual {shown_a!r} vs golden {shown_g!r}"
+            found.append(Difference(name, text, actual=shown_a, golden=shown_g))
+    if len(a.t) != len(g.t):
+        common = min(len(a.t), len(g.t))
+        found.append(
+            Difference(
+                "samples",
+                f"samples: actual {len(a.t)} (t = {a.t[0]:.9g} .. {a.t[-1]:.9g} s) vs golden "
+                f"{len(g.t)} (t = {g.t[0]:.9g} .. {g.t[-1]:.9g} s); the samples are compared "
+                f"over the first {common}",
+                actual=len(a.t),
+                golden=len(g.t),
+            )
+        )
+    return found
+
+
+# --------------------------------------------------------------------------- arrays
+
+
+def _metres(component: str) -> str:
+    return "m"
+
+
+def _seconds(component: str) -> str:
+    return "s"
+
+
+def _radians(component: str) -> str:
+    return "rad"
+
+
+def _no_unit(component: str) -> str:
+    return ""
+
+
+def _units(base: str) -> Callable[[str], str]:
+    """The unit of each joint for a rate ``base`` ("" for q, "/s", "/s²")."""
+    units = dict(zip(JOINT_NAMES, JOINT_UNITS, strict=True))
+    return lambda component: units[component] + base
+
+
+_SAMPLE_ARRAYS: tuple[tuple[str, str, tuple[str, ...] | None, Callable[[str], str], bool], ...] = (
+    # name, tolerance, components, unit of a component, compared modulo 2π
+    ("t", "time", None, _seconds, False),
+    ("q", "q", JOINT_NAMES, _units(""), False),
+    ("qd", "qd", JOINT_NAMES, _units("/s"), False),
+    ("qdd", "qdd", JOINT_NAMES, _units("/s²"), False),
+    ("tcp_position", "position", AXES, _metres, False),
+    ("ideal_position", "position", AXES, _metres, False),
+    ("tcp_angles", "q", ANGLES, _radians, True),
+    ("position_error", "position", None, _metres, False),
+    ("orientation_error", "q", None, _radians, False),
+)
+
+
+def _sample_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
+    common = min(len(a.t), len(g.t))
+
+    def where(k: int) -> tuple[str, float]:
+        return _at_time(f"sample {k}", a.t, g.t, k, tol.time), float(g.t[k])
+
+    found = []
+    for name, kind, components, unit, wrap in _SAMPLE_ARRAYS:
+        found += _array_difference(
+            name,
+            getattr(a, name)[:common],
+            getattr(g, name)[:common],
+            getattr(tol, kind),
+            f"atol_{kind}",
+            components,
+            unit,
+            where,
+            wrap=wrap,
+        )
+    for name in ("phase", "ik_used"):
+        found += _exact_difference(
+            name, getattr(a, name)[:common], getattr(g, name)[:common], where
+        )
+    return found
+
+
+def _array_difference(
+    name: str,
+    actual: np.ndarray,
+    golden: np.ndarray,
+    tolerance: float,
+    tolerance_name: str,
+    components: tuple[str, ...] | None,
+    unit: Callable[[str], str],
+    where: Callable[[int], tuple[str, float | None]],
+    *,
+    wrap: bool = False,
+    relative: bool = False,
+) -> list[Difference]:
+    """One Difference naming the worst entry, if any entry of the two arrays exceeds ``tolerance``.
+
+    relative: the tolerance is ``tolerance · max(1, |golden|)`` (dimensionless numbers).
+    """
+    if len(actual) == 0 or len(golden) == 0:
+        return []
+    delta = actual.astype(float) - golden.astype(float)
+    if wrap:
+        delta = (delta + math.pi) % (2 * math.pi) - math.pi
+    allowed = tolerance * np.maximum(1.0, np.abs(golden)) if relative else tolerance
+    excess = np.abs(delta) - allowed
+    if not np.any(excess > 0):
+        return []
+    flat = int(np.argmax(np.abs(delta) * (excess > 0)))
+    index = np.unravel_index(flat, delta.shape)
+    k = int(index[0])
+    component = components[int(index[1])] if components is not None else None
+    off = excess > 0
+    samples = int(np.count_nonzero(off.any(axis=1) if off.ndim > 1 else off))
+    location, time = where(k)
+    text = (
+        f"{name}: {samples} of {len(delta)} differ by more than {tolerance_name} = "
+        f"{tolerance:.3g}{' (relative)' if relative else ''}; worst at {location}"
+    )
+    others: list[str] = []
+    if components is not None and component is not None:
+        text += f", {component}"
+        columns = np.flatnonzero(off.any(axis=0))
+        others = [components[j] for j in columns if components[j] != component]
+    value_unit = unit(component or "")
+    a_value, g_value, d_value = float(actual[index]), float(golden[index]), float(delta[index])
+    text += (
+        f": actual {a_value:.12g} vs golden {g_value:.12g}, difference {d_value:+.3g} "
+        f"{value_unit}".rstrip()
+    )
+    if others:
+        text += f" (also off: {', '.join(others)})"
+    return [
+        Difference(
+            name,
+            text,
+            sample=k,
+            time=time,
+            component=component,
+            actual=a_value,
+            golden=g_value,
+            difference=d_value,
+            tolerance=tolerance,
+            count=samples,
+        )
+    ]
+
+
+def _exact_difference(
+    name: str,
+    actual: np.ndarray,
+    golden: np.ndarray,
+    where: Callable[[int], tuple[str, float | None]],
+    describe: Callable[[Any], str] = repr,
+) -> list[Difference]:
+    """One Difference at the first entry where two integer/bool arrays differ."""
+    if len(actual) == 0 or len(golden) == 0:
+        return []
+    differs = actual != golden
+    if not np.any(differs):
+        return []
+    k = int(np.flatnonzero(differs)[0])
+    count = int(np.count_nonzero(differs))
+    location, time = where(k)
+    a_value, g_value = actual[k].item(), golden[k].item()
+    text = (
+        f"{name}: {count} of {len(actual)} differ; first at {location}: actual "
+        f"{describe(a_value)} vs golden {describe(g_value)}"
+    )
+    return [
+        Difference(name, text, sample=k, time=time, actual=a_value, golden=g_value, count=count)
+    ]
+
+
+def _at_time(label: str, t_actual: np.ndarray, t_golden: np.ndarray, k: int, atol: float) -> str:
+    """``"sample 12 (t = 1.2 s)"``, with both times when they differ."""
+    if k < len(t_actual) and abs(float(t_actual[k]) - float(t_golden[k])) > atol:
+        return f"{label} (t = {t_actual[k]:.9g} s actual, {t_golden[k]:.9g} s golden)"
+    return f"{label} (t = {t_golden[k]:.9g} s)"
+
+
+# --------------------------------------------------------------------------- corrections, steps
+
+
+def _correction_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
+    found = []
+    count_a, count_g = len(a.correction_sample), len(g.correction_sample)
+    if count_a != count_g:
+        found.append(
+            Difference(
+                "corrections",
+                f"corrections: actual {count_a} IK corrections vs golden {count_g}",
+                actual=count_a,
+                golden=count_g,
+            )
+        )
+    common = min(count_a, count_g)
+
+    def where(j: int) -> tuple[str, float | None]:
+        k = int(g.correction_sample[j])
+        return f"correction {j} (golden sample {k}, t = {g.t[k]:.9g} s)", float(g.t[k])
+
+    found += _exact_difference(
+        "correction_sample", a.correction_sample[:common], g.correction_sample[:common], where
+    )
+    for name, tolerance, kind, components in (
+        ("correction_error_before", tol.position, "position", None),
+        ("correction_jump", tol.position, "position", None),
+        ("correction_q_jump", tol.q, "q", JOINT_NAMES),
+    ):
+        found += _array_difference(
+            name,
+            getattr(a, name)[:common],
+            getattr(g, name)[:common],
+            tolerance,
+            f"atol_{kind}",
+            components,
+            _units("") if components else _metres,
+            where,
+        )
+    return found
+
+
+def _step_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
+    """The NLP's segments: their ends along the seam, speed margins and binding joints."""
+    found = []
+    if len(a.step_margin) != len(g.step_margin):
+        found.append(
+            Difference(
+                "steps",
+                f"steps: actual {len(a.step_margin)} NLP segments vs golden {len(g.step_margin)}",
+                actual=len(a.step_margin),
+                golden=len(g.step_margin),
+            )
+        )
+        return found
+
+    def where(j: int) -> tuple[str, float | None]:
+        return f"NLP segment {j} (s = {g.step_arc[j]:.9g} m along the seam)", None
+
+    found += _array_difference(
+        "step_arc", a.step_arc, g.step_arc, tol.position, "atol_position", None, _metres, where
+    )
+    found += _array_difference(
+        "step_margin",
+        a.step_margin,
+        g.step_margin,
+        tol.stats,
+        "rtol_stats",
+        None,
+        _no_unit,
+        where,
+        relative=True,
+    )
+
+    def joint(index: Any) -> str:
+        return JOINT_NAMES[index] if isinstance(index, int) and 0 <= index < 6 else repr(index)
+
+    found += _exact_difference("step_binding", a.step_binding, g.step_binding, where, joint)
+    found += _exact_difference(
+        "step_binding_max",
+        a.step_binding_max,
+        g.step_binding_max,
+        where,
+        lambda v: "velocity_max" if v else "velocity_min",
+    )
+    return found
+
+
+# --------------------------------------------------------------------------- servo
+
+
+def _servo_summary(solution: Solution) -> dict[str, Any] | None:
+    """Servo sample count, duration, last q, largest |q̇|; from the arrays or the metadata."""
+    if len(solution.servo_t):
+        return {
+            "servo_samples": len(solution.servo_t),
+            "servo_duration_s": float(solution.servo_t[-1] - solution.servo_t[0]),
+            "servo_q_end": [float(v) for v in solution.servo_q[-1]],
+            "servo_qd_max_abs": [float(v) for v in np.abs(solution.servo_qd).max(axis=0)],
+        }
+    if solution.metadata.get("servo_omitted"):
+        return solution.metadata
+    return None
+
+
+def _servo_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
+    summary_a, summary_g = _servo_summary(a), _servo_summary(g)
+    if summary_a is None and summary_g is None:
+        return []
+    if summary_a is None or summary_g is None:
+        count_a = summary_a["servo_samples"] if summary_a else 0
+        count_g = summary_g["servo_samples"] if summary_g else 0
+        return [
+            Difference(
+                "servo_samples",
+                f"servo_samples: actual {count_a} vs golden {count_g}",
+                actual=count_a,
+                golden=count_g,
+            )
+        ]
+    found = []
+    if summary_a.get("servo_samples") != summary_g.get("servo_samples"):
+        found.append(_value_difference("servo_samples", summary_a, summary_g, "servo_samples"))
+    if len(a.servo_t) and len(g.servo_t) and len(a.servo_t) == len(g.servo_t):
+
+        def where(k: int) -> tuple[str, float]:
+            return _at_time(f"servo sample {k}", a.servo_t, g.servo_t, k, tol.time), float(
+                g.servo_t[k]
+            )
+
+        for name, kind, unit in (
+            ("servo_t", "time", _seconds),
+            ("servo_q", "q", _units("")),
+            ("servo_qd", "qd", _units("/s")),
+            ("servo_qdd", "qdd", _units("/s²")),
+        ):
+            found += _array_difference(
+                name,
+                getattr(a, name),
+                getattr(g, name),
+                getattr(tol, kind),
+                f"atol_{kind}",
+                None if name == "servo_t" else JOINT_NAMES,
+                unit,
+                where,
+            )
+        return found
+    # one side (or both) keeps only the summary: compare that
+    found += _number_difference(
+        "servo_duration_s",
+        summary_a.get("servo_duration_s"),
+        summary_g.get("servo_duration_s"),
+        _Rule(tol.time, 0.0, f"atol_time = {tol.time:.3g}"),
+        "s",
+    )
+    for key, atol, name, base in (
+        ("servo_q_end", tol.q, "atol_q", ""),
+        ("servo_qd_max_abs", tol.qd, "atol_qd", "/s"),
+    ):
+        found += _vector_difference(
+            key,
+            summary_a.get(key),
+            summary_g.get(key),
+            _Rule(atol, 0.0, f"{name} = {atol:.3g}"),
+            base,
+        )
+    return found
+
+
+# --------------------------------------------------------------------------- stats, pipeline
+
+
+@dataclass(frozen=True)
+class _Rule:
+    """Allowed |actual − golden|: atol + rtol·|golden|; text names the tolerances."""
+
+    atol: float
+    rtol: float
+    text: str
+
+    def allowed(self, golden: float) -> float:
+        return self.atol + self.rtol * abs(golden)
+
+
+def _stats_rule(atol: float, name: str, rtol: float) -> _Rule:
+    return _Rule(atol, rtol, f"{name} = {atol:.3g} + rtol_stats = {rtol:.3g} × |golden|")
+
+
+def _stats_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
+    """The summary stats: IK calls exactly, the rest within tolerance; compute times excluded."""
+    found = []
+    sa, sg = a.stats, g.stats
+    if sa.ik_calls != sg.ik_calls:
+        found.append(
+            Difference(
+                "stats.ik_calls",
+                f"stats.ik_calls: actual {sa.ik_calls} vs golden {sg.ik_calls}",
+                actual=sa.ik_calls,
+                golden=sg.ik_calls,
+            )
+        )
+    for key, rule, unit in (
+        ("max_position_error_m", _stats_rule(tol.position, "atol_position", tol.stats), "m"),
+        ("rms_position_error_m", _stats_rule(tol.position, "atol_position", tol.stats), "m"),
+        ("max_orientation_error_rad", _stats_rule(tol.q, "atol_q", tol.stats), "rad"),
+        ("max_correction_jump_m", _stats_rule(tol.position, "atol_position", tol.stats), "m"),
+        ("duration_s", _Rule(tol.time, 0.0, f"atol_time = {tol.time:.3g}"), "s"),
+    ):
+        found += _number_difference(f"stats.{key}", getattr(sa, key), getattr(sg, key), rule, unit)
+    for key, rule, base in (
+        ("position_margin", _stats_rule(tol.q, "atol_q", tol.stats), ""),
+        ("velocity_margin", _stats_rule(tol.qd, "atol_qd", tol.stats), "/s"),
+    ):
+        found += _vector_difference(f"stats.{key}", getattr(sa, key), getattr(sg, key), rule, base)
+    return found
+
+
+def _pipeline_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
+    """metadata["pipeline"]: text and counts exactly, numbers within tolerance."""
+    pa, pg = a.metadata.get("pipeline"), g.metadata.get("pipeline")
+    if not isinstance(pa, dict) or not isinstance(pg, dict):
+        if isinstance(pa, dict) != isinstance(pg, dict):
+            return [
+                Difference(
+                    "pipeline",
+                    f"pipeline: actual {'has' if pa else 'has no'} metadata['pipeline'], golden "
+                    f"{'has' if pg else 'has no'}",
+                )
+            ]
+        return []
+    found = []
+    for key in sorted((pa.keys() | pg.keys()) - IGNORED_PIPELINE_KEYS):
+        va, vg = pa.get(key), pg.get(key)
+        numbers = all(isinstance(v, int | float) and not isinstance(v, bool) for v in (va, vg))
+        if numbers and (isinstance(va, float) or isinstance(vg, float)):
+            rule, unit = _pipeline_rule(key, tol)
+            found += _number_difference(f"pipeline.{key}", va, vg, rule, unit)
+        elif va != vg:
+            found.append(_value_difference(f"pipeline.{key}", pa, pg, key))
+    return found
+
+
+def _pipeline_rule(key: str, tol: _Tolerances) -> tuple[_Rule, str]:
+    """Durations [s] within atol_time; speeds and (dimensionless) margins within rtol_stats."""
+    if key.endswith("_m_s"):
+        return _Rule(0.0, tol.stats, f"rtol_stats = {tol.stats:.3g} × |golden|"), "m/s"
+    if key.endswith("_s"):
+        return _Rule(tol.time, 0.0, f"atol_time = {tol.time:.3g}"), "s"
+    return _Rule(tol.stats, tol.stats, f"rtol_stats = {tol.stats:.3g} × (1 + |golden|)"), ""
+
+
+def _number_difference(
+    quantity: str, actual: Any, golden: Any, rule: _Rule, unit: str
+) -> list[Difference]:
+    """A Difference if |actual − golden| exceeds the rule (or only one value exists)."""
+    if actual is None or golden is None:
+        if actual is golden:
+            return []
+        text = f"{quantity}: actual {actual!r} vs golden {golden!r}"
+        return [Difference(quantity, text, actual=actual, golden=golden)]
+    delta = float(actual) - float(golden)
+    allowed = rule.allowed(float(golden))
+    if abs(delta) <= allowed:
+        return []
+    text = (
+        f"{quantity}: actual {float(actual):.12g} vs golden {float(golden):.12g}, difference "
+        f"{delta:+.3g} {unit}".rstrip()
+        + f" (allowed {allowed:.3g}: {rule.text})"
+    )
+    return [
+        Difference(
+            quantity, text, actual=actual, golden=golden, difference=delta, tolerance=allowed
+        )
+    ]
+
+
+def _vector_difference(
+    quantity: str, actual: Any, golden: Any, rule: _Rule, base: str
+) -> list[Difference]:
+    """One Difference naming the worst joint of two (6,) per-joint vectors, if any is off."""
+    if actual is None or golden is None:
+        return (
+            _number_difference(quantity, actual, golden, rule, "") if actual is not golden else []
+        )
+    va, vg = np.asarray(actual, dtype=float), np.asarray(golden, dtype=float)
+    delta = va - vg
+    allowed = rule.atol + rule.rtol * np.abs(vg)
+    off = np.abs(delta) > allowed
+    if not off.any():
+        return []
+    j = int(np.argmax(np.abs(delta) * off))
+    joint = JOINT_NAMES[j]
+    others = [JOINT_NAMES[i] for i in np.flatnonzero(off) if i != j]
+    text = (
+        f"{quantity}: worst at {joint}: actual {va[j]:.12g} vs golden {vg[j]:.12g}, "
+        f"difference {delta[j]:+.3g} {JOINT_UNITS[j]}{base} (allowed {allowed[j]:.3g}: "
+        f"{rule.text})"
+    )
+    if others:
+        text += f" (also off: {', '.join(others)})"
+    return [
+        Difference(
+            quantity,
+            text,
+            component=joint,
+            actual=float(va[j]),
+            golden=float(vg[j]),
+            difference=float(delta[j]),
+            tolerance=float(allowed[j]),
+            count=int(off.sum()),
+        )
+    ]
+
+
+def _value_difference(
+    quantity: str, actual: dict[str, Any], golden: dict[str, Any], key: str
+) -> Difference:
+    va = actual.get(key, "<missing>")
+    vg = golden.get(key, "<missing>")
+    return Difference(quantity, f"{quantity}: actual {va!r} vs golden {vg!r}", actual=va, golden=vg)
+
+
+def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value
