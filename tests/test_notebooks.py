@@ -25,7 +25,12 @@ def _images(notebook) -> int:
 
 def test_the_four_notebooks_exist():
     names = {path.stem for path in NOTEBOOKS}
-    assert {"01_paper_reproduction", "03_mobile_long_seam"} <= names
+    assert names == {
+        "01_paper_reproduction",
+        "02_velocity_limit_sweep",
+        "03_mobile_long_seam",
+        "04_regression_testing",
+    }
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
