@@ -7,11 +7,13 @@ data a caller needs to react programmatically.
 
 from __future__ import annotations
 
+import reprlib
 from collections.abc import Sequence
 
 import numpy as np
 
 __all__ = [
+    "InputError",
     "MwrError",
     "ProblemError",
     "SingularityError",
@@ -20,6 +22,26 @@ __all__ = [
 
 class MwrError(Exception):
     """Base class of every error mwr-opt raises on purpose."""
+
+
+class InputError(MwrError, ValueError):
+    """An argument of a public function has the wrong type, shape or value.
+
+    Attributes:
+        argument: the argument's name, e.g. ``"q"`` or ``"rotation"``.
+        value: the value passed.
+        expected: what would be accepted, e.g. ``"an array of shape (6,) of finite numbers"``.
+        given: what was passed, as the message shows it (a shape, a type or a short repr).
+    """
+
+    def __init__(
+        self, argument: str, value: object, expected: str, given: str | None = None
+    ) -> None:
+        self.argument = argument
+        self.value = value
+        self.expected = expected
+        self.given = _short_repr(value) if given is None else given
+        super().__init__(f"argument {argument}: expected {expected}, got {self.given}")
 
 
 class ProblemError(MwrError, ValueError):
@@ -72,6 +94,18 @@ class SingularityError(MwrError, ArithmeticError):
         )
 
 
+class _BoundedRepr(reprlib.Repr):
+    """reprlib's depth- and size-limited repr, also for ints too long to print."""
+
+    def repr_int(self, x: int, level: int) -> str:
+        if x.bit_length() > 10_000:
+            return f"<int of {x.bit_length()} bits>"
+        return super().repr_int(x, level)
+
+
 def _short_repr(value: object, limit: int = 80) -> str:
-    text = repr(value)
+    try:
+        text = repr(value)
+    except (RecursionError, ValueError):  # nested too deeply; an int too long to print
+        text = _BoundedRepr().repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."

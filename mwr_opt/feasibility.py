@@ -95,7 +95,7 @@ def speed_profile(
     r = np.asarray(rates_per_speed, dtype=float)
     lo = np.broadcast_to(velocity_min, r.shape)
     hi = np.broadcast_to(velocity_max, r.shape)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # tiny rates: ±inf
         # s·r >= lo and s·r <= hi; a negative rate swaps the sides
         upper_each = np.where(r > 0, hi / r, np.where(r < 0, lo / r, np.inf))
         lower_each = np.where(r > 0, lo / r, np.where(r < 0, hi / r, -np.inf))

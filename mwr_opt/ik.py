@@ -27,8 +27,9 @@ import numpy as np
 import pinocchio as pin
 
 from mwr_opt.coordinates import JOINT_NAMES
+from mwr_opt.errors import InputError
 from mwr_opt.problem import Geometry, Limits
-from mwr_opt.robot import robot_model
+from mwr_opt.robot import check_array, check_geometry, check_number, robot_model
 from mwr_opt.singularity import SINGULAR_TOLERANCE, singularity_measures
 
 __all__ = ["IKResult", "IKStatus", "arm_position_ik", "solve_ik", "wrist_in_arm_plane"]
@@ -211,10 +212,24 @@ def solve_ik(
     The closed form is then refined by damped Newton steps on the Pinocchio
     model until the position error is below ``tolerance`` [m] (and the rotation
     error below ``tolerance`` [rad]).
+
+    Raises:
+        InputError: an argument has the wrong type or shape, or holds NaN or inf
+            (``tolerance`` must be > 0, ``max_iterations`` a whole number >= 0).
     """
-    seed = np.asarray(seed, dtype=float)
-    position = np.asarray(position, dtype=float)
-    rotation = np.asarray(rotation, dtype=float)
+    check_geometry(geometry)
+    position = check_array(position, "position", ((3,),))
+    rotation = check_array(rotation, "rotation", ((3, 3),))
+    seed = check_array(seed, "seed", ((6,),))
+    if y is not None:
+        y = check_number(y, "y")
+    if limits is not None and not isinstance(limits, Limits):
+        raise InputError(
+            "limits", limits, "None or a mwr_opt.problem.Limits", type(limits).__name__
+        )
+    if not check_number(tolerance, "tolerance", minimum=0.0) > 0.0:
+        raise InputError("tolerance", tolerance, "a finite number > 0")
+    check_number(max_iterations, "max_iterations", minimum=0, integer=True)
     robot = robot_model(geometry)
 
     def failure(status: IKStatus, message: str, q: np.ndarray = seed) -> IKResult:
@@ -245,11 +260,9 @@ def solve_ik(
             )
         theta1 = math.copysign(math.pi / 2, math.sin(theta1))
     elbow = 1.0 if seed[3] >= 0 else -1.0
-    _, _, _, cos_t3 = wrist_in_arm_plane(FLOAT_OPS, geometry, theta1, phi, position)
+    _, radial, height, cos_t3 = wrist_in_arm_plane(FLOAT_OPS, geometry, theta1, phi, position)
     if not -1.0 - 1e-12 <= cos_t3 <= 1.0 + 1e-12:
-        reach = math.sqrt(
-            max(0.0, 2 * geometry.a2 * geometry.a3 * cos_t3 + geometry.a2**2 + geometry.a3**2)
-        )
+        reach = math.hypot(radial, height)  # the wrist's distance from J2, without overflow
         return failure(
             IKStatus.OUT_OF_REACH,
             f"the wrist is {reach:.6g} m from J2; the arm reaches "

@@ -52,6 +52,9 @@ from mwr_opt.screw import tcp_position_expr
 __all__ = ["NLPError", "NLPResult", "solve_weld_nlp"]
 
 
+MAX_ITERATIONS = 200
+"""IPOPT's iteration limit (``ipopt.max_iter``), read at each solve (in the solver cache key)."""
+
 VELOCITY_HEADROOM = 1e-3
 """Fraction of each velocity box the NLP leaves free for the tracking that follows it."""
 
@@ -133,7 +136,13 @@ class _Builder:
 
 
 @functools.lru_cache(maxsize=16)
-def _solver(geometry: Geometry, segments: int, orientation_rows: int, free_speed: bool) -> _Builder:
+def _solver(
+    geometry: Geometry,
+    segments: int,
+    orientation_rows: int,
+    free_speed: bool,
+    max_iterations: int = MAX_ITERATIONS,
+) -> _Builder:
     started = time.perf_counter()
     K = segments
     q = ca.SX.sym("q", 6)
@@ -213,7 +222,7 @@ def _solver(geometry: Geometry, segments: int, orientation_rows: int, free_speed
         "ipopt.tol": 1e-9,
         "ipopt.mu_strategy": "adaptive",
         "ipopt.constr_viol_tol": 1e-12,
-        "ipopt.max_iter": 200,
+        "ipopt.max_iter": int(max_iterations),
     }
     solver = ca.nlpsol("mwr_weld_nlp", "ipopt", nlp, options)
     return _Builder(solver, K, int(equalities.shape[0]), time.perf_counter() - started)
@@ -242,7 +251,7 @@ def solve_weld_nlp(
     segments = len(index) - 1
     arc, knots = guess_arc[index], guess_q[index]
     rows, targets, _ = _orientation_rows(problem.start_q)
-    builder = _solver(problem.robot, segments, len(rows), objective == "min_time")
+    builder = _solver(problem.robot, segments, len(rows), objective == "min_time", MAX_ITERATIONS)
 
     requested = problem.seam.speed
     delta = np.diff(arc)
@@ -302,9 +311,15 @@ def solve_weld_nlp(
     stats = builder.solver.stats()
     status = str(stats["return_status"])
     if not stats["success"]:
+        hint = ""
+        if status == "Maximum_Iterations_Exceeded":
+            hint = (
+                f": the iteration limit mwr_opt.nlp.MAX_ITERATIONS = {MAX_ITERATIONS} was "
+                "reached (raise it, or use fewer planner.nlp_steps)"
+            )
         raise NLPError(
-            f"the weld NLP did not converge: IPOPT returned {status!r} after "
-            f"{stats['iter_count']} iterations",
+            f"the weld NLP ({objective}, {segments} segments) did not converge: IPOPT "
+            f"returned {status!r} after {stats['iter_count']} iterations{hint}",
             status,
             problem,
         )

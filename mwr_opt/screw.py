@@ -22,7 +22,9 @@ import casadi as ca
 import numpy as np
 
 from mwr_opt.coordinates import JOINT_NAMES
+from mwr_opt.errors import InputError
 from mwr_opt.problem import Geometry
+from mwr_opt.robot import check_array, check_geometry, check_number
 from mwr_opt.singularity import SINGULAR_TOLERANCE, check_not_singular
 
 Symbolic = Any
@@ -157,12 +159,29 @@ def linear_rates(
     """(6,) rates [m/s, rad/s] moving the TCP with ``velocity`` (3,) [m/s], orientation fixed.
 
     Raises:
-        SingularityError: |cos θ1| or |sin θ3| is below ``tolerance``.
+        SingularityError: |cos θ1| or |sin θ3| is below ``tolerance`` (or is NaN).
+        InputError: an argument has the wrong type or shape, ``q`` or ``velocity`` holds
+            NaN or inf, ``tolerance`` is not a finite number > 0, or ``velocity`` is so
+            large that the rates overflow.
     """
-    q = np.asarray(q, dtype=float)
+    check_geometry(geometry)
+    q = check_array(q, "q", ((6,),), finite="any")
+    velocity = check_array(velocity, "velocity", ((3,),))
+    if not check_number(tolerance, "tolerance", minimum=0.0) > 0.0:
+        raise InputError("tolerance", tolerance, "a finite number > 0")
+    if np.any(np.isinf(q)):  # math.cos(inf) raises; NaN still counts as singular below
+        check_array(q, "q", ((6,),))
     check_not_singular(q, tolerance)
-    rates = linear_rates_function(geometry)(q, np.asarray(velocity, dtype=float))
-    return np.asarray(rates).reshape(6)
+    check_array(q, "q", ((6,),))
+    rates = np.asarray(linear_rates_function(geometry)(q, velocity)).reshape(6)
+    if not np.all(np.isfinite(rates)):
+        raise InputError(
+            "velocity",
+            velocity.tolist(),
+            "a TCP velocity [m/s] whose joint rates at q are finite "
+            f"(they overflow: {rates.tolist()})",
+        )
+    return rates
 
 
 # --------------------------------------------------------------------------- Eq. 4
@@ -226,9 +245,19 @@ def speed_interval(
 
     Raises:
         SingularityError: the configuration is singular (see :func:`linear_rates`).
+        InputError: an argument has the wrong type or shape, ``direction`` is not finite
+            and non-zero, or a velocity limit is NaN (see :func:`linear_rates`).
     """
-    direction = np.asarray(direction, dtype=float)
-    rates = linear_rates(geometry, q, direction / np.linalg.norm(direction), tolerance)
+    direction = check_array(direction, "direction", ((3,),))
+    with np.errstate(over="ignore"):
+        norm = float(np.linalg.norm(direction))
+    if not (math.isfinite(norm) and norm > 0.0):
+        raise InputError(
+            "direction", direction.tolist(), "a (3,) direction with a finite, non-zero norm"
+        )
+    velocity_min = check_array(velocity_min, "velocity_min", ((6,),), finite="no_nan")
+    velocity_max = check_array(velocity_max, "velocity_max", ((6,),), finite="no_nan")
+    rates = linear_rates(geometry, q, direction / norm, tolerance)
     lower, upper = -math.inf, math.inf
     binding_lower: Binding | None = None
     binding_upper: Binding | None = None

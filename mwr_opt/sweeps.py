@@ -21,12 +21,22 @@ cluster. With an output file every finished row is appended at once to a
 journal ``OUT.jsonl`` (flushed and fsynced), so an interrupt or a crash loses
 no finished point and ``resume`` runs only the missing ones; ``OUT`` itself
 (.parquet or .csv) is written atomically at the end and on an interrupt.
+
+Faults: a point that runs past ``timeout`` gives a "timeout" row and one whose
+worker process dies (SIGKILL, a crash) a "worker_died" row; the worker is
+replaced and the sweep goes on. An output file that cannot be written (a full
+disk, no permission) stops the sweep with a :class:`SweepIOError` naming the
+file; the rows journaled before are kept. Worker processes run with one
+OpenMP/BLAS thread each; a point's row does not depend on the executor or the
+number of workers (docs/reliability.md).
 """
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import dataclasses
+import errno
 import hashlib
 import itertools
 import json
@@ -40,7 +50,7 @@ import tempfile
 import threading
 import time
 import uuid
-from collections.abc import Generator, Iterable, Mapping, Sequence
+from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -58,6 +68,8 @@ from mwr_opt.problem import (
 )
 
 if TYPE_CHECKING:
+    from multiprocessing.connection import Connection
+
     import pandas as pd
 
     from mwr_opt.feasibility import SpeedProfile
@@ -67,10 +79,13 @@ __all__ = [
     "EXECUTORS",
     "MODES",
     "RESULT_COLUMNS",
+    "TIMEOUT_STATUS",
+    "WORKER_DIED_STATUS",
     "Parameter",
     "Point",
     "PointSettings",
     "SweepError",
+    "SweepIOError",
     "SweepInterrupted",
     "evaluate_point",
     "journal_path",
@@ -182,7 +197,7 @@ _INTEGER = re.compile(r"[+-]?\d+")
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _PATH = re.compile(r"[A-Za-z0-9_.-]+(?:\[\d+\])?")
 _WINDOW_PER_WORKER = 4
-"""Points in flight per worker: enough to keep it busy, few enough to stop quickly."""
+"""Points in flight per Dask thread: enough to keep it busy, few enough to stop quickly."""
 
 
 class SweepError(MwrError, ValueError):
@@ -199,6 +214,30 @@ class SweepError(MwrError, ValueError):
         self.reason = reason
         where = f"--set {expression!r}: " if expression is not None else ""
         super().__init__(f"{where}{reason}" + (f"; accepted forms: {FORMS}" if forms else ""))
+
+
+class SweepIOError(MwrError):
+    """A sweep's output file cannot be written (disk full, no permission, folder gone).
+
+    The sweep stops at once; every row journaled before stays in the journal,
+    and ``resume`` runs the rest once the file can be written.
+
+    Attributes:
+        path: the file that could not be written (the journal or the results file).
+        errno: the OSError's error number (e.g. ``errno.ENOSPC``), or None.
+        reason: the OSError's text, e.g. ``"No space left on device"``.
+        kept: rows in the journal when the sweep stopped (None: not known).
+    """
+
+    def __init__(
+        self, path: Path, error: OSError, doing: str, kept: int | None = None, hint: str = ""
+    ) -> None:
+        self.path = path
+        self.errno = error.errno
+        self.reason = error.strerror or str(error)
+        self.kept = kept
+        code = f" [{errno.errorcode.get(error.errno, error.errno)}]" if error.errno else ""
+        super().__init__(f"{path}: cannot {doing} ({self.reason}{code}){hint}")
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -721,24 +760,66 @@ def _profile_binding(profile: SpeedProfile) -> dict[str, Any]:
 
 # --------------------------------------------------------------------------- executors
 
-_WORKER_STATE: dict[str, Any] = {}
-"""The problem and settings of a worker process, set once by :func:`_start_worker`."""
-
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+"""Thread counts pinned to 1 in every worker process (see :func:`_pin_threads`)."""
 
 _PARENT_POLL_S = 0.5
 """How often a worker process checks that the sweep's process still lives [s]."""
 
+_POINTS_PER_WORKER = 2
+"""Points sent ahead to one worker: the next one waits in its pipe while it runs one."""
 
-def _start_worker(problem: Problem, settings: PointSettings) -> None:
-    """Initializer of a worker process: Ctrl-C is the parent's; exit when the parent dies.
+_STOP_WAIT_S = 5.0
+"""How long an idle worker may take to exit after the sweep ends [s], before it is killed."""
 
-    A worker blocked on the task queue never sees EOF when the parent is killed
-    (its siblings hold the pipe open), so a daemon thread watches the parent.
+TIMEOUT_STATUS = "timeout"
+"""The status of a point that ran longer than the sweep's ``timeout``."""
+
+WORKER_DIED_STATUS = "worker_died"
+"""The status of a point whose worker process died under it (killed, crashed, out of memory)."""
+
+_FAULT_HOOK: Callable[[Point], None] | None = None
+"""Test hook: called with each point just before it is evaluated (in the worker process).
+
+Tests set it (with the fork start method the workers inherit it) to make one
+point hang, raise or kill its worker; None in normal use.
+"""
+
+
+class _PointTimeout(BaseException):
+    """Raised in the serial executor by the timer when a point runs too long.
+
+    A BaseException, so that :func:`evaluate_point` does not turn it into an error row.
     """
+
+
+def _pin_threads() -> None:
+    """One thread per worker for OpenMP, OpenBLAS and MKL: N workers use N cores, not N².
+
+    The variables reach the libraries a worker loads after this call (CasADi's
+    plugins with a fork start method, everything with spawn); BLAS loaded
+    already (numpy, in a forked worker) is limited through threadpoolctl when it
+    is installed. The results do not depend on the thread count (measured: see
+    docs/reliability.md), so this is about speed and about ruling it out.
+    """
+    for name in _THREAD_VARIABLES:
+        os.environ[name] = "1"
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return
+    threadpool_limits(1)
+
+
+def _start_worker() -> None:
+    """Set up a worker process: threads pinned, Ctrl-C is the parent's, exit when the parent dies.
+
+    A worker blocked on its pipe may never see EOF when the parent is killed
+    (its siblings, forked later, hold the parent's end open), so a daemon thread
+    watches the parent.
+    """
+    _pin_threads()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(name, "1")
-    _WORKER_STATE.update(problem=problem, settings=settings)
     parent = os.getppid()
 
     def watch() -> None:
@@ -749,59 +830,238 @@ def _start_worker(problem: Problem, settings: PointSettings) -> None:
     threading.Thread(target=watch, name="mwr-sweep-parent-watch", daemon=True).start()
 
 
-def _evaluate_in_worker(point: Point) -> dict[str, Any]:
-    return evaluate_point(_WORKER_STATE["problem"], point, _WORKER_STATE["settings"])
+def _evaluate(problem: Problem, point: Point, settings: PointSettings) -> dict[str, Any]:
+    """:func:`evaluate_point`, after the test hook."""
+    if _FAULT_HOOK is not None:
+        _FAULT_HOOK(point)
+    return evaluate_point(problem, point, settings)
+
+
+def _worker_main(connection: Connection, problem: Problem, settings: PointSettings) -> None:
+    """A worker process: evaluate the points that come through ``connection``, in order.
+
+    Each point's row goes back through ``connection``; None or EOF ends the worker.
+    """
+    _start_worker()
+    while True:
+        try:
+            point = connection.recv()
+        except (EOFError, OSError):
+            return
+        if point is None:
+            return
+        row = _evaluate(problem, point, settings)
+        try:
+            connection.send(row)
+        except (EOFError, OSError):
+            return
+        except Exception as error:  # the row does not pickle
+            connection.send(_failed_row(point, error))
+
+
+def _fault_row(point: Point, status: str, error_type: str, message: str, seconds: float) -> dict:
+    """The row of a point the executor gave up on: ok False, ``status``, why."""
+    return {
+        **_failed_row(point, RuntimeError(message)),
+        "status": status,
+        "error_type": error_type,
+        "solve_time_s": seconds,
+    }
+
+
+def _timeout_row(point: Point, timeout: float, seconds: float, killed: bool) -> dict[str, Any]:
+    what = "its worker process was killed and replaced" if killed else "it was stopped"
+    logger.warning("sweep point %d timed out after %.3g s", point.index, seconds)
+    return _fault_row(
+        point,
+        TIMEOUT_STATUS,
+        "PointTimeout",
+        f"the point ran longer than the timeout of {timeout:g} s; {what}, the sweep went on",
+        seconds,
+    )
 
 
 def _run_serial(
-    problem: Problem, points: Sequence[Point], settings: PointSettings
+    problem: Problem, points: Sequence[Point], settings: PointSettings, timeout: float | None
 ) -> Generator[dict[str, Any], None, None]:
-    for point in points:
-        yield evaluate_point(problem, point, settings)
+    """Rows of the points evaluated one after another in this process.
+
+    With a timeout, a real-time timer (SIGALRM) stops a point that runs too long;
+    it acts when control returns to Python, so a long call into IPOPT ends first.
+    """
+    if timeout is None:
+        for point in points:
+            yield _evaluate(problem, point, settings)
+        return
+
+    def expire(signum: int, frame: object) -> None:
+        raise _PointTimeout
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    try:
+        for point in points:
+            started = time.perf_counter()
+            try:
+                signal.setitimer(signal.ITIMER_REAL, timeout)
+                try:
+                    row = _evaluate(problem, point, settings)
+                finally:
+                    signal.setitimer(signal.ITIMER_REAL, 0)
+            except _PointTimeout:
+                row = _timeout_row(point, timeout, time.perf_counter() - started, killed=False)
+            yield row
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+@dataclass(eq=False)
+class _Worker:
+    """A worker process, its pipe, the points sent to it (the first one running) and since when."""
+
+    process: Any
+    connection: Connection
+    points: collections.deque[Point] = dataclasses.field(default_factory=collections.deque)
+    started: float = 0.0
 
 
 def _run_processes(
-    problem: Problem, points: Sequence[Point], settings: PointSettings, workers: int
+    problem: Problem,
+    points: Sequence[Point],
+    settings: PointSettings,
+    workers: int,
+    timeout: float | None = None,
 ) -> Generator[dict[str, Any], None, None]:
-    """Rows as the worker processes finish them, at most a few points per worker in flight."""
-    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
+    """Rows as ``workers`` local processes finish them; a dead or timed-out worker is replaced.
+
+    Each worker has its own pipe and at most :data:`_POINTS_PER_WORKER` points
+    sent ahead, so the sweep knows which point each one runs and since when: a
+    point past ``timeout`` [s] (counted from when its worker takes it) has its
+    worker killed (SIGKILL) and gives a "timeout" row; a worker that dies under
+    a point (killed from outside, a crash) gives a "worker_died" row. Either way
+    a new worker takes over and the points sent ahead run again, so no other
+    point is lost or run twice into the journal.
+    """
+    import multiprocessing
+    from multiprocessing.connection import wait
 
     # the platform's start method: fork on Linux up to Python 3.13 (no re-import, no
     # __main__ guard needed in scripts), spawn or forkserver elsewhere
-    pool = ProcessPoolExecutor(
-        max_workers=workers, initializer=_start_worker, initargs=(problem, settings)
-    )
-    submitted: dict[Future[dict[str, Any]], Point] = {}
+    context = multiprocessing.get_context()
+    queue = collections.deque(points)
+    pool: list[_Worker] = []
 
-    def submit(point: Point) -> Future[dict[str, Any]]:
-        future = pool.submit(_evaluate_in_worker, point)
-        submitted[future] = point
-        return future
+    def start() -> _Worker:
+        parent_end, child_end = context.Pipe()
+        process = context.Process(
+            target=_worker_main,
+            args=(child_end, problem, settings),
+            name="mwr-sweep-worker",
+            daemon=True,
+        )
+        process.start()
+        child_end.close()
+        return _Worker(process, parent_end)
+
+    def feed() -> None:
+        for worker in pool:
+            while queue and len(worker.points) < _POINTS_PER_WORKER:
+                point = queue.popleft()
+                try:
+                    worker.connection.send(point)
+                except OSError:  # the worker is gone: its sentinel says so next
+                    queue.appendleft(point)
+                    break
+                if not worker.points:
+                    worker.started = time.monotonic()
+                worker.points.append(point)
+
+    def retire(worker: _Worker) -> tuple[Point, float]:
+        """Kill ``worker``, put its waiting points back, start another if work is left."""
+        point = worker.points.popleft()
+        seconds = time.monotonic() - worker.started
+        queue.extendleft(reversed(worker.points))
+        _stop_worker(worker, kill=True)
+        pool.remove(worker)
+        if queue:
+            pool.append(start())
+        feed()
+        return point, seconds
 
     try:
-        queue = iter(points)
-        pending = {submit(point) for point in itertools.islice(queue, workers * _WINDOW_PER_WORKER)}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                try:
-                    row = future.result()
-                except BrokenProcessPool as error:
-                    raise SweepError(
-                        f"the worker processes stopped ({error}); the finished points are "
-                        "kept, resume to run the others"
-                    ) from error
-                except Exception as error:  # the row could not come back (e.g. pickling)
-                    row = _failed_row(submitted.pop(future), error)
-                else:
-                    submitted.pop(future)
-                yield row
-                following = next(queue, None)
-                if following is not None:
-                    pending.add(submit(following))
+        pool.extend(start() for _ in range(min(workers, len(queue))))
+        feed()
+        while any(worker.points for worker in pool):
+            busy = [worker for worker in pool if worker.points]
+            limit = None
+            if timeout is not None:
+                now = time.monotonic()
+                limit = max(0.0, min(w.started + timeout - now for w in busy))
+            wait([w.connection for w in busy] + [w.process.sentinel for w in busy], timeout=limit)
+            for worker in busy:
+                row = _receive(worker)
+                if row is not None:
+                    worker.points.popleft()
+                    worker.started = time.monotonic()
+                    feed()
+                    yield row
+                elif not worker.process.is_alive():
+                    code = worker.process.exitcode
+                    point, seconds = retire(worker)
+                    logger.warning(
+                        "sweep point %d: its worker process died (%s)", point.index, _exit(code)
+                    )
+                    yield _fault_row(
+                        point,
+                        WORKER_DIED_STATUS,
+                        "WorkerDied",
+                        f"the worker process running this point died ({_exit(code)}); a new "
+                        "worker took its place, the sweep went on",
+                        seconds,
+                    )
+                elif timeout is not None and time.monotonic() - worker.started >= timeout:
+                    point, seconds = retire(worker)
+                    yield _timeout_row(point, timeout, seconds, killed=True)
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        for worker in pool:
+            _stop_worker(worker, kill=bool(worker.points))
+
+
+def _receive(worker: _Worker) -> dict[str, Any] | None:
+    """The row ``worker`` sent, or None (none yet, or the pipe broke)."""
+    try:
+        if worker.connection.poll():
+            row: dict[str, Any] = worker.connection.recv()
+            return row
+    except (EOFError, OSError):
+        pass
+    return None
+
+
+def _stop_worker(worker: _Worker, kill: bool) -> None:
+    """End a worker: ask an idle one to exit, kill a busy one (its points are not journaled)."""
+    process = worker.process
+    if kill:
+        process.kill()
+    else:
+        with contextlib.suppress(OSError):
+            worker.connection.send(None)
+    process.join(_STOP_WAIT_S)
+    if process.is_alive():
+        process.kill()
+        process.join()
+    worker.connection.close()
+    process.close()
+
+
+def _exit(code: int | None) -> str:
+    """How a process ended: ``"killed by SIGKILL"``, ``"exit code 1"``."""
+    if code is not None and code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
 
 
 def _run_dask(
@@ -947,7 +1207,7 @@ def _write_results(frame: pd.DataFrame, path: Path) -> None:
             dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix
         )
     except OSError as error:
-        raise SweepError(f"{path}: cannot write the results ({error.strerror})") from error
+        raise SweepIOError(path, error, "write the results") from error
     try:
         with os.fdopen(descriptor, "wb") as handle:
             os.chmod(temporary, 0o666 & ~_umask())  # mkstemp's file is private (0600)
@@ -959,7 +1219,7 @@ def _write_results(frame: pd.DataFrame, path: Path) -> None:
     except BaseException as error:
         Path(temporary).unlink(missing_ok=True)
         if isinstance(error, OSError):
-            raise SweepError(f"{path}: cannot write the results ({error})") from error
+            raise SweepIOError(path, error, "write the results") from error
         raise
 
 
@@ -978,27 +1238,50 @@ def _umask() -> int:
 
 
 class _Journal:
-    """The append-only journal: one JSON line per finished row, flushed and fsynced."""
+    """The append-only journal: one JSON line per finished row, flushed and fsynced.
 
-    def __init__(self, path: Path, header: dict[str, Any], keep: int) -> None:
+    A write that fails (disk full, the file gone read-only) is a SweepIOError
+    naming the file; what it may have left is a torn last line, which
+    :func:`read_journal` leaves out, so every row written before stays readable.
+    """
+
+    def __init__(self, path: Path, header: dict[str, Any], keep: int, rows: int) -> None:
         self.path = path
+        self.rows = rows
         new = keep == 0
-        self.handle = open(path, "r+b" if not new else "wb")
-        self.handle.truncate(keep)  # drop a torn last line before appending
-        self.handle.seek(keep)
+        try:
+            self.handle = open(path, "r+b" if not new else "wb")
+            self.handle.truncate(keep)  # drop a torn last line before appending
+            self.handle.seek(keep)
+        except OSError as error:
+            raise SweepIOError(path, error, "write the journal", rows) from error
         if new:
             self._write(header)
+            self.rows = 0
 
     def _write(self, record: Mapping[str, Any]) -> None:
-        self.handle.write(json.dumps(record, default=_json_scalar).encode("utf-8") + b"\n")
-        self.handle.flush()
-        os.fsync(self.handle.fileno())
+        line = json.dumps(record, default=_json_scalar).encode("utf-8") + b"\n"
+        try:
+            self.handle.write(line)
+            self.handle.flush()
+            os.fsync(self.handle.fileno())
+        except OSError as error:
+            raise SweepIOError(
+                self.path,
+                error,
+                "append to the journal",
+                self.rows,
+                f"; the sweep stopped, the {self.rows} rows journaled before are kept, "
+                "resume (--resume) once the file can be written",
+            ) from error
 
     def append(self, row: Mapping[str, Any]) -> None:
         self._write(row)
+        self.rows += 1
 
     def close(self) -> None:
-        self.handle.close()
+        with contextlib.suppress(OSError):  # a full disk may fail the last flush too
+            self.handle.close()
 
 
 def _prepare_output(
@@ -1026,8 +1309,11 @@ def _prepare_output(
                 f"{' and '.join(existing)} already exist; resume (--resume) to continue that "
                 "sweep, or force (--force) to start over"
             )
-        journal.unlink(missing_ok=True)
-        path.unlink(missing_ok=True)
+        for old_file in (journal, path):
+            try:
+                old_file.unlink(missing_ok=True)
+            except OSError as error:
+                raise SweepIOError(old_file, error, "remove the old file") from error
         return path, journal, [], 0
     if not journal.exists():
         if path.exists():
@@ -1070,6 +1356,7 @@ def sweep(
     resume: bool = False,
     force: bool = False,
     progress: bool = True,
+    timeout: float | None = None,
 ) -> pd.DataFrame:
     """Evaluate ``problem`` at every point of a sweep: one row per point, as a DataFrame.
 
@@ -1086,6 +1373,12 @@ def sweep(
     goes at once to the journal ``OUT.jsonl``. resume: run only the points the
     journal lacks (an existing journal or results file is otherwise an error,
     unless ``force`` starts over). progress: a tqdm bar on stderr (terminals only).
+    timeout: the longest a point may run [s] (None: no limit); a point that runs
+    longer gives a row with ``ok = False`` and status :data:`TIMEOUT_STATUS`, and
+    the sweep goes on (process executor: its worker is killed and replaced;
+    serial: a timer stops it when control returns to Python; not for Dask).
+    A worker process that dies under a point (killed, crashed) gives that point
+    a row with status :data:`WORKER_DIED_STATUS`; a new worker runs the rest.
 
     Returns the rows of every point, ordered by index; ``frame.attrs`` holds the
     problem name, the swept paths, the mode, the executor and its number of
@@ -1093,8 +1386,10 @@ def sweep(
     from the journal, and the wall time [s].
 
     Raises:
-        SweepError: a bad argument or expression, a results file in the way, a journal
-            of another sweep, or the workers stopped.
+        SweepError: a bad argument or expression, a results file in the way, or a journal
+            of another sweep.
+        SweepIOError: the journal or the results file cannot be written (a full disk, no
+            permission); the sweep stops, the journaled rows are kept.
         ProblemError: a key path names no entry of the problem.
         SweepInterrupted: (a KeyboardInterrupt) Ctrl-C; the finished rows are in the
             results file and the journal.
@@ -1108,6 +1403,7 @@ def sweep(
         raise SweepError(f"workers = {workers!r}: expected a whole number of at least 1")
     if scheduler is not None and executor != "dask":
         raise SweepError(f"a scheduler is for executor 'dask', not {executor!r}")
+    _check_timeout(timeout, executor)
     swept = _parameters(parameters, mode)
     points = make_points(problem, swept, mode, samples, seed)
     _check_paths(problem, points[0])
@@ -1138,15 +1434,15 @@ def sweep(
         )
         return frame
 
-    journal = _Journal(journal_file, header, keep) if journal_file is not None else None
+    journal = _Journal(journal_file, header, keep, len(done)) if journal_file is not None else None
     bar = _progress_bar(len(points), resumed, progress)
     failed = sum(not row.get("ok", False) for row in rows)
     infeasible = sum(row.get("feasible") is False for row in rows)
     try:
         if executor == "serial":
-            results = _run_serial(problem, todo, settings)
+            results = _run_serial(problem, todo, settings, timeout)
         elif executor == "process":
-            results = _run_processes(problem, todo, settings, count)
+            results = _run_processes(problem, todo, settings, count, timeout)
         else:
             results = _run_dask(problem, todo, settings, scheduler, workers)
         with contextlib.closing(results):
@@ -1163,6 +1459,12 @@ def sweep(
             _write_results(frame, path)
         logger.warning("sweep interrupted: %d of %d points finished", len(frame), len(points))
         raise SweepInterrupted(frame, path, journal_file) from interrupt
+    except SweepIOError as error:
+        logger.error("sweep stopped: %s", error)
+        if path is not None and rows and error.path != path:
+            with contextlib.suppress(SweepIOError):  # the disk may be full for it, too
+                _write_results(frame_now(), path)
+        raise
     except BaseException:
         if path is not None and rows:
             _write_results(frame_now(), path)
@@ -1184,6 +1486,28 @@ def _worker_count(executor: str, count: int, workers: int | None, scheduler: obj
     if executor == "process":
         return count
     return (workers or _default_workers()) if scheduler is None else None
+
+
+def _check_timeout(timeout: object, executor: str) -> None:
+    if timeout is None:
+        return
+    if (
+        isinstance(timeout, bool)
+        or not isinstance(timeout, int | float)
+        or not math.isfinite(timeout)
+        or timeout <= 0
+    ):
+        raise SweepError(f"timeout = {timeout!r}: expected a number of seconds above 0")
+    if executor == "dask":
+        raise SweepError(
+            "a timeout is for executors 'process' and 'serial'; a Dask task cannot be "
+            "stopped once it runs (use distributed's worker lifetime options instead)"
+        )
+    if executor == "serial" and threading.current_thread() is not threading.main_thread():
+        raise SweepError(
+            "a timeout with executor 'serial' needs the main thread (it uses SIGALRM); "
+            "use executor 'process'"
+        )
 
 
 def _settings(feasibility_only: bool, strategy: str | None, objective: str | None) -> PointSettings:

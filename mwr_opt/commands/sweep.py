@@ -1,9 +1,11 @@
 """``mwr-opt sweep``: plan, or only check, a problem over a grid or a random sample of its values.
 
-Exit codes: 0 when the sweep ran (even if some points failed: their rows say
-why); 2 on bad input (a bad ``--set``, an unknown key path, a results file in
-the way); 130 when interrupted by Ctrl-C (the finished points are saved;
-``--resume`` finishes the sweep).
+Exit codes: 0 when the sweep ran (even if some points failed, timed out or
+lost their worker process: their rows say why); 2 on bad input (a bad
+``--set``, an unknown key path, a results file in the way) and when an output
+file cannot be written (a full disk, no permission: the journaled points are
+kept, ``--resume`` finishes once there is room); 130 when interrupted by
+Ctrl-C (the finished points are saved; ``--resume`` finishes the sweep).
 """
 
 from __future__ import annotations
@@ -42,9 +44,10 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
         "point: the values, feasible or not, the fastest weld speed, duration, tracking "
         "error, IK calls, the binding limit, the solve time, and the error of a point that "
         "failed. Every finished row goes at once to the journal OUT.jsonl, so an "
-        "interrupted sweep loses no finished point and --resume runs only the rest. Exit "
-        "code 0 when the sweep ran (also with failed points), 2 on bad input, 130 after "
-        "Ctrl-C.",
+        "interrupted sweep loses no finished point and --resume runs only the rest. A point "
+        "past --timeout, or whose worker process dies, is a failed row and the sweep goes "
+        "on. Exit code 0 when the sweep ran (also with failed points), 2 on bad input or an "
+        "output file that cannot be written (disk full), 130 after Ctrl-C.",
     )
     parser.add_argument("problem", help="problem file (TOML)")
     parser.add_argument(
@@ -91,6 +94,14 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--workers", type=int, help="local processes (default: every CPU this process may use)"
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        metavar="SECONDS",
+        help="the longest one point may run; a point past it is a failed row with status "
+        "'timeout' (its worker process is killed and replaced) and the sweep goes on "
+        "(default: no limit; not with --executor dask)",
     )
     parser.add_argument(
         "--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786"
@@ -148,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume,
             force=args.force,
             progress=not args.quiet,
+            timeout=args.timeout,
         )
     except SweepInterrupted as interrupted:
         done, total = len(interrupted.frame), interrupted.frame.attrs.get("points", "?")

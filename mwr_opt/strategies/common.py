@@ -13,7 +13,7 @@ from mwr_opt.robot import contract_points, contract_tool_rotation
 from mwr_opt.singularity import SINGULAR_TOLERANCE
 from mwr_opt.solution import PlanStatus
 
-__all__ = ["SeamReference", "Violation", "first_violation", "step_times"]
+__all__ = ["SeamReference", "Violation", "finite_or_zero", "first_violation", "step_times"]
 
 
 @dataclass(frozen=True)
@@ -71,28 +71,44 @@ def first_violation(
     def where(k: int) -> str:
         return f"at t = {t[k]:.6g} s, s = {speed * t[k]:.6g} m along the seam (sample {k})"
 
-    bad = ~np.all(np.isfinite(q), axis=1)
+    with np.errstate(invalid="ignore"):
+        cos1, sin3 = np.cos(q[:, 1]), np.sin(q[:, 3])
+        near = (np.abs(cos1) < SINGULAR_TOLERANCE) | (np.abs(sin3) < SINGULAR_TOLERANCE)
+        # a step across a singular set (the sign flips between two samples) that
+        # lands on neither side within the tolerance passes through it all the same
+        crossed = np.zeros(len(q), dtype=bool)
+        crossed[1:] = (cos1[1:] * cos1[:-1] < 0) | (sin3[1:] * sin3[:-1] < 0)
+        low = q < limits.position_min
+        high = q > limits.position_max
+    singular = near | crossed
+    # a singular sample comes first: its rates are not finite because it is singular
+    if singular.any():
+        k = int(np.argmax(singular))
+        if near[k]:
+            kind = "cos θ1" if abs(cos1[k]) < SINGULAR_TOLERANCE else "sin θ3"
+            what = f"reaches a singularity ({kind} ≈ 0)"
+        else:
+            kind = "cos θ1" if cos1[k] * cos1[k - 1] < 0 else "sin θ3"
+            what = f"passes through a singularity ({kind} changes sign after sample {k - 1})"
+        candidates.append(Violation(PlanStatus.SINGULARITY, k, f"the arm {what} {where(k)}"))
+    lost = ~np.all(np.isfinite(q), axis=1)
+    bad = lost.copy()
     if qd is not None:
         bad |= ~np.all(np.isfinite(qd), axis=1)
     if bad.any():
         k = int(np.argmax(bad))
+        point = SeamReference.of(problem).point(t[k])
+        what = (
+            "no configuration puts the TCP on the seam point"
+            if lost[k]
+            else "the rates are not finite at the seam point"
+        )
         candidates.append(
             Violation(
-                PlanStatus.UNREACHABLE, k, f"the seam point is out of the arm's reach {where(k)}"
-            )
-        )
-    with np.errstate(invalid="ignore"):
-        singular = (np.abs(np.cos(q[:, 1])) < SINGULAR_TOLERANCE) | (
-            np.abs(np.sin(q[:, 3])) < SINGULAR_TOLERANCE
-        )
-        low = q < limits.position_min
-        high = q > limits.position_max
-    if singular.any():
-        k = int(np.argmax(singular))
-        kind = "cos θ1" if abs(math.cos(q[k, 1])) < SINGULAR_TOLERANCE else "sin θ3"
-        candidates.append(
-            Violation(
-                PlanStatus.SINGULARITY, k, f"the arm reaches a singularity ({kind} ≈ 0) {where(k)}"
+                PlanStatus.UNREACHABLE,
+                k,
+                f"the seam point is out of the arm's reach {where(k)}: {what} "
+                f"({point[0]:.6g}, {point[1]:.6g}, {point[2]:.6g}) m",
             )
         )
     outside = low | high
@@ -129,3 +145,13 @@ def first_violation(
                 )
             )
     return min(candidates, key=lambda v: v.sample, default=None)
+
+
+def finite_or_zero(values: np.ndarray) -> np.ndarray:
+    """``values`` with every NaN or ±inf replaced by 0 (a copy).
+
+    For the rates of the samples a stopped plan keeps: only the first sample of
+    a plan that stops at once (a singular start) can have undefined rates, and
+    a Solution holds no NaN; its status and message say why it stopped.
+    """
+    return np.where(np.isfinite(values), values, 0.0)

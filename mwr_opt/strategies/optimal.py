@@ -40,6 +40,9 @@ __all__ = ["plan_optimal"]
 TRACKING_HEADROOM = 1e-4
 """Relative speed reserve of a ``min_time`` weld below the tracker's own limit."""
 
+RETIME_KNOTS = 11
+"""Fewest knots handed to TOPP-RA (a step longer than the seam leaves two)."""
+
 REDUNDANCY_RELATIVE = 1e-6
 """NLP rates differing from the screw model's by more than this (relative) use the redundancy."""
 
@@ -69,8 +72,10 @@ def plan_optimal(
     reference = plan_by_steps(problem, correct=True, check_velocity=False)
     clock = lap("reference", started)
     if not reference.complete:
-        metadata = {**reference.metadata, "strategy": "optimal"}
-        return dataclasses.replace(reference, strategy="optimal", metadata=metadata)
+        # the valid part: the same loop with the velocity limits checked as well
+        checked = plan_by_steps(problem, correct=True)
+        metadata = {**checked.metadata, "strategy": "optimal"}
+        return dataclasses.replace(checked, strategy="optimal", metadata=metadata)
     arc = speed * reference.t
     profile = speed_profile(
         arc,
@@ -79,17 +84,23 @@ def plan_optimal(
         problem.limits.velocity_min,
         problem.limits.velocity_max,
     )
+    fallback = None
     try:
         nlp = solve_weld_nlp(problem, arc, reference.q, objective)
     except NLPError:
-        if objective == "track":
-            _diagnose(problem, arc, reference.q, profile)
-        raise
+        if objective != "track":
+            raise
+        # a speed inside the limits but not inside the NLP's VELOCITY_HEADROOM is feasible:
+        # weld it along the min_time NLP's path (the tracking checks the full limits)
+        fallback = _diagnose(problem, arc, reference.q, profile)
+        if fallback is None:
+            raise
+        nlp = fallback
     clock = lap("nlp", clock)
     if progress is not None:
         progress(0.3)
 
-    weld_speed = _trackable_speed(problem, nlp)
+    weld_speed = speed if fallback is not None else _trackable_speed(problem, nlp)
     weld = _at_speed(problem, weld_speed)
     tracked = plan_by_steps(weld, correct=True, rate_offset=_redundancy_offset(weld, nlp))
     clock = lap("tracking", clock)
@@ -106,8 +117,8 @@ def plan_optimal(
     if progress is not None:
         progress(0.6)
 
-    tracked_arc = weld_speed * tracked.t
-    path = _onto_seam(problem, tracked_arc, tracked.q)
+    tracked_arc, tracked_q, index = _enough_knots(weld_speed * tracked.t, tracked.q)
+    path = _onto_seam(problem, tracked_arc, tracked_q)
     retimed = retime(tracked_arc, path, problem.limits, weld_speed)
     clock = lap("retime", clock)
     servo = interpolate_path(retimed, problem.limits, problem.planner.servo_period, weld_speed)
@@ -119,7 +130,7 @@ def plan_optimal(
     corrections = None
     if len(tracked.correction_sample):
         corrections = {
-            "sample": tracked.correction_sample,
+            "sample": index[tracked.correction_sample],
             "error_before": tracked.correction_error_before,
             "jump": tracked.correction_jump,
             "q_jump": tracked.correction_q_jump,
@@ -151,6 +162,8 @@ def plan_optimal(
             "min_speed_margin": nlp.min_margin,
             "binding": nlp.binding_summary,
             "eq4_fastest_speed_m_s": profile.fastest,
+            # only when used: the track NLP failed inside its headroom (see _diagnose)
+            **({"nlp_fallback": "min_time"} if fallback is not None else {}),
         }
     }
     solution = build_solution(
@@ -163,7 +176,7 @@ def plan_optimal(
         retimed.qd,
         retimed.qdd,
         np.full(len(retimed.t), PHASES.index("seam")),
-        tracked.ik_used,
+        np.isin(np.arange(len(retimed.t)), index[tracked.ik_used]),
         seam.start + np.multiply.outer(tracked_arc, problem.seam.direction),
         corrections,
         compute_time_s=0.0,
@@ -177,6 +190,20 @@ def plan_optimal(
         solution.stats, compute_time_s=time.perf_counter() - started, phase_times_s=times
     )
     return dataclasses.replace(solution, stats=stats)
+
+
+def _enough_knots(arc: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(arc, q, index): at least ``RETIME_KNOTS`` knots, the tracked ones at ``index``.
+
+    A step longer than the seam leaves two knots, both at rest after TOPP-RA:
+    the weld would take no time (0/0). Knots are added evenly between them,
+    q interpolated linearly; :func:`_onto_seam` puts them on the seam.
+    """
+    if len(arc) >= RETIME_KNOTS:
+        return arc, q, np.arange(len(arc))
+    dense = np.union1d(arc, np.linspace(arc[0], arc[-1], RETIME_KNOTS))
+    dense_q = np.column_stack([np.interp(dense, arc, q[:, i]) for i in range(6)])
+    return dense, dense_q, np.searchsorted(dense, arc)
 
 
 def _onto_seam(problem: Problem, arc: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -196,22 +223,29 @@ def _onto_seam(problem: Problem, arc: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.column_stack(exact)
 
 
-def _diagnose(problem: Problem, arc: np.ndarray, q: np.ndarray, profile: SpeedProfile) -> None:
+def _diagnose(
+    problem: Problem, arc: np.ndarray, q: np.ndarray, profile: SpeedProfile
+) -> NLPResult | None:
     """Raise :class:`InfeasibleError` if the requested speed is beyond what the limits allow.
 
     The fastest feasible weld comes from the ``min_time`` NLP, which may use
     the vertical torch's redundancy and beat the θ1-fixed Eq. 4 bound; the
     Eq. 4 profile along the seam is the fallback when that NLP fails too.
+    The NLP keeps ``VELOCITY_HEADROOM`` of each velocity box free; the speed
+    the full limits allow on its path is its speed times (1 + its margin).
+    Returns the ``min_time`` result when the requested speed is feasible
+    (within the full limits), None when that NLP failed and Eq. 4 allows the speed.
     """
     speed = problem.seam.speed
     try:
         fastest = solve_weld_nlp(problem, arc, q, "min_time")
     except NLPError:
         require_speed(profile, speed)
-        return
-    if fastest.speed >= speed * (1 - 1e-9):
-        return  # the speed is feasible: the track NLP failed for another reason
+        return None
     k = int(np.argmin(fastest.margin))
+    fastest_full = fastest.speed * (1 + float(fastest.margin[k]))
+    if fastest_full >= speed * (1 - 1e-9):
+        return fastest  # the speed is feasible: the track NLP failed for another reason
     joint, side = int(fastest.binding[k]), str(fastest.binding_side[k])
     limits = problem.limits
     limit = limits.velocity_max[joint] if side == "max" else limits.velocity_min[joint]
@@ -222,9 +256,9 @@ def _diagnose(problem: Problem, arc: np.ndarray, q: np.ndarray, profile: SpeedPr
         limit=float(limit),
         s=where,
         t=where / speed,
-        fastest=fastest.speed * (1 + float(fastest.margin[k])),
+        fastest=fastest_full,
         requested=speed,
-        fastest_overall=fastest.speed,
+        fastest_overall=fastest_full,
     )
 
 

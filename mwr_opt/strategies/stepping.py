@@ -29,8 +29,9 @@ from mwr_opt.ik import SYMBOLIC_OPS, arm_position_ik
 from mwr_opt.problem import Geometry, Problem
 from mwr_opt.robot import contract_points
 from mwr_opt.screw import linear_rates_expr, tcp_position_expr
+from mwr_opt.singularity import SINGULAR_TOLERANCE
 from mwr_opt.solution import PHASES, PlanStatus, Solution, build_solution
-from mwr_opt.strategies.common import SeamReference, first_violation
+from mwr_opt.strategies.common import SeamReference, finite_or_zero, first_violation
 
 __all__ = ["plan_by_steps"]
 
@@ -155,10 +156,17 @@ def _runner(geometry: Geometry, steps: int) -> _ChunkRunner:
 def _chunk_within_limits(
     problem: Problem, chunk: dict[str, np.ndarray], check_velocity: bool
 ) -> bool:
-    """Fast check that a chunk stays finite and inside the position (and velocity) limits."""
+    """Fast check that a chunk stays finite, regular and inside the position (and velocity) limits.
+
+    Regular: |cos θ1| and |sin θ3| at least ``SINGULAR_TOLERANCE``; without that
+    check a loop that does not check the velocities would crawl on towards a
+    singularity in ever smaller steps.
+    """
     q, qd, limits = chunk["x_next"][:, :6], chunk["qd"], problem.limits
     with np.errstate(invalid="ignore"):
         inside = np.all((q >= limits.position_min) & (q <= limits.position_max))
+        inside &= np.all(np.abs(np.cos(q[:, 1])) >= SINGULAR_TOLERANCE)
+        inside &= np.all(np.abs(np.sin(q[:, 3])) >= SINGULAR_TOLERANCE)
         if check_velocity:
             inside &= np.all((qd >= limits.velocity_min) & (qd <= limits.velocity_max))
         else:
@@ -207,10 +215,14 @@ def plan_by_steps(
             first = int(np.argmax(too_large))
             if first > 0:
                 chunk = {name: value[:first] for name, value in chunk.items()}
-            else:
+            elif math.isfinite(angles[0]):
+                # near a singularity one step may need very many pieces: run at most
+                # CHUNK of them per pass (the rest of the step is planned next pass)
                 pieces = math.ceil(angles[0] / settings.max_step_angle)
-                runner = _runner(geometry, pieces)
+                runner = _runner(geometry, min(pieces, CHUNK))
                 chunk = runner.run(x, h / pieces, seam, threshold, correct, rate_offset)
+            else:  # infinite rates (an exactly singular state): keep the step, stop below
+                chunk = {name: value[:1] for name, value in chunk.items()}
         chunks.append(chunk)
         x = chunk["x_next"][-1]
         if progress is not None:
@@ -241,8 +253,8 @@ def plan_by_steps(
         message,
         t[:count],
         q[:count],
-        qd[:count],
-        qdd[:count],
+        finite_or_zero(qd[:count]),
+        finite_or_zero(qdd[:count]),
         phase,
         used[:count],
         seam.point(t[:count]),

@@ -1,0 +1,325 @@
+"""Sweeps under faults (a killed worker, a hanging point, a full disk, an unwritable path) and
+determinism (the same rows bit for bit from every executor and worker count)."""
+
+from __future__ import annotations
+
+import dataclasses
+import errno
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import REPO
+
+import mwr_opt.sweeps as sweep_module
+from mwr_opt.cli import EXIT_INVALID, main
+from mwr_opt.problem import Problem, load_problem
+from mwr_opt.strategies import plan
+from mwr_opt.sweeps import (
+    TIMEOUT_STATUS,
+    WORKER_DIED_STATUS,
+    Point,
+    SweepError,
+    SweepIOError,
+    journal_path,
+    read_journal,
+    sweep,
+)
+
+PAPER = REPO / "problems" / "paper_line.toml"
+V3 = "limits.velocity[3]"
+V3_VALUES = [0.001, 0.002, 0.003, 0.01, 0.1, 0.3, 0.4, 0.5]  # [rad/s]
+FAST = {"feasibility_only": True, "progress": False}
+
+pytestmark = pytest.mark.skipif(
+    multiprocessing.get_start_method() != "fork",
+    reason="the fault hook reaches the workers by fork",
+)
+
+
+@pytest.fixture(scope="module")
+def paper() -> Problem:
+    return load_problem(PAPER)
+
+
+def _journal_indices(out: Path) -> list[int]:
+    header, rows, _ = read_journal(journal_path(out))
+    assert header is not None
+    return sorted(row["index"] for row in rows)
+
+
+def _exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+# --------------------------------------------------------------------------- a killed worker
+
+
+def test_a_worker_killed_mid_point_is_a_row_and_the_sweep_goes_on(
+    paper: Problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pid_file = tmp_path / "pid"
+
+    def hang_at_2(point: Point) -> None:  # in the worker: say who runs point 2, then wait
+        if point.index == 2:
+            pid_file.write_text(str(os.getpid()))
+            time.sleep(60)
+
+    def kill_from_outside() -> None:
+        deadline = time.monotonic() + 30
+        while not pid_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.05)
+        os.kill(int(pid_file.read_text()), signal.SIGKILL)
+
+    monkeypatch.setattr(sweep_module, "_FAULT_HOOK", hang_at_2)
+    killer = threading.Thread(target=kill_from_outside)
+    killer.start()
+    out = tmp_path / "r.parquet"
+    started = time.monotonic()
+    frame = sweep(paper, {V3: V3_VALUES}, executor="process", workers=2, out=out, **FAST)
+    killer.join()
+    assert time.monotonic() - started < 20  # it did not wait for the hanging point
+    assert frame["index"].tolist() == list(range(len(V3_VALUES)))
+    died = frame[frame["status"] == WORKER_DIED_STATUS]
+    assert died["index"].tolist() == [2] and not died["ok"].any()
+    assert died["error_type"].tolist() == ["WorkerDied"]
+    assert "worker process running this point died (killed by SIGKILL)" in died["message"][2]
+    assert frame.drop(index=2)["ok"].all()  # the others ran, on the new worker too
+    assert _journal_indices(out) == list(range(len(V3_VALUES)))  # each row once, none lost
+    assert len(pd.read_parquet(out)) == len(V3_VALUES)
+    assert not multiprocessing.active_children()
+
+
+# --------------------------------------------------------------------------- a hanging point
+
+
+def _hang_at_1(point: Point) -> None:
+    if point.index == 1:
+        Path(os.environ["MWR_TEST_PID_FILE"]).write_text(str(os.getpid()))
+        time.sleep(60)
+
+
+@pytest.mark.parametrize("executor", ["process", "serial"])
+def test_a_hanging_point_times_out_and_the_sweep_goes_on(
+    paper: Problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, executor: str
+) -> None:
+    pid_file = tmp_path / "pid"
+    monkeypatch.setenv("MWR_TEST_PID_FILE", str(pid_file))
+    monkeypatch.setattr(sweep_module, "_FAULT_HOOK", _hang_at_1)
+    out = tmp_path / "r.csv"
+    started = time.monotonic()
+    frame = sweep(
+        paper, {V3: V3_VALUES}, executor=executor, workers=2, out=out, timeout=0.5, **FAST
+    )
+    assert time.monotonic() - started < 15
+    timed_out = frame[frame["status"] == TIMEOUT_STATUS]
+    assert timed_out["index"].tolist() == [1] and not timed_out["ok"].any()
+    row = timed_out.iloc[0]
+    assert (
+        row["error_type"] == "PointTimeout" and "longer than the timeout of 0.5 s" in row["message"]
+    )
+    assert 0.5 <= row["solve_time_s"] < 5
+    assert frame.drop(index=1)["ok"].all()
+    assert _journal_indices(out) == list(range(len(V3_VALUES)))
+    if executor == "process":
+        assert "its worker process was killed and replaced" in row["message"]
+        assert not _exists(int(pid_file.read_text()))  # the hanging worker is gone
+        assert not multiprocessing.active_children()
+
+
+def test_cli_reports_the_timed_out_point_and_exits_0(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    monkeypatch.setenv("MWR_TEST_PID_FILE", str(tmp_path / "pid"))
+    monkeypatch.setattr(sweep_module, "_FAULT_HOOK", _hang_at_1)
+    argv = ["sweep", str(PAPER), "--set", f"{V3}=0.1:0.5:5", "--feasibility-only", "--quiet"]
+    out = tmp_path / "r.csv"
+    assert main([*argv, "--timeout", "0.5", "--workers", "2", "--out", str(out)]) == 0
+    report = capsys.readouterr().out
+    assert "4 feasible, 0 infeasible, 1 failed" in report
+    assert "failed    1 point: PointTimeout × 1" in report
+    assert "point 1 (limits.velocity[3] = 0.2): the point ran longer than the timeout" in report
+    assert main([*argv, "--timeout", "0", "--out", str(tmp_path / "s.csv")]) == EXIT_INVALID
+    assert "timeout = 0.0: expected a number of seconds above 0" in capsys.readouterr().err
+
+
+def test_a_fast_sweep_with_a_timeout_gives_the_rows_without_one(paper: Problem) -> None:
+    plain = sweep(paper, {V3: V3_VALUES}, executor="process", workers=2, **FAST)
+    limited = sweep(paper, {V3: V3_VALUES}, executor="process", workers=2, timeout=30, **FAST)
+    columns = ["solve_time_s"]
+    pd.testing.assert_frame_equal(plain.drop(columns=columns), limited.drop(columns=columns))
+
+
+@pytest.mark.parametrize(
+    ("timeout", "executor", "says"),
+    [
+        (0, "process", "timeout = 0: expected a number of seconds above 0"),
+        (float("nan"), "serial", "expected a number of seconds above 0"),
+        (5, "dask", "a timeout is for executors 'process' and 'serial'"),
+    ],
+)
+def test_bad_timeout_is_a_sweep_error(
+    paper: Problem, timeout: float, executor: str, says: str
+) -> None:
+    with pytest.raises(SweepError, match=says):
+        sweep(paper, {V3: [0.1]}, executor=executor, timeout=timeout, **FAST)
+
+
+# --------------------------------------------------------------------------- a full disk
+
+
+class _FullDisk:
+    """A journal file object whose writes fail with ENOSPC after ``room`` of them."""
+
+    def __init__(self, handle, room: int) -> None:
+        self.handle, self.room = handle, room
+
+    def write(self, data: bytes) -> int:
+        if self.room == 0:
+            self.handle.write(data[: len(data) // 2])  # what a full disk may leave: a torn line
+            self.handle.flush()
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        self.room -= 1
+        return self.handle.write(data)
+
+    def __getattr__(self, name: str):
+        return getattr(self.handle, name)
+
+
+def _fill_disk_after(monkeypatch: pytest.MonkeyPatch, rows: int) -> None:
+    """The journal takes its header and ``rows`` rows, then the disk is full."""
+
+    def full_open(*args, **kwargs) -> _FullDisk:
+        return _FullDisk(open(*args, **kwargs), rows + 1)
+
+    monkeypatch.setattr(sweep_module, "open", full_open, raising=False)  # the journal's open
+
+
+@pytest.mark.parametrize("executor", ["serial", "process"])
+def test_a_full_disk_stops_the_sweep_and_keeps_the_journaled_rows(
+    paper: Problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, executor: str
+) -> None:
+    out = tmp_path / "r.parquet"
+    arguments = {"executor": executor, "workers": 2, "out": out, **FAST}
+    _fill_disk_after(monkeypatch, 3)
+    with pytest.raises(SweepIOError) as caught:
+        sweep(paper, {V3: V3_VALUES}, **arguments)
+    error = caught.value
+    assert error.path == journal_path(out) and error.errno == errno.ENOSPC and error.kept == 3
+    assert str(error).startswith(f"{journal_path(out)}: cannot append to the journal")
+    assert "No space left on device [ENOSPC]" in str(error) and "3 rows journaled" in str(error)
+    kept = _journal_indices(out)  # the torn line is left out
+    assert len(kept) == 3 and sorted(pd.read_parquet(out)["index"]) == kept
+    assert not multiprocessing.active_children()  # the workers were stopped
+
+    monkeypatch.undo()  # room again: resume runs the rest
+    frame = sweep(paper, {V3: V3_VALUES}, resume=True, **arguments)
+    assert frame.attrs["resumed_points"] == 3 and frame.attrs["new_points"] == 5
+    assert _journal_indices(out) == list(range(len(V3_VALUES)))
+
+
+def test_cli_full_disk_exits_2_with_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    out = tmp_path / "r.csv"
+    _fill_disk_after(monkeypatch, 2)
+    argv = ["sweep", str(PAPER), "--set", f"{V3}=0.1:0.5:6", "--feasibility-only"]
+    assert main([*argv, "--executor", "serial", "--out", str(out), "--quiet"]) == EXIT_INVALID
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"mwr-opt sweep: error: {journal_path(out)}: cannot append")
+    assert "\n" not in err and "No space left on device" in err and "--resume" in err
+    assert _journal_indices(out) == [0, 1]
+
+
+# --------------------------------------------------------------------------- unwritable paths
+
+
+def test_an_unwritable_journal_is_a_sweep_io_error_before_any_point(
+    paper: Problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def read_only(*args, **kwargs):  # a read-only folder (as root, chmod would not stop us)
+        raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(args[0]))
+
+    ran: list[int] = []
+    monkeypatch.setattr(sweep_module, "_FAULT_HOOK", lambda point: ran.append(point.index))
+    monkeypatch.setattr(sweep_module, "open", read_only, raising=False)
+    out = tmp_path / "r.parquet"
+    with pytest.raises(SweepIOError, match=r"r\.parquet\.jsonl: cannot write the journal \(Perm"):
+        sweep(paper, {V3: V3_VALUES}, executor="serial", out=out, **FAST)
+    assert ran == [] and not out.exists()
+
+
+def test_a_folder_in_the_way_of_the_journal_is_a_sweep_io_error(
+    paper: Problem, tmp_path: Path
+) -> None:
+    out = tmp_path / "r.parquet"
+    journal_path(out).mkdir()
+    with pytest.raises(SweepIOError, match=r"r\.parquet\.jsonl: cannot remove the old file \(Is a"):
+        sweep(paper, {V3: V3_VALUES}, executor="serial", out=out, force=True, **FAST)
+
+
+@pytest.mark.parametrize(
+    ("where", "says"), [("file/x.csv", "does not exist"), ("gone/x.csv", "does not exist")]
+)
+def test_cli_unwritable_path_exits_2_with_one_line(
+    tmp_path: Path, capsys, where: str, says: str
+) -> None:
+    (tmp_path / "file").write_text("a file, not a folder")
+    argv = ["sweep", str(PAPER), "--set", f"{V3}=0.1", "--feasibility-only", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / where)]) == EXIT_INVALID
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mwr-opt sweep: error: ") and "\n" not in err and says in err
+
+
+def test_results_file_that_cannot_be_written_keeps_the_journal(
+    paper: Problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "r.parquet"
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(pd.DataFrame, "to_parquet", full)
+    with pytest.raises(SweepIOError, match=r"r\.parquet: cannot write the results \(No space"):
+        sweep(paper, {V3: V3_VALUES}, executor="serial", out=out, **FAST)
+    assert _journal_indices(out) == list(range(len(V3_VALUES)))
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["r.parquet.jsonl"]
+
+
+# --------------------------------------------------------------------------- determinism
+
+
+def test_full_plans_are_bit_identical_across_executors_and_worker_counts(
+    paper: Problem,
+) -> None:
+    values = {V3: [0.002, 0.01, 0.1], "seam.length": [0.03, 0.05]}  # 6 full plans
+    frames = [
+        sweep(paper, values, executor="serial", progress=False),
+        sweep(paper, values, executor="process", workers=1, progress=False),
+        sweep(paper, values, executor="process", workers=2, progress=False),
+    ]
+    assert frames[0]["ok"].all() and frames[0]["duration_s"].notna().sum() >= 4
+    first = frames[0].drop(columns=["solve_time_s"])
+    for frame in frames[1:]:
+        pd.testing.assert_frame_equal(first, frame.drop(columns=["solve_time_s"]), check_exact=True)
+
+
+def test_plan_twice_gives_bit_identical_arrays(paper: Problem) -> None:
+    a, b = plan(paper), plan(paper)
+    arrays = [f.name for f in dataclasses.fields(a) if isinstance(getattr(a, f.name), np.ndarray)]
+    assert len(arrays) >= 20
+    for name in arrays:
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.stats.velocity_margin == b.stats.velocity_margin
+    assert a.stats.max_position_error_m == b.stats.max_position_error_m
