@@ -26,6 +26,7 @@ import json
 import math
 import os
 import tempfile
+import tokenize
 import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -442,6 +443,10 @@ _CORRECTION_SHAPES: dict[str, tuple[int, ...]] = {
     "correction_q_jump": (6,),
 }
 
+_ALL_ARRAYS = frozenset(
+    name for group in (_ARRAY_SHAPES, _CORRECTION_SHAPES, *_OPTIONAL_GROUPS) for name in group
+)
+
 
 def _write_npz(handle: Any, solution: Solution) -> None:
     header = solution.to_dict()
@@ -464,9 +469,17 @@ def load_solution(path: str | Path) -> Solution:
         if path.suffix.lower() == ".npz":
             with np.load(path, allow_pickle=False) as archive:
                 data = json.loads(str(archive["header"]))
+                if not isinstance(data, dict):
+                    raise SolutionError(f"{path}: header: expected a JSON object")
                 for name in archive.files:
-                    if name != "header":
-                        data[name] = archive[name]
+                    if name == "header":
+                        continue
+                    if name not in _ALL_ARRAYS:
+                        raise SolutionError(
+                            f"{path}: {name}: not an array of a solution file "
+                            f"(expected one of {', '.join(sorted(_ALL_ARRAYS))})"
+                        )
+                    data[name] = archive[name]
         elif path.suffix.lower() == ".json":
             data = json.loads(path.read_bytes().decode("utf-8"))
         else:
@@ -475,7 +488,17 @@ def load_solution(path: str | Path) -> Solution:
             )
     except SolutionError:
         raise
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
+    # a damaged .npy header fails in numpy's header parser (SyntaxError, TokenError)
+    except (
+        OSError,
+        ValueError,
+        KeyError,
+        EOFError,
+        TypeError,
+        SyntaxError,
+        tokenize.TokenError,
+        zipfile.BadZipFile,
+    ) as error:
         raise SolutionError(f"{path}: not a readable solution file ({error})") from error
     return solution_from_dict(data, source=str(path))
 
@@ -488,8 +511,9 @@ def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
 
     if not isinstance(data, dict):
         raise fail("<top>", "a JSON object")
-    if data.get("format_version") != FORMAT_VERSION:
-        raise fail("format_version", f"{FORMAT_VERSION}, got {data.get('format_version')!r}")
+    version = data.get("format_version")
+    if not isinstance(version, int) or isinstance(version, bool) or version != FORMAT_VERSION:
+        raise fail("format_version", f"{FORMAT_VERSION}, got {_short(version)}")
     arrays = {
         **_read_arrays(data, _ARRAY_SHAPES, fail),
         **_read_arrays(data, _CORRECTION_SHAPES, fail),
@@ -509,22 +533,18 @@ def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
         raise fail("phase", f"values 0..{len(PHASES) - 1}")
     try:
         status = PlanStatus(data["status"])
-        stats_data = dict(data["stats"])
-        stats = SolutionStats(
-            **{
-                **stats_data,
-                "position_margin": tuple(float(v) for v in stats_data["position_margin"]),
-                "velocity_margin": tuple(float(v) for v in stats_data["velocity_margin"]),
-            }
-        )
-        strategy, name, message = (
-            str(data["strategy"]),
-            str(data["problem_name"]),
-            str(data["message"]),
-        )
-        metadata = dict(data.get("metadata", {}))
     except (KeyError, TypeError, ValueError) as error:
-        raise fail("status/stats", f"the fields of a solution ({error!r})") from error
+        raise fail("status", f"one of {[s.value for s in PlanStatus]}") from error
+    stats = _read_stats(data.get("stats"), fail)
+    texts = {}
+    for key in ("strategy", "problem_name", "message"):
+        if not isinstance(data.get(key), str):
+            raise fail(key, f"a string, got {_short(data.get(key))}")
+        texts[key] = data[key]
+    strategy, name, message = texts["strategy"], texts["problem_name"], texts["message"]
+    metadata = data.get("metadata", {})
+    if not isinstance(metadata, dict):
+        raise fail("metadata", "a JSON object")
     if corrections and stats.ik_calls < corrections:
         raise fail("stats.ik_calls", f"at least {corrections} (one per correction)")
     if stats.samples != count:
@@ -538,6 +558,56 @@ def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
         metadata=metadata,
         **arrays,
     )
+
+
+def _short(value: object) -> str:
+    text = repr(value) if not isinstance(value, np.ndarray) else f"an array {value.shape}"
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _finite_number(value: object) -> bool:
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:  # an int beyond the float range
+        return False
+
+
+def _read_stats(value: object, fail: Any) -> SolutionStats:
+    """The ``stats`` object: every field present, numbers finite, margins of 6 numbers."""
+    if not isinstance(value, dict):
+        raise fail("stats", "a JSON object")
+    names = [item.name for item in fields(SolutionStats)]
+    missing = [n for n in names if n not in value]
+    unknown = [n for n in value if n not in names]
+    if missing or unknown:
+        raise fail("stats", f"the fields {names} (missing {missing}, unknown {unknown})")
+    values: dict[str, Any] = {}
+    for key in names:
+        item = value[key]
+        where = f"stats.{key}"
+        if key in ("ik_calls", "samples"):
+            if not isinstance(item, int) or isinstance(item, bool) or item < 0:
+                raise fail(where, f"a whole number >= 0, got {_short(item)}")
+            values[key] = item
+        elif key in ("position_margin", "velocity_margin"):
+            if not isinstance(item, list | tuple) or len(item) != 6:
+                raise fail(where, f"6 numbers, got {_short(item)}")
+            if not all(_finite_number(v) for v in item):
+                raise fail(where, f"6 finite numbers, got {_short(item)}")
+            values[key] = tuple(float(v) for v in item)
+        elif key == "phase_times_s":
+            if not isinstance(item, dict) or not all(
+                isinstance(k, str) and _finite_number(v) for k, v in item.items()
+            ):
+                raise fail(where, "an object of phase names to seconds")
+            values[key] = {k: float(v) for k, v in item.items()}
+        else:
+            if not _finite_number(item):
+                raise fail(where, f"a finite number, got {_short(item)}")
+            values[key] = float(item)
+    return SolutionStats(**values)
 
 
 def _read_arrays(
@@ -557,7 +627,10 @@ def _read_arrays(
             "step_binding_max": bool,
         }.get(name, float)
         try:
-            array = np.array(data[name], dtype=dtype)
+            raw = np.asarray(data[name])
+            if raw.dtype.kind not in "biuf":  # complex, text, objects: refuse, don't cast
+                raise TypeError(f"numbers of kind bool/int/float, got dtype {raw.dtype}")
+            array = np.array(raw, dtype=dtype)
         except (TypeError, ValueError, OverflowError) as error:
             raise fail(name, f"an array of numbers ({error})") from error
         if array.size == 0 and array.ndim == 1:

@@ -22,17 +22,14 @@ import json
 import math
 import os
 import tempfile
-import tokenize
 import tomllib
-import traceback
-import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, reject, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -458,42 +455,8 @@ def edited_json(draw: st.DrawFn, data: dict[str, Any]) -> Any:
     return data
 
 
-KNOWN_SOLUTION_BUGS: dict[tuple[str, str], tuple[type[Exception], ...]] = {
-    ("solution.py", "load_solution"): (TypeError, SyntaxError, tokenize.TokenError),
-    ("solution.py", "solution_from_dict"): (TypeError, ValueError, OverflowError),
-    ("testing.py", "_number_difference"): (TypeError, ValueError, OverflowError),
-    ("testing.py", "_vector_difference"): (TypeError, ValueError, OverflowError),
-    ("testing.py", "_stats_differences"): (IndexError, TypeError, ValueError, OverflowError),
-}
-"""Where a damaged solution file still escapes as a bare exception (S1-S6 in
-docs/reliability.md; test_known_solution_schema_gaps reproduces each one). The
-fuzz tests reject such examples so that everything else stays checked; delete
-an entry when its xfail reproducer starts to pass."""
-
-
-def _reject_known_bug(error: Exception) -> None:
-    """``reject()`` the example if ``error`` is a known bug, else re-raise it."""
-    frames = [
-        (Path(frame.filename).name, frame.name)
-        for frame in traceback.extract_tb(error.__traceback__)
-        if f"mwr_opt{os.sep}" in frame.filename and not frame.name.startswith("<")
-    ]
-    if frames and isinstance(error, KNOWN_SOLUTION_BUGS.get(frames[-1], ())):
-        reject()
-    raise error
-
-
 def _check_solution_file(path: Path, golden: Path) -> None:
     """load_solution gives a Solution or SolutionError; compare exits 0, 1 or (invalid) 2."""
-    try:
-        _check_solution_file_strictly(path, golden)
-    except (AssertionError, MwrError):
-        raise
-    except Exception as error:
-        _reject_known_bug(error)
-
-
-def _check_solution_file_strictly(path: Path, golden: Path) -> None:
     try:
         solution = load_solution(path)
     except SolutionError as error:
@@ -602,7 +565,7 @@ def _set_stats(name: str, value: Any) -> Any:
     return lambda tree: tree["stats"].__setitem__(name, value)
 
 
-KNOWN_GAPS = {
+SCHEMA_GAPS = {
     "S1_npz_header_not_object": (".npz", lambda a: a.__setitem__("header", np.array("null"))),
     "S2_npz_array_shadows_header": (
         ".npz",
@@ -617,21 +580,9 @@ KNOWN_GAPS = {
 }
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=(
-        pytest.fail.Exception,
-        TypeError,
-        ValueError,
-        OverflowError,
-        SyntaxError,
-        tokenize.TokenError,
-    ),
-    reason="solution.py does not validate this yet (see KNOWN_SOLUTION_BUGS)",
-)
-@pytest.mark.parametrize("gap", sorted(KNOWN_GAPS))
-def test_known_solution_schema_gaps(saved, fuzz_dir, gap):
-    suffix, edit = KNOWN_GAPS[gap]
+@pytest.mark.parametrize("gap", sorted(SCHEMA_GAPS))
+def test_solution_schema_gaps_are_named_errors(saved, fuzz_dir, gap):
+    suffix, edit = SCHEMA_GAPS[gap]
     if edit is None:  # S7: a '{' of the .npy header in the archive replaced by a newline
         raw = saved[".npz"].read_bytes()
         start = raw.index(b"{'descr'")
@@ -639,10 +590,8 @@ def test_known_solution_schema_gaps(saved, fuzz_dir, gap):
         path.write_bytes(raw[:start] + b"\n" + raw[start + 1 :])
     else:
         path = _edited(saved, fuzz_dir, suffix, edit)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", np.exceptions.ComplexWarning)
-        with pytest.raises(SolutionError):
-            load_solution(path)
+    with pytest.raises(SolutionError):
+        load_solution(path)
 
 
 def test_pickled_npz_is_refused_without_unpickling(fuzz_dir):
