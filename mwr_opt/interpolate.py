@@ -100,14 +100,21 @@ def interpolate_path(
         excess = _excess(servo, limits, period)
         if excess.max() <= 1.0:
             return dataclasses.replace(servo, compute_time_s=time.perf_counter() - started)
-        bounds = bounds / np.maximum(excess, 1.0) * (1 - 1e-3)
+        # the curvature terms grow with σ̇² (acceleration) and σ̇³ (jerk): the speed
+        # bound comes down with them, each order's own bound by its excess
+        velocity, acceleration, jerk = np.maximum(excess, 1.0)
+        bounds = (
+            bounds
+            / np.array([max(velocity, np.sqrt(acceleration), np.cbrt(jerk)), acceleration, jerk])
+            * (1 - 1e-3)
+        )
     raise InterpolationError(
         "the joint limits still do not hold along the path after tightening the path "
         f"bounds {_TIGHTENINGS} times (excess velocity/acceleration/jerk: {excess})"
     )
 
 
-_TIGHTENINGS = 5
+_TIGHTENINGS = 8
 
 
 def _excess(servo: ServoTrajectory, limits: Limits, period: float) -> np.ndarray:

@@ -117,7 +117,9 @@ def joint_screws(geometry: Geometry, q: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- linear motion
 
 
-def linear_rates_expr(geometry: Geometry, q: Symbolic, v: Symbolic) -> Symbolic:
+def linear_rates_expr(
+    geometry: Geometry, q: Symbolic, v: Symbolic, omega1: Symbolic | None = None
+) -> Symbolic:
     """(6,) joint rates that translate the torch with world velocity v (3,) [m/s], no rotation.
 
     The corrected Eqs. 2–3: θ1 stays fixed (ω1 = 0), the torch keeps its
@@ -129,15 +131,28 @@ def linear_rates_expr(geometry: Geometry, q: Symbolic, v: Symbolic) -> Symbolic:
 
     whose determinant is −a2·a3·sin θ3. Singular at cos θ1 = 0 and sin θ3 = 0;
     the expression does not guard them (see :func:`linear_rates`).
+
+    omega1: with a vertical torch (θ2+θ3+θ4 = 0 or π) J1 and J5 are parallel,
+    and turning θ1 at ω1 with θ5 at cos φ·ω1 moves the TCP, without turning
+    the torch, by ω1·R·n (R the TCP's distance from the J1 axis, n the arm
+    plane's normal). Given ω1, the rest of v is made by the θ1-fixed rates.
+    Meaningless for a tilted torch (it would turn the torch).
     """
     t1, t2, t3 = q[1], q[2], q[3]
+    if omega1 is not None:
+        points = _symbolic_points(geometry, q)
+        radial = ca.dot(points["tcp"] - points["base"], ca.vertcat(ca.cos(t1), ca.sin(t1), 0))
+        v = v - omega1 * radial * points["n"]
     radial_rate = v[0] / ca.cos(t1)
     vertical_rate = v[2]
     vehicle_rate = v[1] - radial_rate * ca.sin(t1)
     s3 = ca.sin(t3)
     omega2 = (ca.sin(t2 + t3) * radial_rate + ca.cos(t2 + t3) * vertical_rate) / (geometry.a2 * s3)
     omega23 = -(ca.sin(t2) * radial_rate + ca.cos(t2) * vertical_rate) / (geometry.a3 * s3)
-    return ca.vertcat(vehicle_rate, 0, omega2, omega23 - omega2, -omega23, 0)
+    if omega1 is None:
+        return ca.vertcat(vehicle_rate, 0, omega2, omega23 - omega2, -omega23, 0)
+    roll = ca.cos(q[2] + q[3] + q[4]) * omega1
+    return ca.vertcat(vehicle_rate, omega1, omega2, omega23 - omega2, -omega23, roll)
 
 
 @functools.lru_cache(maxsize=32)

@@ -30,7 +30,6 @@ from mwr_opt.interpolate import interpolate_path
 from mwr_opt.nlp import NLPError, NLPResult, solve_weld_nlp
 from mwr_opt.problem import Problem
 from mwr_opt.retime import retime
-from mwr_opt.screw import linear_rates_function
 from mwr_opt.solution import PHASES, Solution, build_solution
 from mwr_opt.strategies.common import SeamReference
 from mwr_opt.strategies.stepping import plan_by_steps
@@ -43,8 +42,8 @@ TRACKING_HEADROOM = 1e-4
 RETIME_KNOTS = 11
 """Fewest knots handed to TOPP-RA (a step longer than the seam leaves two)."""
 
-REDUNDANCY_RELATIVE = 1e-6
-"""NLP rates differing from the screw model's by more than this (relative) use the redundancy."""
+REDUNDANCY_RADIANS = 1e-9
+"""An NLP segment turning θ1 by more than this [rad] uses the vertical torch's redundancy."""
 
 
 def plan_optimal(
@@ -102,7 +101,7 @@ def plan_optimal(
 
     weld_speed = speed if fallback is not None else _trackable_speed(problem, nlp)
     weld = _at_speed(problem, weld_speed)
-    tracked = plan_by_steps(weld, correct=True, rate_offset=_redundancy_offset(weld, nlp))
+    tracked = plan_by_steps(weld, correct=True, theta1_rate=_theta1_rate(weld, nlp))
     clock = lap("tracking", clock)
     if not tracked.complete:  # keep the valid part, and what the NLP found
         partial = {
@@ -269,21 +268,30 @@ def _trackable_speed(problem: Problem, nlp: NLPResult) -> float:
     model's instantaneous ones, a little larger on a curved joint path. Rates
     scale with the speed on a fixed path, so one trial run gives the factor.
     """
-    if problem.planner.objective != "min_time" and nlp.objective != "min_time":
+    if nlp.objective != "min_time":
         return nlp.speed
-    trial_problem = _at_speed(problem, nlp.speed)
-    trial = plan_by_steps(
-        trial_problem,
-        correct=True,
-        check_velocity=False,
-        rate_offset=_redundancy_offset(trial_problem, nlp),
-    )
     limits = problem.limits
-    with np.errstate(divide="ignore", invalid="ignore"):
-        use = np.maximum(trial.qd / limits.velocity_max, trial.qd / limits.velocity_min)
-    excess = float(np.nanmax(np.where(np.isfinite(use), use, 0.0)))
-    # the IK corrections of the real run fall elsewhere than in the trial: keep a little slack
-    return nlp.speed / (max(excess, 1.0) * (1 + TRACKING_HEADROOM))
+    speed = nlp.speed
+    for _ in range(_SPEED_TRIALS):
+        trial_problem = _at_speed(problem, speed)
+        trial = plan_by_steps(
+            trial_problem,
+            correct=True,
+            check_velocity=False,
+            theta1_rate=_theta1_rate(trial_problem, nlp),
+        )
+        with np.errstate(divide="ignore", invalid="ignore"):
+            use = np.maximum(trial.qd / limits.velocity_max, trial.qd / limits.velocity_min)
+        excess = float(np.nanmax(np.where(np.isfinite(use), use, 0.0)))
+        if excess <= 1.0:
+            return speed
+        # near a singular end of the path the rates are not quite linear in the speed
+        # (the IK corrections fall elsewhere): try again at the lowered speed
+        speed /= excess * (1 + TRACKING_HEADROOM)
+    return speed
+
+
+_SPEED_TRIALS = 4
 
 
 def _at_speed(problem: Problem, speed: float) -> Problem:
@@ -299,24 +307,21 @@ def _at_speed(problem: Problem, speed: float) -> Problem:
     )
 
 
-def _redundancy_offset(weld: Problem, nlp: NLPResult) -> Callable[[np.ndarray], np.ndarray] | None:
-    """Per-segment offsets of the NLP's rates from the screw model's (θ1 fixed), or None.
+def _theta1_rate(weld: Problem, nlp: NLPResult) -> Callable[[np.ndarray], np.ndarray] | None:
+    """The NLP's θ1 profile as a rate for the step loop, or None where θ1 stays fixed.
 
-    Only a vertical torch leaves a redundancy (J1 and J5 counter-rotating with
-    the vehicle compensating); where the NLP does not use it, the offsets are
-    discretisation noise and the screw rates are followed exactly.
+    Only a vertical torch leaves this redundancy (J1 and J5 counter-rotating,
+    the vehicle and the arm making up the rest of the TCP velocity, see
+    :func:`mwr_opt.screw.linear_rates_expr`). Per NLP segment the rate is
+    Δθ1/Δσ times the weld speed, so θ1 passes through the NLP's knots.
     """
-    rates = linear_rates_function(weld.robot).map(len(nlp.qd))
-    screw = np.asarray(rates(nlp.q[:-1].T, np.tile(weld.seam.velocity[:, None], len(nlp.qd)))).T
-    offsets = nlp.qd * (weld.seam.speed / nlp.speed) - screw  # rates scale with the speed
-    if np.abs(offsets[:, 1]).max() <= REDUNDANCY_RELATIVE * np.abs(nlp.qd).max():
-        return None  # θ1 does not turn: the NLP reproduces the screw model
+    slope = np.diff(nlp.q[:, 1]) / np.diff(nlp.arc)  # [rad/m]
+    if np.abs(np.diff(nlp.q[:, 1])).max(initial=0.0) <= REDUNDANCY_RADIANS:
+        return None  # θ1 does not turn: the screw model's rates as they are
     speed = weld.seam.speed
 
-    knots = np.vstack([offsets, offsets[-1]])
+    def rate(t: np.ndarray) -> np.ndarray:
+        segment = np.searchsorted(nlp.arc, speed * np.asarray(t), side="right") - 1
+        return speed * slope[np.clip(segment, 0, len(slope) - 1)]
 
-    def offset(t: np.ndarray) -> np.ndarray:
-        arc = speed * np.asarray(t)
-        return np.column_stack([np.interp(arc, nlp.arc, knots[:, i]) for i in range(6)])
-
-    return offset
+    return rate

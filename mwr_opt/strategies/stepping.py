@@ -41,10 +41,10 @@ CHUNK = 1024
 
 @functools.lru_cache(maxsize=32)
 def step_function(geometry: Geometry) -> ca.Function:
-    """``step(x=[q; t], h, v, p0, threshold, correct, offset) -> (x', [q̇; q̈; error; used_ik])``.
+    """``step(x=[q; t], h, v, p0, threshold, correct, omega1) -> (x', [q̇; q̈; error; used_ik])``.
 
-    q̇ = linear_rates(q, v) + offset (the offset carries a redundancy choice
-    of the NLP, zero for the paper's strategies) and q̈ = (∂q̇/∂q)·q̇, the
+    q̇ = linear_rates(q, v, omega1) (omega1 carries the NLP's use of the
+    vertical torch's J1/J5 redundancy, zero for the paper's strategies) and q̈ = (∂q̇/∂q)·q̇, the
     exact acceleration along that flow, are those of the state x before the
     step; error is the TCP's distance to the ideal point after the screw step,
     before any correction.
@@ -56,8 +56,8 @@ def step_function(geometry: Geometry) -> ca.Function:
     p0 = ca.SX.sym("p0", 3)
     threshold = ca.SX.sym("threshold")
     correct = ca.SX.sym("correct")
-    offset = ca.SX.sym("offset", 6)
-    rates = linear_rates_expr(geometry, q, v) + offset
+    omega1 = ca.SX.sym("omega1")
+    rates = linear_rates_expr(geometry, q, v, omega1)
     acceleration = ca.mtimes(ca.jacobian(rates, q), rates)
     q_euler = q + h * rates
     target = p0 + v * (t + h)
@@ -75,13 +75,13 @@ def step_function(geometry: Geometry) -> ca.Function:
     q_next = ca.if_else(use_ik, ca.vertcat(*corrected), q_euler)
     return ca.Function(
         "mwr_step",
-        [state, h, v, p0, threshold, correct, offset],
+        [state, h, v, p0, threshold, correct, omega1],
         # dense outputs: the buffer interface sees nonzeros only, and ω1 = ω5 = 0 are structural
         [
             ca.densify(ca.vertcat(q_next, t + h)),
             ca.densify(ca.vertcat(rates, acceleration, error, use_ik)),
         ],
-        ["x", "h", "v", "p0", "threshold", "correct", "offset"],
+        ["x", "h", "v", "p0", "threshold", "correct", "omega1"],
         ["x_next", "info"],
         {"cse": True},
     )
@@ -103,14 +103,14 @@ class _ChunkRunner:
         self.p0 = np.zeros((steps, 3))
         self.threshold = np.zeros(steps)
         self.correct = np.zeros(steps)
-        self.offset = np.zeros((steps, 6))
+        self.omega1 = np.zeros(steps)
         self.states = np.zeros((steps, 7))
         self.info = np.zeros((steps, 14))
         self._function = function  # the buffer refers to it: keep it alive
         self._buffer, self._evaluate = function.buffer()
         # CasADi's stubs do not know the one-argument (memoryview) overloads
         buffer: Any = self._buffer
-        inputs = (self.x, self.h, self.v, self.p0, self.threshold, self.correct, self.offset)
+        inputs = (self.x, self.h, self.v, self.p0, self.threshold, self.correct, self.omega1)
         for i, array in enumerate(inputs):
             buffer.set_arg(i, memoryview(array))  # type: ignore[arg-type]
         buffer.set_res(0, memoryview(self.states))  # type: ignore[arg-type]
@@ -123,14 +123,15 @@ class _ChunkRunner:
         seam: SeamReference,
         threshold: float,
         correct: bool,
-        offset: Callable[[np.ndarray], np.ndarray] | None = None,
+        theta1_rate: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> dict[str, np.ndarray]:
         """Steps from state x = [q; t]; per-step arrays (copies), one row per step.
 
-        offset: maps the steps' start times (M,) [s] to rate offsets (M, 6).
+        theta1_rate: maps the steps' start times (M,) [s] to θ1 rates (M,) [rad/s].
         """
         self.x[:] = x
-        self.offset[:] = 0.0 if offset is None else offset(x[6] + h * np.arange(self.steps))
+        times = x[6] + h * np.arange(self.steps)
+        self.omega1[:] = 0.0 if theta1_rate is None else theta1_rate(times)
         self.h[:] = h
         self.v[:] = seam.velocity
         self.p0[:] = seam.start
@@ -186,7 +187,7 @@ def plan_by_steps(
     progress: Callable[[float], None] | None = None,
     *,
     check_velocity: bool = True,
-    rate_offset: Callable[[np.ndarray], np.ndarray] | None = None,
+    theta1_rate: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> Solution:
     """Plan the seam with screw steps, with (``hybrid``) or without (``screw``) IK correction.
 
@@ -194,8 +195,8 @@ def plan_by_steps(
     Stops at the first sample that is unreachable, singular or outside a
     position limit, or (with ``check_velocity``) a velocity limit; the samples
     before it are kept and the Solution's status says what happened.
-    rate_offset: maps times (M,) [s] to offsets (M, 6) added to the screw
-    rates (the optimal pipeline's redundancy choice; see :func:`step_function`).
+    theta1_rate: maps times (M,) [s] to θ1 rates (M,) [rad/s]: the optimal
+    pipeline's use of the vertical torch's redundancy (see :func:`step_function`).
     """
     started = time.perf_counter()
     geometry, settings = problem.robot, problem.planner
@@ -205,7 +206,7 @@ def plan_by_steps(
     chunks: list[dict[str, np.ndarray]] = []
     while seam.duration - x[6] > 1e-9 * settings.step:
         steps, h = _chunk_plan(seam.duration - x[6], settings.step)
-        chunk = _runner(geometry, steps).run(x, h, seam, threshold, correct, rate_offset)
+        chunk = _runner(geometry, steps).run(x, h, seam, threshold, correct, theta1_rate)
         # step (2): no θ2/θ3 increment may exceed max_step_angle. Steps before the
         # first one that would are kept; from there, one nominal step is split.
         with np.errstate(invalid="ignore"):
@@ -220,7 +221,7 @@ def plan_by_steps(
                 # CHUNK of them per pass (the rest of the step is planned next pass)
                 pieces = math.ceil(angles[0] / settings.max_step_angle)
                 runner = _runner(geometry, min(pieces, CHUNK))
-                chunk = runner.run(x, h / pieces, seam, threshold, correct, rate_offset)
+                chunk = runner.run(x, h / pieces, seam, threshold, correct, theta1_rate)
             else:  # infinite rates (an exactly singular state): keep the step, stop below
                 chunk = {name: value[:1] for name, value in chunk.items()}
         chunks.append(chunk)
@@ -232,7 +233,7 @@ def plan_by_steps(
     stepping_time = time.perf_counter() - started
 
     states = np.vstack([np.append(problem.start_q, 0.0)[None, :], *(c["x_next"] for c in chunks)])
-    final = _runner(geometry, 1).run(x, 0.0, seam, math.inf, False, rate_offset)
+    final = _runner(geometry, 1).run(x, 0.0, seam, math.inf, False, theta1_rate)
     qd = np.vstack([*(c["qd"] for c in chunks), final["qd"]])
     qdd = np.vstack([*(c["qdd"] for c in chunks), final["qdd"]])
     used = np.concatenate([[False], *(c["used_ik"] for c in chunks)])
