@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.optimize import linprog
 
 from mwr_opt.problem import Geometry
 
@@ -36,3 +37,19 @@ def regular_configurations(
     q = random_configurations(rng, 4 * count)
     keep = (np.abs(np.cos(q[:, 1])) >= margin) & (np.abs(np.sin(q[:, 3])) >= margin)
     return q[keep][:count]
+
+
+def lp_speed_range(jacobian, direction, lower, upper):
+    """min and max s subject to J·qdot = (s·d, 0), lower <= qdot <= upper (independent LP)."""
+    a_eq = np.hstack([jacobian, -np.r_[direction, 0, 0, 0][:, None]])
+    bounds = [(lower[i], upper[i]) for i in range(6)] + [(None, None)]
+    results = []
+    for sign in (1.0, -1.0):
+        cost = np.zeros(7)
+        cost[6] = sign
+        result = linprog(cost, A_eq=a_eq, b_eq=np.zeros(6), bounds=bounds, method="highs")
+        results.append(result)
+    if results[0].status == 2:
+        return None
+    assert results[0].status == 0 and results[1].status == 0
+    return results[0].x[6], results[1].x[6]

@@ -17,10 +17,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import REPO
+from conftest import REPO, lp_speed_range
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.optimize import linprog
 
 import mwr_opt.nlp as nlp_module
 import mwr_opt.strategies.ik_points as ik_points
@@ -298,9 +297,9 @@ def test_eq4_bound_of_paper_line_is_the_lp_bound_at_the_binding_start():
     assert bound == pytest.approx(0.5 * problem.robot.a3, rel=1e-12)  # ω3 = s / a3
     jacobian = robot_model(problem.robot).tcp_jacobian(problem.start_q)
     lo, hi = problem.limits.velocity_min.copy(), problem.limits.velocity_max.copy()
-    free = _lp_speed_range(jacobian, problem.seam.direction, lo, hi)
+    free = lp_speed_range(jacobian, problem.seam.direction, lo, hi)
     lo[1] = hi[1] = 0.0  # θ1 held, as the paper's strategies and Eq. 4 hold it
-    held = _lp_speed_range(jacobian, problem.seam.direction, lo, hi)
+    held = lp_speed_range(jacobian, problem.seam.direction, lo, hi)
     assert free is not None and held is not None
     assert held[1] == pytest.approx(bound, rel=1e-9)
     # the vertical torch's J1/J5 redundancy does not help here: 1.001 × bound is infeasible
@@ -342,25 +341,6 @@ def test_speed_just_above_the_eq4_bound_is_infeasible(strategy: str):
     assert_all_finite(solution)
 
 
-def _lp_speed_range(jacobian, direction, lower, upper):
-    """min and max s subject to J·qdot = (s·d, 0), lower <= qdot <= upper (independent LP).
-
-    Copied from tests/test_screw.py.
-    """
-    a_eq = np.hstack([jacobian, -np.r_[direction, 0, 0, 0][:, None]])
-    bounds = [(lower[i], upper[i]) for i in range(6)] + [(None, None)]
-    results = []
-    for sign in (1.0, -1.0):
-        cost = np.zeros(7)
-        cost[6] = sign
-        result = linprog(cost, A_eq=a_eq, b_eq=np.zeros(6), bounds=bounds, method="highs")
-        results.append(result)
-    if results[0].status == 2:
-        return None
-    assert results[0].status == 0 and results[1].status == 0
-    return results[0].x[6], results[1].x[6]
-
-
 ANGLES = st.floats(-math.pi, math.pi, allow_nan=False)
 LIMITS = st.lists(st.floats(0.01, 1.0), min_size=6, max_size=6)
 
@@ -393,7 +373,7 @@ def test_a_speed_the_lp_allows_is_never_reported_infeasible(
     d = np.asarray(direction) / np.linalg.norm(direction)
     lo, hi = -np.asarray(lower), np.asarray(upper)
     geometry = _paper().robot
-    lp = _lp_speed_range(robot_model(geometry).tcp_jacobian(q), d, lo, hi)
+    lp = lp_speed_range(robot_model(geometry).tcp_jacobian(q), d, lo, hi)
     assert lp is not None  # zero is inside every box: s = 0 is always feasible
     interval = speed_interval(geometry, q, d, lo, hi)
     profile = speed_profile(np.zeros(1), np.zeros(1), interval.rates_per_speed[None], lo, hi)

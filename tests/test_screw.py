@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PAPER_GEOMETRY, random_configurations, regular_configurations
+from conftest import PAPER_GEOMETRY, lp_speed_range, random_configurations, regular_configurations
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.optimize import linprog
 
 from mwr_opt.errors import SingularityError
 from mwr_opt.robot import robot_model
@@ -138,22 +137,6 @@ def test_near_singular_rates_are_finite_and_exact(distance):
 # --------------------------------------------------------------------------- Eq. 4 vs LP
 
 
-def _lp_speed_range(jacobian, direction, lower, upper):
-    """min and max s subject to J·qdot = (s·d, 0), lower <= qdot <= upper (independent LP)."""
-    a_eq = np.hstack([jacobian, -np.r_[direction, 0, 0, 0][:, None]])
-    bounds = [(lower[i], upper[i]) for i in range(6)] + [(None, None)]
-    results = []
-    for sign in (1.0, -1.0):
-        cost = np.zeros(7)
-        cost[6] = sign
-        result = linprog(cost, A_eq=a_eq, b_eq=np.zeros(6), bounds=bounds, method="highs")
-        results.append(result)
-    if results[0].status == 2:
-        return None
-    assert results[0].status == 0 and results[1].status == 0
-    return results[0].x[6], results[1].x[6]
-
-
 def test_speed_interval_matches_independent_lp(geometry):
     rng = np.random.default_rng(7)
     robot = robot_model(geometry)
@@ -169,7 +152,7 @@ def test_speed_interval_matches_independent_lp(geometry):
             lower[joint] = rng.uniform(1e-3, 0.1)
             upper[joint] = lower[joint] + rng.uniform(0.01, 1.0)
         interval = speed_interval(geometry, q, direction, lower, upper)
-        expected = _lp_speed_range(robot.tcp_jacobian(q), direction, lower, upper)
+        expected = lp_speed_range(robot.tcp_jacobian(q), direction, lower, upper)
         if expected is None:
             infeasible += 1
             assert not interval.feasible
