@@ -286,8 +286,10 @@ def speed_interval(
                 binding_lower = binding_upper = binding
                 break
             continue
-        # s·rate >= lo and s·rate <= hi; dividing by a negative rate swaps the sides.
-        bound_lo, bound_hi = (lo / rate, hi / rate) if rate > 0 else (hi / rate, lo / rate)
+        # s·rate >= lo and s·rate <= hi; dividing by a negative rate swaps the sides
+        # (a tiny rate gives an infinite bound: no limit from that joint)
+        with np.errstate(over="ignore"):
+            bound_lo, bound_hi = (lo / rate, hi / rate) if rate > 0 else (hi / rate, lo / rate)
         side_lo, side_hi = ("min", "max") if rate > 0 else ("max", "min")
         if bound_lo > lower:
             lower = bound_lo
