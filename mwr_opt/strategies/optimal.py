@@ -101,7 +101,14 @@ def plan_optimal(
 
     weld_speed = speed if fallback is not None else _trackable_speed(problem, nlp)
     weld = _at_speed(problem, weld_speed)
-    tracked = plan_by_steps(weld, correct=True, theta1_rate=_theta1_rate(weld, nlp))
+    theta1_rate = _theta1_rate(weld, nlp)
+    tracked = plan_by_steps(weld, correct=True, theta1_rate=theta1_rate)
+    if not tracked.complete and theta1_rate is not None and profile.fastest >= weld_speed:
+        # the NLP's use of the J1/J5 redundancy could not be tracked to the end (it can
+        # turn θ1 into a corner of the workspace on long seams): keep θ1, the paper's rule
+        fixed = plan_by_steps(weld, correct=True)
+        if fixed.complete or len(fixed.t) > len(tracked.t):
+            tracked, theta1_rate = fixed, None
     clock = lap("tracking", clock)
     if not tracked.complete:  # keep the valid part, and what the NLP found
         partial = {
@@ -152,6 +159,7 @@ def plan_optimal(
             "requested_speed_m_s": speed,
             "nlp_status": nlp.status,
             "nlp_iterations": nlp.iterations,
+            "theta1_redundancy": theta1_rate is not None,
             "nlp_segments": len(nlp.qd),
             "nlp_duration_s": float(problem.seam.length / nlp.speed),
             "weld_duration_s": float(problem.seam.length / weld_speed),
