@@ -31,6 +31,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from tables import format_table  # benchmarks/tables.py: the scripts run from this folder
+
 REPO = Path(__file__).resolve().parents[1]
 PROBLEMS = REPO / "problems"
 PAPER = PROBLEMS / "paper_line.toml"
@@ -194,26 +196,6 @@ def nlp_cells(row: dict[str, Any]) -> tuple[str, ...]:
         _ms(row["warm_solve_min_s"]),
         _ms(row["warm_call_median_s"]),
     )
-
-
-def format_table(
-    header: Sequence[str], cells: Sequence[Sequence[str]], left: int, markdown: bool
-) -> str:
-    """An aligned plain-text table or a Markdown table; the first ``left`` columns are text."""
-    numeric = [i >= left for i in range(len(header))]
-    if markdown:
-        rule = ["---:" if right else "---" for right in numeric]
-        lines = [tuple(header), tuple(rule), *map(tuple, cells)]
-        return "\n".join("| " + " | ".join(line) + " |" for line in lines)
-    widths = [max(len(line[i]) for line in (header, *cells)) for i in range(len(header))]
-
-    def join(line: Sequence[str]) -> str:
-        return "  ".join(
-            text.rjust(width) if right else text.ljust(width)
-            for text, width, right in zip(line, widths, numeric, strict=True)
-        ).rstrip()
-
-    return "\n".join([join(header), join(["-" * w for w in widths]), *map(join, cells)])
 
 
 def targets(

@@ -42,6 +42,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from tables import format_table  # benchmarks/tables.py: the scripts run from this folder
+
 REPO = Path(__file__).resolve().parents[1]
 PROBLEM = REPO / "problems" / "long_seam_y.toml"
 LENGTHS = (0.05, 0.2, 1.0, 5.0, 20.0)
@@ -208,18 +210,6 @@ def format_rows(rows: Sequence[dict[str, Any]]) -> list[tuple[str, ...]]:
     return cells
 
 
-def render(header: Sequence[str], cells: Sequence[Sequence[str]], markdown: bool) -> str:
-    """A plain-text or Markdown table."""
-    if markdown:
-        lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
-        lines += ["| " + " | ".join(row) + " |" for row in cells]
-        return "\n".join(lines)
-    widths = [max(len(h), *(len(row[i]) for row in cells)) for i, h in enumerate(header)]
-    lines = ["  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True))]
-    lines += ["  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)) for row in cells]
-    return "\n".join(lines)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark (or, with the hidden ``--child``, one measurement)."""
     args = build_parser().parse_args(argv)
@@ -243,19 +233,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{platform.machine()}; baseline RSS (imports + problem) {baseline / 1e6:.1f} MB"
     )
     print()
-    print(render(HEADER, format_rows(rows), args.markdown))
+    print(format_table(HEADER, format_rows(rows), 0, args.markdown))
     print()
     fits = exponents(rows)
     quantities = ("compute time", "wall time", "peak RSS", "peak RSS above shortest")
     cells = [(name, *(f"{fit[q]:.2f}" for q in quantities)) for name, fit in fits.items()]
-    print(render(("fitted exponent b (∝ L^b)", *quantities), cells, args.markdown))
+    print(format_table(("fitted exponent b (∝ L^b)", *quantities), cells, 1, args.markdown))
     phases = sorted({p for r in rows for p in r["phase_times_s"]})
     print()
     phase_cells = [
         (f"{r['length_m']:g}", *(f"{r['phase_times_s'].get(p, 0.0):.3f}" for p in phases))
         for r in rows
     ]
-    print(render(("length [m]", *(f"{p} [s]" for p in phases)), phase_cells, args.markdown))
+    print(
+        format_table(("length [m]", *(f"{p} [s]" for p in phases)), phase_cells, 0, args.markdown)
+    )
     incomplete = [r["length_m"] for r in rows if r["status"] != "complete"]
     if incomplete:
         print(f"\nincomplete plans at {incomplete} m")

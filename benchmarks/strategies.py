@@ -23,6 +23,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from tables import format_table  # benchmarks/tables.py: the scripts run from this folder
+
 REPO = Path(__file__).resolve().parents[1]
 PROBLEM = REPO / "problems" / "paper_line.toml"
 RESULTS = REPO / "benchmarks" / "results" / "strategies.json"
@@ -141,23 +143,9 @@ def _cells(row: dict[str, Any]) -> tuple[str, ...]:
     )
 
 
-def format_table(rows: list[dict[str, Any]], markdown: bool) -> str:
+def table(rows: list[dict[str, Any]], markdown: bool) -> str:
     """The rows as an aligned plain-text table or as a Markdown table."""
-    cells = [_cells(row) for row in rows]
-    numeric = [False, False, False] + [True] * (len(HEADER) - 3)
-    if markdown:
-        rule = ["---:" if right else "---" for right in numeric]
-        lines = [HEADER, tuple(rule), *cells]
-        return "\n".join("| " + " | ".join(line) + " |" for line in lines)
-    widths = [max(len(line[i]) for line in (HEADER, *cells)) for i in range(len(HEADER))]
-
-    def join(line: Sequence[str]) -> str:
-        return "  ".join(
-            text.rjust(width) if right else text.ljust(width)
-            for text, width, right in zip(line, widths, numeric, strict=True)
-        ).rstrip()
-
-    return "\n".join([join(HEADER), join(["-" * width for width in widths]), *map(join, cells)])
+    return format_table(HEADER, [_cells(row) for row in rows], 3, markdown)
 
 
 def targets(rows: list[dict[str, Any]], coarse: str, fine: str) -> list[tuple[str, bool, str]]:
@@ -210,7 +198,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"over {args.repeat} calls after one warm-up; errors over the seam samples."
     )
     print()
-    print(format_table(rows, args.markdown))
+    print(table(rows, args.markdown))
     print()
     ik = PAPER_TIMES_S["ik"]
     paper = " : ".join(f"{name} {PAPER_TIMES_S[name]:.4f} s" for name in STRATEGIES)

@@ -27,6 +27,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from tables import format_table  # benchmarks/tables.py: the scripts run from this folder
+
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "problems" / "paper_line.toml"
 PARAMETERS = ("limits.velocity[3]=0.05:0.5:40", "limits.velocity[4]=0.05:0.5:25")
@@ -94,26 +96,6 @@ def measure(executor: str, workers: int, repeat: int) -> dict[str, Any]:
         "rate": POINTS / wall,
         "solve_s": statistics.median(run["solve_s"] for run in runs),
     }
-
-
-def format_table(
-    header: Sequence[str], cells: Sequence[Sequence[str]], left: int, markdown: bool
-) -> str:
-    """An aligned plain-text table or a Markdown table; the first ``left`` columns are text."""
-    numeric = [i >= left for i in range(len(header))]
-    if markdown:
-        rule = ["---:" if right else "---" for right in numeric]
-        lines = [tuple(header), tuple(rule), *map(tuple, cells)]
-        return "\n".join("| " + " | ".join(line) + " |" for line in lines)
-    widths = [max(len(line[i]) for line in (header, *cells)) for i in range(len(header))]
-
-    def join(line: Sequence[str]) -> str:
-        return "  ".join(
-            text.rjust(width) if right else text.ljust(width)
-            for text, width, right in zip(line, widths, numeric, strict=True)
-        ).rstrip()
-
-    return "\n".join([join(header), join(["-" * w for w in widths]), *map(join, cells)])
 
 
 def _cpus() -> int:
