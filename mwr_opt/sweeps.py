@@ -1447,9 +1447,13 @@ def sweep(
             results = _run_dask(problem, todo, settings, scheduler, workers)
         with contextlib.closing(results):
             for row in results:
+                rows.append(row)  # first, so a Ctrl-C during the journal write cannot drop it
                 if journal is not None:
-                    journal.append(row)
-                rows.append(row)
+                    try:
+                        journal.append(row)
+                    except SweepIOError:
+                        rows.pop()  # the results file holds exactly the journaled rows
+                        raise
                 failed += not row["ok"]
                 infeasible += row["feasible"] is False
                 bar(failed, infeasible)

@@ -423,6 +423,33 @@ def test_interrupted_sweep_keeps_the_finished_points_and_resumes(
     _same_rows(pd.read_parquet(out), frame)
 
 
+def test_ctrl_c_right_after_a_journal_line_keeps_that_row_in_the_results(
+    paper: Problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "results.parquet"
+    write = sweep_module._Journal._write
+
+    def write_then_interrupt(self, record):
+        write(self, record)
+        if record.get("index") == 2:  # the row is on disk; Ctrl-C lands before anything else
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_module._Journal, "_write", write_then_interrupt)
+    with pytest.raises(SweepInterrupted) as caught:
+        sweep(
+            paper,
+            {V3: V3_VALUES},
+            feasibility_only=True,
+            executor="serial",
+            out=out,
+            progress=False,
+        )
+    _, journaled, _ = read_journal(journal_path(out))
+    assert [row["index"] for row in journaled] == [0, 1, 2]
+    assert caught.value.frame["index"].tolist() == [0, 1, 2]
+    assert pd.read_parquet(out)["index"].tolist() == [0, 1, 2]
+
+
 def test_a_torn_last_journal_line_is_ignored(paper: Problem, tmp_path: Path) -> None:
     out = tmp_path / "results.csv"
     arguments = {"feasibility_only": True, "executor": "serial", "out": out, "progress": False}
