@@ -18,7 +18,7 @@ import numpy as np
 from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
 from mwr_opt.errors import MwrError
 
-__all__ = ["InfeasibleError", "SpeedProfile", "require_speed", "speed_profile"]
+__all__ = ["InfeasibleError", "SpeedProfile", "require_speed", "speed_profile", "velocity_use"]
 
 
 class InfeasibleError(MwrError):
@@ -116,6 +116,27 @@ def speed_profile(
         side_upper=side,
         limit_upper=limit,
     )
+
+
+def velocity_use(
+    rates: np.ndarray, velocity_min: np.ndarray, velocity_max: np.ndarray
+) -> np.ndarray:
+    """Each rate over the velocity limit it moves towards, same shape as ``rates``.
+
+    1 at the limit, more past it, 0 at rest; ``inf`` where the limit forbids
+    moving that way at all (``velocity_max <= 0`` for a positive rate, or
+    ``velocity_min >= 0`` for a negative one). A one-sided box such as
+    ``velocity_min = 0`` is therefore no division by zero. A rate short of a
+    box that demands motion (``0 < velocity_min``) is not measured: a slower
+    weld cannot mend it, and the use is about slowing down.
+    """
+    r = np.asarray(rates, dtype=float)
+    lo = np.broadcast_to(velocity_min, r.shape)
+    hi = np.broadcast_to(velocity_max, r.shape)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # tiny limits: inf
+        up = np.where(hi > 0, r / hi, np.inf)
+        down = np.where(lo < 0, r / lo, np.inf)
+    return np.where(r > 0, up, np.where(r < 0, down, 0.0))
 
 
 def require_speed(profile: SpeedProfile, speed: float) -> None:

@@ -24,7 +24,7 @@ import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from mwr_opt.errors import MwrError
-from mwr_opt.feasibility import speed_profile
+from mwr_opt.feasibility import speed_profile, velocity_use
 from mwr_opt.problem import Limits
 from mwr_opt.retime import Retimed
 
@@ -98,6 +98,11 @@ def interpolate_path(
     for _ in range(_TIGHTENINGS):
         servo = _sample(retimed, period, bounds)
         excess = _excess(servo, limits, period)
+        if not np.isfinite(excess[0]):
+            raise InterpolationError(
+                "the retimed path moves a joint against a one-sided velocity limit "
+                "(velocity_min >= 0 or velocity_max <= 0); no speed along it keeps that limit"
+            )
         if excess.max() <= 1.0:
             return dataclasses.replace(servo, compute_time_s=time.perf_counter() - started)
         # the curvature terms grow with σ̇² (acceleration) and σ̇³ (jerk): the speed
@@ -119,11 +124,10 @@ _TIGHTENINGS = 8
 
 def _excess(servo: ServoTrajectory, limits: Limits, period: float) -> np.ndarray:
     """Largest ratio to its limit of the joints' velocity, acceleration and jerk (3,)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        velocity = np.maximum(servo.qd / limits.velocity_max, servo.qd / limits.velocity_min)
+    velocity = velocity_use(servo.qd, limits.velocity_min, limits.velocity_max)
     acceleration = np.abs(servo.qdd) / limits.acceleration
     jerk = np.abs(np.diff(servo.qdd, axis=0)) / period / limits.jerk
-    return np.array([np.nanmax(velocity), acceleration.max(), jerk.max(initial=0.0)])
+    return np.array([velocity.max(), acceleration.max(), jerk.max(initial=0.0)])
 
 
 def _evaluate(trajectory: Trajectory, times: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -171,6 +175,7 @@ def _sample(retimed: Retimed, period: float, bounds: np.ndarray) -> ServoTraject
     times = np.arange(count) * period
     s, s_dot, s_ddot = _evaluate(trajectory, np.minimum(times, trajectory.duration))
     s = np.clip(s, arc[0], arc[-1])
+    s_dot = np.maximum(s_dot, 0.0)  # σ̇ ≥ 0 is Ruckig's bound; below it is round-off (1e-18)
     first_path = retimed.path(s, 1)[:, :6]
     return ServoTrajectory(
         period=period,

@@ -167,8 +167,8 @@ def _solver(
     targets = ca.MX.sym("b", orientation_rows)
     acceleration = ca.MX.sym("a", 6)
     velocity_scale = ca.MX.sym("vscale", 6)
-    margin_lo = ca.MX.sym("mlo", 6)  # velocity_min where the margin applies, else 0
-    margin_hi = ca.MX.sym("mhi", 6)
+    margin_lo = ca.MX.sym("mlo", 6)  # velocity_min where it is < 0, else 0
+    margin_hi = ca.MX.sym("mhi", 6)  # velocity_max where it is > 0, else 0
     weights = ca.MX.sym("w", 5)  # effort, vehicle, smoothness, margin, time
     p = ca.vertcat(
         start, direction, ca.vec(arc), ca.vec(rows), targets, acceleration,
@@ -258,7 +258,9 @@ def solve_weld_nlp(
     guess_rates = requested * np.diff(knots, axis=0) / delta[:, None]
     lo, hi = limits.velocity_min, limits.velocity_max
     scale = np.maximum(np.abs(lo), np.abs(hi))
-    two_sided = (lo < 0) & (hi > 0)
+    # μ bounds a rate by μ·max where the max is a speed-up's limit (> 0), by μ·min where
+    # the min is (< 0); elsewhere the row reads rate ≤ 0 (or ≥ 0), implied by the bounds
+    limits_speed_up = (lo < 0) | (hi > 0)
     w = problem.planner.weights
     track = objective == "track"
     weights = (
@@ -275,8 +277,8 @@ def solve_weld_nlp(
             targets,
             limits.acceleration,
             scale,
-            np.where(two_sided, lo, 0.0),
-            np.where(two_sided, hi, 0.0),
+            np.where(lo < 0, lo, 0.0),
+            np.where(hi > 0, hi, 0.0),
             weights,
         ]
     )
@@ -293,7 +295,7 @@ def solve_weld_nlp(
     z_lower[:6] = z_upper[:6] = problem.start_q
     lbx = np.concatenate([z_lower, limits.position_min])
     ubx = np.concatenate([z_upper, limits.position_max])
-    utilisation = np.max(np.abs(guess_rates) / scale) if two_sided.any() else 0.0
+    utilisation = np.max(np.abs(guess_rates) / scale) if limits_speed_up.any() else 0.0
     per_segment = np.full((segments, 2), [requested, utilisation])
     x0 = np.concatenate(
         [

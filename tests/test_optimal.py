@@ -9,11 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import PROBLEM_FILES, REPO
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from mwr_opt.feasibility import InfeasibleError, speed_profile
+from mwr_opt.feasibility import InfeasibleError, speed_profile, velocity_use
 from mwr_opt.ik import solve_ik
 from mwr_opt.nlp import VELOCITY_HEADROOM, solve_weld_nlp
-from mwr_opt.problem import Problem, Weights, load_problem
+from mwr_opt.problem import Problem, Weights, load_problem, with_values
 from mwr_opt.robot import contract_points, contract_tool_rotation
 from mwr_opt.screw import linear_rates
 from mwr_opt.solution import PlanStatus
@@ -139,6 +141,40 @@ def test_infeasible_speed_names_the_binding_limit(stem: str, factor: float, join
     assert error.fastest_overall == pytest.approx(fastest, rel=5e-3)
     assert error.requested == pytest.approx(fastest * factor)
     assert "infeasible weld speed" in str(error) and "binds at s =" in str(error)
+
+
+@pytest.mark.parametrize("objective", ["track", "min_time"])
+def test_a_vehicle_that_only_drives_forward_keeps_its_one_sided_limit(objective: str):
+    """velocity_min[0] = 0: the NLP's margin rows once forced the vehicle to stand still
+    (IPOPT: infeasible) and the servo check divided by the zero limit (Ruckig: no motion)."""
+    problem = with_values(_problem("long_seam_y"), {"limits.velocity_min[0]": 0.0})
+    solution = plan(problem, "optimal", objective=objective)
+    assert solution.complete and solution.metadata["pipeline"]["nlp_status"] == "Solve_Succeeded"
+    limits, period = problem.limits, problem.planner.servo_period
+    velocity = np.diff(solution.servo_q, axis=0) / period
+    assert velocity[:, 0].min() >= -1e-12 and velocity[:, 0].max() > 0.5 * problem.seam.speed
+    assert np.all(velocity <= limits.velocity_max * (1 + SERVO_TOLERANCE))
+    assert np.all(velocity >= limits.velocity_min * (1 + SERVO_TOLERANCE) - 1e-12)
+    if objective == "min_time":  # with the vehicle at its forward limit
+        assert "y velocity_max" in solution.metadata["pipeline"]["binding"]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-10, 10), st.floats(-1, 0) | st.floats(0, 1), st.floats(0, 1) | st.floats(-1, 0))
+def test_velocity_use_is_at_most_one_exactly_inside_the_box(rate, bound_a, bound_b):
+    lo, hi = min(bound_a, bound_b), max(bound_a, bound_b)
+    use = float(velocity_use(np.array([rate]), np.array([lo]), np.array([hi]))[0])
+    assert use >= 0.0 or rate == 0.0
+    if rate == 0.0:
+        assert use == 0.0
+    elif (rate > 0 and hi <= 0) or (rate < 0 and lo >= 0):
+        assert use == np.inf  # that direction is not allowed at all
+    elif lo <= rate <= hi:
+        assert use <= 1.0 + 1e-15
+    elif lo <= 0.0 <= hi:  # a box that allows rest: past the limit it moves towards
+        assert use > 1.0
+    else:  # a box that demands motion: a rate short of the minimum is not a "use" above 1
+        assert use <= 1.0 or (rate > hi > 0 or rate < lo < 0)
 
 
 def test_vertical_torch_redundancy_welds_faster_than_the_theta1_fixed_bound():

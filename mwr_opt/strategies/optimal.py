@@ -24,7 +24,13 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mwr_opt.feasibility import InfeasibleError, SpeedProfile, require_speed, speed_profile
+from mwr_opt.feasibility import (
+    InfeasibleError,
+    SpeedProfile,
+    require_speed,
+    speed_profile,
+    velocity_use,
+)
 from mwr_opt.ik import ARRAY_OPS, arm_position_ik
 from mwr_opt.interpolate import interpolate_path
 from mwr_opt.nlp import NLPError, NLPResult, solve_weld_nlp
@@ -288,9 +294,8 @@ def _trackable_speed(problem: Problem, nlp: NLPResult) -> float:
             check_velocity=False,
             theta1_rate=_theta1_rate(trial_problem, nlp),
         )
-        with np.errstate(divide="ignore", invalid="ignore"):
-            use = np.maximum(trial.qd / limits.velocity_max, trial.qd / limits.velocity_min)
-        excess = float(np.nanmax(np.where(np.isfinite(use), use, 0.0)))
+        use = velocity_use(trial.qd, limits.velocity_min, limits.velocity_max)
+        excess = float(np.max(np.where(np.isfinite(use), use, 0.0)))
         if excess <= 1.0:
             return speed
         # near a singular end of the path the rates are not quite linear in the speed
