@@ -62,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     check.add_argument("problem", help="problem file (TOML)")
     check.add_argument("--json", action="store_true", help="print JSON instead of text")
+    _add_set_option(check)
     plan = commands.add_parser(
         "plan",
         help="plan the seam and report errors, IK calls and compute time",
@@ -99,16 +100,50 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot", metavar="FILE", help="draw the TCP motion to FILE (.png, .pdf, .svg, ...)"
     )
     plan.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_set_option(plan)
     for name in MODULES:
         importlib.import_module(name).add_parser(commands)
     return parser
 
 
+def _add_set_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="PATH=VALUE",
+        help="change one entry of the problem before use, e.g. 'limits.velocity[3]=0.2', "
+        "'seam.length=5' or 'planner.objective=min_time' (repeatable; key paths as in "
+        "mwr-opt sweep, one value each)",
+    )
+
+
+def _load_problem(args: argparse.Namespace) -> Problem:
+    """The problem file of ``args``, with its ``--set PATH=VALUE`` changes applied in order."""
+    from mwr_opt.problem import load_problem, with_values
+
+    problem = load_problem(args.problem)
+    if not args.set:
+        return problem
+    from mwr_opt.sweeps import SweepError, parse_assignment
+
+    changes = {}
+    for text in args.set:
+        parameter = parse_assignment(text)
+        if parameter.is_range or len(parameter.values) != 1:
+            raise SweepError(
+                f"{args.command} takes one value per --set (PATH=VALUE); "
+                "mwr-opt sweep runs several",
+                text,
+            )
+        changes[parameter.path] = parameter.values[0]
+    return with_values(problem, changes)
+
+
 def _run_check(args: argparse.Namespace) -> int:
     from mwr_opt.check import check_problem
-    from mwr_opt.problem import load_problem
 
-    report = check_problem(load_problem(args.problem))
+    report = check_problem(_load_problem(args))
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))
     else:
@@ -117,7 +152,6 @@ def _run_check(args: argparse.Namespace) -> int:
 
 
 def _run_plan(args: argparse.Namespace) -> int:
-    from mwr_opt.problem import load_problem
     from mwr_opt.strategies import plan
 
     strategies = PLAN_STRATEGIES if args.strategy == "all" else (args.strategy,)
@@ -126,7 +160,7 @@ def _run_plan(args: argparse.Namespace) -> int:
         from mwr_opt.plots import check_figure_path
 
         check_figure_path(args.plot)
-    problem = load_problem(args.problem)
+    problem = _load_problem(args)
     show_progress = not args.quiet and sys.stderr.isatty()
     solutions = []
     for strategy in strategies:
@@ -135,6 +169,8 @@ def _run_plan(args: argparse.Namespace) -> int:
             solutions.append(plan(problem, strategy, progress=progress, objective=args.objective))
 
     print(_plan_header(problem))
+    if args.set:
+        print(f"changed   {', '.join(args.set)}  (--set)")
     if len(solutions) == 1:
         print(_plan_report(solutions[0]))
     else:

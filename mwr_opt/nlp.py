@@ -19,7 +19,10 @@ Constraints:
   ``Δσ_k / s``: ``Δσ_k·q̇_k = s·(q_{k+1} − q_k)``, so the TCP moves along the
   seam at speed s and the torch does not turn;
 - acceleration limits between segments: ``s·|q̇_{k+1} − q̇_k| ≤ a·Δσ_k``;
-- joint position limits as bounds on the knots.
+- joint position limits as bounds on the knots, narrowed so that θ1 and θ3
+  stay on the start's side of the singular sets cos θ1 = 0 and sin θ3 = 0
+  (``SINGULARITY_CLEARANCE``; the constraints hold at the knots only, so a knot
+  must not land across one).
 
 Objectives: ``track`` minimises normalised effort, vehicle rate, rate changes
 and μ (maximising the minimum speed margin 1/μ − 1) at the requested speed;
@@ -57,6 +60,13 @@ MAX_ITERATIONS = 200
 
 VELOCITY_HEADROOM = 1e-3
 """Fraction of each velocity box the NLP leaves free for the tracking that follows it."""
+
+SINGULARITY_CLEARANCE = 0.1
+"""Distance [rad] the knots keep from the singular sets cos θ1 = 0 and sin θ3 = 0.
+
+The constraints hold at the knots only; without this bound a knot could land
+on the far side of a singular set (θ1 jumping across −π/2 within a segment on a
+5 m seam) with rates no tracker can follow between the knots."""
 
 
 class NLPError(MwrError):
@@ -112,6 +122,25 @@ def segment_margins(
     arc = np.zeros(len(qd))
     profile = speed_profile(arc, arc, qd / speed, velocity_min, velocity_max)
     return profile.margin(speed), profile.joint_upper, profile.side_upper
+
+
+def _branch_bounds(start_q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) (6,) [m, rad]: θ1 and θ3 kept on the start's side of their singular sets.
+
+    θ1 stays within π/2 − SINGULARITY_CLEARANCE of the nearest multiple of π
+    (where cos θ1 keeps its sign), θ3 within the open half turn of the start's
+    sin θ3 sign, SINGULARITY_CLEARANCE away from its ends. Always contains
+    the start itself (a start closer than the clearance keeps its own value).
+    """
+    lower = np.full(6, -np.inf)
+    upper = np.full(6, np.inf)
+    centre = math.pi * round(start_q[1] / math.pi)
+    lower[1] = centre - math.pi / 2 + SINGULARITY_CLEARANCE
+    upper[1] = centre + math.pi / 2 - SINGULARITY_CLEARANCE
+    floor = math.pi * math.floor(start_q[3] / math.pi)
+    lower[3] = floor + SINGULARITY_CLEARANCE
+    upper[3] = floor + math.pi - SINGULARITY_CLEARANCE
+    return np.minimum(lower, start_q), np.maximum(upper, start_q)
 
 
 def _orientation_rows(start_q: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -286,15 +315,16 @@ def solve_weld_nlp(
     # the NLP uses instantaneous rates, a little off the segments' mean rates
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * (1 - VELOCITY_HEADROOM)
     speed_bounds = (requested, requested) if track else (1e-9, np.inf)
-    z_lower = np.tile(
-        np.concatenate([limits.position_min, centre - half, [speed_bounds[0], 0.0]]), segments
-    )
+    branch_lower, branch_upper = _branch_bounds(problem.start_q)
+    knot_lower = np.maximum(limits.position_min, branch_lower)
+    knot_upper = np.minimum(limits.position_max, branch_upper)
+    z_lower = np.tile(np.concatenate([knot_lower, centre - half, [speed_bounds[0], 0.0]]), segments)
     z_upper = np.tile(
-        np.concatenate([limits.position_max, centre + half, [speed_bounds[1], np.inf]]), segments
+        np.concatenate([knot_upper, centre + half, [speed_bounds[1], np.inf]]), segments
     )
     z_lower[:6] = z_upper[:6] = problem.start_q
-    lbx = np.concatenate([z_lower, limits.position_min])
-    ubx = np.concatenate([z_upper, limits.position_max])
+    lbx = np.concatenate([z_lower, knot_lower])
+    ubx = np.concatenate([z_upper, knot_upper])
     utilisation = np.max(np.abs(guess_rates) / scale) if limits_speed_up.any() else 0.0
     per_segment = np.full((segments, 2), [requested, utilisation])
     x0 = np.concatenate(

@@ -266,3 +266,35 @@ def test_plan_rejects_unknown_objective(capsys):
         main(["plan", PAPER, "--objective", "fastest"])
     assert raised.value.code == 2
     assert "invalid choice: 'fastest'" in capsys.readouterr().err
+
+
+def test_set_changes_the_problem_for_check_and_plan(tmp_path: Path, capsys):
+    """--set PATH=VALUE: the paper's θ3 limit 10× lower makes the seam 10× slower at most."""
+    slower = "limits.velocity[3]=0.05"
+    assert main(["check", PAPER, "--json", "--set", slower]) == EXIT_OK
+    data = json.loads(capsys.readouterr().out)
+    assert data["speed_interval_m_s"]["upper"] == pytest.approx(0.0175, rel=1e-12)
+
+    out_path = tmp_path / "sol.json"
+    argv = ["plan", PAPER, "--strategy", "hybrid", "--set", slower, "--set", "seam.length=0.02"]
+    assert main([*argv, "--out", str(out_path), "--quiet"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "length 20 mm" in out and f"changed   {slower}, seam.length=0.02  (--set)" in out
+    assert json.loads(out_path.read_text(encoding="utf-8"))["t"][-1] == pytest.approx(20.0)
+
+
+@pytest.mark.parametrize(
+    ("expression", "message"),
+    [
+        ("limits.velocity[3]=0.1:0.2:3", "plan takes one value per --set"),
+        ("limits.velocity[3]=0.1,0.2", "plan takes one value per --set"),
+        ("limits.velocty[3]=0.1", "did you mean 'limits.velocity[3]'?"),
+        ("limits.velocity[3]=-1", "limits.velocity[3] = -1: expected a positive finite number"),
+        ("limits.velocity[3]", "expected PATH=VALUES"),
+    ],
+)
+def test_a_bad_set_is_one_line_and_exit_2_before_planning(expression, message, capsys):
+    assert main(["plan", PAPER, "--set", expression]) == EXIT_INVALID
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.startswith("mwr-opt plan: error: ")
+    assert message in captured.err and captured.err.count("\n") == 1

@@ -14,7 +14,12 @@ from hypothesis import strategies as st
 
 from mwr_opt.feasibility import InfeasibleError, speed_profile, velocity_use
 from mwr_opt.ik import solve_ik
-from mwr_opt.nlp import VELOCITY_HEADROOM, solve_weld_nlp
+from mwr_opt.nlp import (
+    SINGULARITY_CLEARANCE,
+    VELOCITY_HEADROOM,
+    _branch_bounds,
+    solve_weld_nlp,
+)
 from mwr_opt.problem import Problem, Weights, load_problem, with_values
 from mwr_opt.robot import contract_points, contract_tool_rotation
 from mwr_opt.screw import linear_rates
@@ -175,6 +180,38 @@ def test_velocity_use_is_at_most_one_exactly_inside_the_box(rate, bound_a, bound
         assert use > 1.0
     else:  # a box that demands motion: a rate short of the minimum is not a "use" above 1
         assert use <= 1.0 or (rate > hi > 0 or rate < lo < 0)
+
+
+def test_a_5m_vertical_torch_seam_keeps_the_theta1_redundancy_to_the_end():
+    """The track NLP turns θ1 towards −π/2 on a long seam. Its knots once jumped across
+    cos θ1 = 0 within one segment (θ1 −0.90 → −2.20 rad), a plan no tracker could follow,
+    so the pipeline fell back to θ1 fixed; SINGULARITY_CLEARANCE keeps them on this side."""
+    problem = with_values(
+        _problem("long_seam_y"), {"seam.length": 5.0, "limits.position_max[0]": 6.0}
+    )
+    reference = plan_by_steps(problem, True, check_velocity=False)
+    result = solve_weld_nlp(problem, problem.seam.speed * reference.t, reference.q, "track")
+    theta1 = result.q[:, 1]
+    assert theta1.min() < problem.start_q[1] - 1.0  # the redundancy is used ...
+    assert np.all(np.cos(theta1) >= np.sin(SINGULARITY_CLEARANCE) - 1e-9)  # ... this side
+    solution = plan(problem, "optimal")
+    assert solution.complete and solution.metadata["pipeline"]["theta1_redundancy"] is True
+    assert np.all(np.cos(solution.q[:, 1]) > 0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-10, 10), st.floats(-10, 10))
+def test_branch_bounds_keep_the_start_side_of_both_singular_sets(theta1, theta3):
+    start = np.array([0.0, theta1, 0.0, theta3, 0.0, 0.0])
+    lower, upper = _branch_bounds(start)
+    assert np.all(lower <= start) and np.all(start <= upper)
+    inside = np.linspace(lower[[1, 3]], upper[[1, 3]], 101)
+    cos1, sin3 = np.cos(inside[:, 0]), np.sin(inside[:, 1])
+    clear = np.sin(SINGULARITY_CLEARANCE) * (1 - 1e-9)
+    if abs(np.cos(theta1)) >= clear:  # a start clear of the set: the whole range is
+        assert np.all(np.sign(cos1) == np.sign(np.cos(theta1))) and np.all(abs(cos1) >= clear)
+    if abs(np.sin(theta3)) >= clear:
+        assert np.all(np.sign(sin3) == np.sign(np.sin(theta3))) and np.all(abs(sin3) >= clear)
 
 
 def test_vertical_torch_redundancy_welds_faster_than_the_theta1_fixed_bound():
