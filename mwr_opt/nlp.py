@@ -217,17 +217,19 @@ def _solver(
     accel_lower = -step_speed * change - reach
     margin_upper = rates - ca.repmat(mu, 6, 1) * ca.repmat(margin_hi, 1, K)
     margin_lower = ca.repmat(mu, 6, 1) * ca.repmat(margin_lo, 1, K) - rates
-    # with the speed fixed by its bounds (track) its chain would be redundant rows
-    chain = ca.vec(mu[1:] - mu[:-1])
+    # track: the speed is fixed by its bounds (its chain would be redundant rows);
+    # min_time: the margin has no weight, μ is fixed at 0 by its bounds, no margin rows
     if free_speed:
-        chain = ca.vertcat(ca.vec(speed[1:] - speed[:-1]), chain)
+        chain = ca.vec(speed[1:] - speed[:-1])
+        margin_rows = []
+    else:
+        chain = ca.vec(mu[1:] - mu[:-1])
+        margin_rows = [ca.vec(margin_upper), ca.vec(margin_lower)]
     # knot 0 is fixed (the start): its rows would hold no variable
     equalities = ca.vertcat(
         ca.vec(on_seam[:, 1:]), ca.vec(orientation[:, 1:]), ca.vec(motion), chain
     )
-    inequalities = ca.vertcat(
-        ca.vec(accel_upper), ca.vec(accel_lower), ca.vec(margin_upper), ca.vec(margin_lower)
-    )
+    inequalities = ca.vertcat(ca.vec(accel_upper), ca.vec(accel_lower), *margin_rows)
 
     normalised = rates / ca.repmat(velocity_scale, 1, K)
     smooth = step_speed * change / reach  # rate change over what the acceleration allows
@@ -320,12 +322,13 @@ def solve_weld_nlp(
     knot_upper = np.minimum(limits.position_max, branch_upper)
     z_lower = np.tile(np.concatenate([knot_lower, centre - half, [speed_bounds[0], 0.0]]), segments)
     z_upper = np.tile(
-        np.concatenate([knot_upper, centre + half, [speed_bounds[1], np.inf]]), segments
+        np.concatenate([knot_upper, centre + half, [speed_bounds[1], np.inf if track else 0.0]]),
+        segments,
     )
     z_lower[:6] = z_upper[:6] = problem.start_q
     lbx = np.concatenate([z_lower, knot_lower])
     ubx = np.concatenate([z_upper, knot_upper])
-    utilisation = np.max(np.abs(guess_rates) / scale) if limits_speed_up.any() else 0.0
+    utilisation = np.max(np.abs(guess_rates) / scale) if track and limits_speed_up.any() else 0.0
     per_segment = np.full((segments, 2), [requested, utilisation])
     x0 = np.concatenate(
         [
