@@ -17,7 +17,9 @@ import pandas as pd
 import pytest
 from conftest import PROBLEM_FILES, REPO
 
-import mwr_opt.sweeps as sweep_module
+import mwr_opt.sweeps.evaluate as sweep_evaluate
+import mwr_opt.sweeps.executors as sweep_executors
+import mwr_opt.sweeps.journal as sweep_journal
 from mwr_opt.cli import EXIT_INVALID, EXIT_OK, main
 from mwr_opt.errors import ProblemError
 from mwr_opt.plots import PlotError, sweep_figure
@@ -319,7 +321,7 @@ def test_an_unexpected_exception_is_a_row(paper: Problem, monkeypatch: pytest.Mo
     def broken(problem: Problem) -> dict:
         raise ZeroDivisionError("boom")
 
-    monkeypatch.setattr(sweep_module, "_feasibility", broken)
+    monkeypatch.setattr(sweep_evaluate, "_feasibility", broken)
     frame = sweep(paper, {V3: [0.1]}, feasibility_only=True, executor="serial", progress=False)
     assert frame["error_type"].tolist() == ["ZeroDivisionError"] and frame["message"][0] == "boom"
 
@@ -385,7 +387,7 @@ def test_dask_on_a_local_cluster_gives_the_serial_rows(
 # --------------------------------------------------------------------------- files
 
 
-_EVALUATE = sweep_module.evaluate_point
+_EVALUATE = sweep_evaluate.evaluate_point
 
 
 def _count_points(monkeypatch: pytest.MonkeyPatch, interrupt_at: int | None = None) -> list[int]:
@@ -398,7 +400,7 @@ def _count_points(monkeypatch: pytest.MonkeyPatch, interrupt_at: int | None = No
         run.append(point.index)
         return _EVALUATE(problem, point, settings)
 
-    monkeypatch.setattr(sweep_module, "evaluate_point", evaluate)
+    monkeypatch.setattr(sweep_executors, "evaluate_point", evaluate)  # where the executors call it
     return run
 
 
@@ -427,14 +429,14 @@ def test_ctrl_c_right_after_a_journal_line_keeps_that_row_in_the_results(
     paper: Problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     out = tmp_path / "results.parquet"
-    write = sweep_module._Journal._write
+    write = sweep_journal._Journal._write
 
     def write_then_interrupt(self, record):
         write(self, record)
         if record.get("index") == 2:  # the row is on disk; Ctrl-C lands before anything else
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(sweep_module._Journal, "_write", write_then_interrupt)
+    monkeypatch.setattr(sweep_journal._Journal, "_write", write_then_interrupt)
     with pytest.raises(SweepInterrupted) as caught:
         sweep(
             paper,

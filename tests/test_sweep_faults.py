@@ -17,7 +17,8 @@ import pandas as pd
 import pytest
 from conftest import REPO
 
-import mwr_opt.sweeps as sweep_module
+import mwr_opt.sweeps.executors as sweep_executors
+import mwr_opt.sweeps.journal as sweep_journal
 from mwr_opt.cli import EXIT_INVALID, main
 from mwr_opt.problem import Problem, load_problem
 from mwr_opt.strategies import plan
@@ -82,7 +83,7 @@ def test_a_worker_killed_mid_point_is_a_row_and_the_sweep_goes_on(
         time.sleep(0.05)
         os.kill(int(pid_file.read_text()), signal.SIGKILL)
 
-    monkeypatch.setattr(sweep_module, "_FAULT_HOOK", hang_at_2)
+    monkeypatch.setattr(sweep_executors, "_FAULT_HOOK", hang_at_2)
     killer = threading.Thread(target=kill_from_outside)
     killer.start()
     out = tmp_path / "r.parquet"
@@ -116,7 +117,7 @@ def test_a_hanging_point_times_out_and_the_sweep_goes_on(
 ) -> None:
     pid_file = tmp_path / "pid"
     monkeypatch.setenv("MWR_TEST_PID_FILE", str(pid_file))
-    monkeypatch.setattr(sweep_module, "_FAULT_HOOK", _hang_at_1)
+    monkeypatch.setattr(sweep_executors, "_FAULT_HOOK", _hang_at_1)
     out = tmp_path / "r.csv"
     started = time.monotonic()
     frame = sweep(
@@ -142,7 +143,7 @@ def test_cli_reports_the_timed_out_point_and_exits_0(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
 ) -> None:
     monkeypatch.setenv("MWR_TEST_PID_FILE", str(tmp_path / "pid"))
-    monkeypatch.setattr(sweep_module, "_FAULT_HOOK", _hang_at_1)
+    monkeypatch.setattr(sweep_executors, "_FAULT_HOOK", _hang_at_1)
     argv = ["sweep", str(PAPER), "--set", f"{V3}=0.1:0.5:5", "--feasibility-only", "--quiet"]
     out = tmp_path / "r.csv"
     assert main([*argv, "--timeout", "0.5", "--workers", "2", "--out", str(out)]) == 0
@@ -203,7 +204,7 @@ def _fill_disk_after(monkeypatch: pytest.MonkeyPatch, rows: int) -> None:
     def full_open(*args, **kwargs) -> _FullDisk:
         return _FullDisk(open(*args, **kwargs), rows + 1)
 
-    monkeypatch.setattr(sweep_module, "open", full_open, raising=False)  # the journal's open
+    monkeypatch.setattr(sweep_journal, "open", full_open, raising=False)  # the journal's open
 
 
 @pytest.mark.parametrize("executor", ["serial", "process"])
@@ -252,8 +253,8 @@ def test_an_unwritable_journal_is_a_sweep_io_error_before_any_point(
         raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(args[0]))
 
     ran: list[int] = []
-    monkeypatch.setattr(sweep_module, "_FAULT_HOOK", lambda point: ran.append(point.index))
-    monkeypatch.setattr(sweep_module, "open", read_only, raising=False)
+    monkeypatch.setattr(sweep_executors, "_FAULT_HOOK", lambda point: ran.append(point.index))
+    monkeypatch.setattr(sweep_journal, "open", read_only, raising=False)
     out = tmp_path / "r.parquet"
     with pytest.raises(SweepIOError, match=r"r\.parquet\.jsonl: cannot write the journal \(Perm"):
         sweep(paper, {V3: V3_VALUES}, executor="serial", out=out, **FAST)

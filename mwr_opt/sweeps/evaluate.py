@@ -1,0 +1,207 @@
+"""One point of a sweep: its result row (:func:`evaluate_point`).
+
+- ``feasibility_only``: the seam's path by the hybrid step loop with the velocity
+  limits off (:func:`~mwr_opt.strategies.stepping.plan_by_steps`), then Eq. 4
+  along it (:func:`~mwr_opt.feasibility.speed_profile`): the fastest constant
+  weld speed, the limit that binds and where; no NLP, about a millisecond a point.
+- otherwise the full plan (:func:`mwr_opt.strategies.plan`): its duration,
+  tracking error and IK calls as well; the fastest speed is the weld speed for
+  ``min_time`` and the Eq. 4 bound along the seam for ``track``.
+
+A point that fails (an invalid value, a solver error, anything) gives a row
+with ``ok = False`` and the message; it never stops the sweep.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from mwr_opt.problem import Problem, with_values
+from mwr_opt.sweeps.columns import _FLOAT_COLUMNS
+from mwr_opt.sweeps.parameters import Point
+
+if TYPE_CHECKING:
+    from mwr_opt.feasibility import SpeedProfile
+    from mwr_opt.solution import Solution
+
+
+@dataclass(frozen=True)
+class PointSettings:
+    """How every point is evaluated: Eq. 4 only, or a full plan with this strategy/objective."""
+
+    feasibility_only: bool = False
+    strategy: str | None = None
+    objective: str | None = None
+
+
+def evaluate_point(problem: Problem, point: Point, settings: PointSettings) -> dict[str, Any]:
+    """The result row of one point: ``point_id``, ``index``, the values, :data:`RESULT_COLUMNS`.
+
+    Never raises (but for KeyboardInterrupt and SystemExit): an exception
+    becomes a row with ``ok = False``, ``status = "error"``, its class name and message.
+    """
+    started = time.perf_counter()
+    row = _blank_row(point)
+    try:
+        changed = with_values(problem, point.values)
+        row["requested_speed_m_s"] = changed.seam.speed
+        if settings.feasibility_only:
+            row.update(_feasibility(changed))
+        else:
+            row.update(_full_plan(changed, settings))
+    except Exception as error:
+        row = _failed_row(point, error)
+    row["solve_time_s"] = time.perf_counter() - started
+    return row
+
+
+def _blank_row(point: Point) -> dict[str, Any]:
+    """The row of a point before it is evaluated: ok, nothing known yet."""
+    return {
+        "point_id": point.point_id,
+        "index": point.index,
+        **point.values,
+        "ok": True,
+        "feasible": None,
+        "status": "",
+        **dict.fromkeys(_FLOAT_COLUMNS, math.nan),
+        "ik_calls": None,
+        "binding_joint": "",
+        "binding_side": "",
+        "error_type": "",
+        "message": "",
+    }
+
+
+def _failed_row(point: Point, error: BaseException) -> dict[str, Any]:
+    """The row of a point that failed: ok False, the error's class name and one-line message."""
+    return {
+        **_blank_row(point),
+        "ok": False,
+        "status": "error",
+        "error_type": type(error).__name__,
+        "message": " ".join(str(error).split()) or repr(error),
+    }
+
+
+def _feasibility(problem: Problem) -> dict[str, Any]:
+    """Eq. 4 along the reference path (the hybrid loop, velocity limits off); no NLP."""
+    from mwr_opt.feasibility import InfeasibleError, require_speed, speed_profile
+    from mwr_opt.strategies.stepping import plan_by_steps
+
+    reference = plan_by_steps(problem, True, check_velocity=False)
+    row: dict[str, Any] = {
+        "max_error_m": reference.stats.max_position_error_m,
+        "ik_calls": reference.stats.ik_calls,
+    }
+    if not reference.complete:
+        return {
+            **row,
+            "feasible": False,
+            "status": reference.status.value,
+            "message": reference.message,
+        }
+    speed = problem.seam.speed
+    profile = speed_profile(
+        speed * reference.t,
+        reference.t,
+        reference.qd / speed,
+        problem.limits.velocity_min,
+        problem.limits.velocity_max,
+    )
+    row.update(_profile_binding(profile))
+    try:
+        require_speed(profile, speed)
+    except InfeasibleError as error:
+        return {**row, "feasible": False, "status": "infeasible", "message": str(error)}
+    return {**row, "feasible": True, "status": "feasible"}
+
+
+def _full_plan(problem: Problem, settings: PointSettings) -> dict[str, Any]:
+    """The full plan; InfeasibleError is an infeasible row with the fastest speed it names."""
+    from mwr_opt.coordinates import JOINT_NAMES
+    from mwr_opt.feasibility import InfeasibleError
+    from mwr_opt.strategies import plan
+
+    try:
+        solution = plan(problem, settings.strategy, objective=settings.objective)
+    except InfeasibleError as error:
+        return {
+            "feasible": False,
+            "status": "infeasible",
+            "fastest_speed_m_s": error.fastest_overall,
+            "binding_joint": JOINT_NAMES[error.joint],
+            "binding_side": error.side,
+            "binding_s_m": error.s,
+            "message": str(error),
+        }
+    row: dict[str, Any] = {
+        "feasible": solution.complete,
+        "status": "feasible" if solution.complete else solution.status.value,
+        "message": solution.message,
+        "ik_calls": solution.stats.ik_calls,
+        "max_error_m": solution.stats.max_position_error_m,
+    }
+    if solution.complete:
+        row["duration_s"] = solution.stats.duration_s
+    row.update(_plan_speeds(problem, solution))
+    speed = problem.seam.speed
+    if solution.complete and row["weld_speed_m_s"] < speed * (1 - 1e-9):  # min_time, too slow
+        row.update(
+            feasible=False,
+            status="infeasible",
+            message=f"the fastest weld speed {row['weld_speed_m_s']:.6g} m/s the limits allow "
+            f"is below the requested {speed:.6g} m/s",
+        )
+    return row
+
+
+def _plan_speeds(problem: Problem, solution: Solution) -> dict[str, Any]:
+    """Weld speed, fastest speed and binding limit of a plan."""
+    from mwr_opt.coordinates import JOINT_NAMES
+    from mwr_opt.feasibility import speed_profile
+
+    pipeline = solution.metadata.get("pipeline")
+    if isinstance(pipeline, dict):  # the optimal strategy
+        weld = float(pipeline["weld_speed_m_s"])
+        if pipeline["objective"] == "min_time":
+            fastest = weld
+        else:
+            fastest = float(pipeline.get("eq4_fastest_speed_m_s", math.nan))
+        row: dict[str, Any] = {"weld_speed_m_s": weld, "fastest_speed_m_s": fastest}
+        margin = np.asarray(solution.step_margin)
+        if margin.size:
+            k = int(np.argmin(margin))
+            row["binding_joint"] = JOINT_NAMES[int(solution.step_binding[k])]
+            row["binding_side"] = "max" if solution.step_binding_max[k] else "min"
+            row["binding_s_m"] = float(0.5 * (solution.step_arc[k] + solution.step_arc[k + 1]))
+        return row
+    speed = problem.seam.speed
+    row = {"weld_speed_m_s": speed}
+    if solution.complete and len(solution.t) > 1:  # a paper strategy: Eq. 4 along its path
+        profile = speed_profile(
+            speed * solution.t,
+            solution.t,
+            solution.qd / speed,
+            problem.limits.velocity_min,
+            problem.limits.velocity_max,
+        )
+        row.update(_profile_binding(profile))
+    return row
+
+
+def _profile_binding(profile: SpeedProfile) -> dict[str, Any]:
+    from mwr_opt.coordinates import JOINT_NAMES
+
+    k = int(np.argmin(profile.upper))
+    return {
+        "fastest_speed_m_s": max(0.0, profile.fastest),
+        "binding_joint": JOINT_NAMES[int(profile.joint_upper[k])],
+        "binding_side": str(profile.side_upper[k]),
+        "binding_s_m": float(profile.arc[k]),
+    }
