@@ -234,14 +234,7 @@ def solve_ik(
 
     def failure(status: IKStatus, message: str, q: np.ndarray = seed) -> IKResult:
         error = _residual(robot, q, position, rotation)
-        return IKResult(
-            status,
-            q.copy(),
-            float(np.linalg.norm(error[:3])),
-            float(np.linalg.norm(error[3:])),
-            0,
-            message,
-        )
+        return IKResult(status, q.copy(), *_error_norms(error), 0, message)
 
     theta1, phi, vertical = _orientation_angles(rotation, seed)
     t = -np.array(
@@ -283,10 +276,7 @@ def solve_ik(
     q, error, iterations = _refine(
         robot, q, position, rotation, tolerance, max_iterations, free=_free_joints(vertical, y)
     )
-    position_error, orientation_error = (
-        float(np.linalg.norm(error[:3])),
-        float(np.linalg.norm(error[3:])),
-    )
+    position_error, orientation_error = _error_norms(error)
     if position_error > tolerance or orientation_error > tolerance:
         return IKResult(
             IKStatus.NOT_CONVERGED,
@@ -323,6 +313,12 @@ def _free_joints(vertical: bool, y: float | None) -> list[int]:
     return [1, 2, 3, 4, 5] if y is not None else [0, 2, 3, 4, 5]
 
 
+def _error_norms(error: np.ndarray) -> tuple[float, float]:
+    """(position [m], orientation [rad]) norms of a pose error (6,); inf past 1e154, no warning."""
+    with np.errstate(over="ignore"):
+        return float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
+
+
 def _refine(
     robot: Any,
     q: np.ndarray,
@@ -336,9 +332,7 @@ def _refine(
     """Damped least-squares Newton steps on the free coordinates until the pose error is small."""
     error = _residual(robot, q, position, rotation)
     iterations = 0
-    while iterations < max_iterations and (
-        np.linalg.norm(error[:3]) > tolerance or np.linalg.norm(error[3:]) > tolerance
-    ):
+    while iterations < max_iterations and max(_error_norms(error)) > tolerance:
         jacobian = robot.tcp_jacobian(q)[:, free]
         step = np.linalg.solve(
             jacobian.T @ jacobian + damping * np.eye(len(free)), jacobian.T @ error

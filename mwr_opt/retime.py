@@ -18,10 +18,11 @@ import toppra
 import toppra.algorithm
 import toppra.constraint
 
+from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
 from mwr_opt.errors import MwrError
 from mwr_opt.problem import Limits
 
-__all__ = ["RetimeError", "Retimed", "retime"]
+__all__ = ["RetimeError", "Retimed", "require_rest", "retime"]
 
 SAFETY = 0.98
 """Fraction of the limits TOPP-RA plans with, so discretisation stays inside them."""
@@ -87,13 +88,31 @@ def _jerk_feasible_ends(arc: np.ndarray, first: np.ndarray, limits: Limits) -> n
     return np.minimum(from_start, to_end)
 
 
+def require_rest(limits: Limits) -> None:
+    """Raise :class:`RetimeError` unless every velocity box holds 0 (a motion from rest to rest).
+
+    A box such as ``velocity_min[0] = 0.005`` (the vehicle never slower than
+    5 mm/s) can hold a constant-speed weld but no start from rest.
+    """
+    for index, (low, high) in enumerate(zip(limits.velocity_min, limits.velocity_max, strict=True)):
+        if low > 0 or high < 0:
+            name, unit = JOINT_NAMES[index], JOINT_UNITS[index]
+            side, value = ("velocity_min", low) if low > 0 else ("velocity_max", high)
+            raise RetimeError(
+                f"limits.{side}[{index}] = {value:g} {unit}/s keeps {name} from ever resting, "
+                "but the retimed weld starts and ends at rest: widen that limit to include 0, "
+                "or plan with strategy 'hybrid' (constant speed from the first sample, no ramps)"
+            )
+
+
 def retime(arc: np.ndarray, q: np.ndarray, limits: Limits, speed_cap: float) -> Retimed:
     """Retime the path q (N, 6) at arc lengths ``arc`` (N,) [m] with TCP speed ≤ ``speed_cap``.
 
     Raises:
-        RetimeError: TOPP-RA reports the path infeasible (e.g. a joint would
-            have to move at rest).
+        RetimeError: a velocity box excludes 0 (:func:`require_rest`), or TOPP-RA
+            reports the path infeasible (e.g. a joint would have to move at rest).
     """
+    require_rest(limits)
     started = time.perf_counter()
     arc = np.asarray(arc, dtype=float)
     waypoints = np.hstack([np.asarray(q, dtype=float), arc[:, None]])

@@ -630,7 +630,7 @@ def _read_arrays(
             raw = np.asarray(data[name])
             if raw.dtype.kind not in "biuf":  # complex, text, objects: refuse, don't cast
                 raise TypeError(f"numbers of kind bool/int/float, got dtype {raw.dtype}")
-            array = np.array(raw, dtype=dtype)
+            array = _exact_cast(raw, dtype)
         except (TypeError, ValueError, OverflowError) as error:
             raise fail(name, f"an array of numbers ({error})") from error
         if array.size == 0 and array.ndim == 1:
@@ -644,3 +644,21 @@ def _read_arrays(
         array.setflags(write=False)
         arrays[name] = array
     return arrays
+
+
+def _exact_cast(raw: np.ndarray, dtype: type) -> np.ndarray:
+    """``raw`` as ``dtype``, refusing a cast that would change a value.
+
+    Float to int or bool would truncate 1.5, wrap 300 into int8 and turn NaN
+    into an arbitrary integer (numpy only warns); such values are a ValueError.
+    """
+    if dtype is float or raw.dtype == np.dtype(dtype):
+        return np.array(raw, dtype=dtype)
+    low, high = (0, 1) if dtype is bool else (np.iinfo(dtype).min, np.iinfo(dtype).max)
+    with np.errstate(invalid="ignore"):
+        exact = np.isfinite(raw) & (raw == np.round(raw)) & (raw >= low) & (raw <= high)
+    if not np.all(exact):
+        bad = raw[~exact].flat[0].item()
+        kind = "0 or 1" if dtype is bool else f"whole numbers from {low} to {high}"
+        raise ValueError(f"{kind} only, found {bad!r}")
+    return np.array(raw, dtype=dtype)

@@ -21,6 +21,7 @@ from mwr_opt.nlp import (
     solve_weld_nlp,
 )
 from mwr_opt.problem import Problem, Weights, load_problem, with_values
+from mwr_opt.retime import RetimeError
 from mwr_opt.robot import contract_points, contract_tool_rotation
 from mwr_opt.screw import linear_rates
 from mwr_opt.solution import PlanStatus
@@ -333,3 +334,24 @@ def test_optimal_solution_round_trips_with_servo_arrays(tmp_path: Path):
     np.testing.assert_array_equal(loaded.servo_q, solution.servo_q)
     np.testing.assert_array_equal(loaded.step_margin, solution.step_margin)
     assert loaded.metadata["pipeline"] == solution.metadata["pipeline"]
+
+
+@pytest.mark.parametrize(
+    ("assignment", "message"),
+    [
+        ({"limits.velocity_min[0]": 0.005}, "limits.velocity_min[0] = 0.005 m/s keeps y from"),
+        (
+            {"limits.velocity_min[3]": -0.5, "limits.velocity_max[3]": -0.01},
+            "limits.velocity_max[3] = -0.01 rad/s keeps theta3 from",
+        ),
+    ],
+)
+def test_a_velocity_box_without_rest_is_a_named_error_before_the_nlp(assignment, message):
+    """The optimal weld starts and ends at rest; TOPP-RA once said only "no feasible time
+    parametrisation". The hybrid strategy (constant speed, no ramps) still plans it."""
+    problem = with_values(_problem("long_seam_y"), assignment)
+    with pytest.raises(RetimeError, match="starts and ends at rest") as raised:
+        plan(problem, "optimal")
+    assert message in str(raised.value) and "strategy 'hybrid'" in str(raised.value)
+    if "velocity_min[0]" in assignment:
+        assert plan(problem, "hybrid").complete

@@ -81,6 +81,32 @@ def test_edited_files_are_rejected_with_the_key(hybrid, tmp_path: Path, edit, me
         load_solution(_edited(tmp_path, hybrid, edit))
 
 
+@pytest.mark.parametrize(
+    ("name", "value", "message"),
+    [
+        ("phase", 1.5, "phase: expected an array of numbers (whole numbers from -128 to 127 only"),
+        ("phase", 300, "whole numbers from -128 to 127 only, found 300"),
+        ("ik_used", 0.5, "ik_used: expected an array of numbers (0 or 1 only, found 0.5)"),
+        ("ik_used", 2, "0 or 1 only, found 2"),
+        ("correction_sample", float("nan"), "correction_sample: expected an array of numbers"),
+    ],
+)
+def test_a_flag_or_index_that_a_cast_would_change_is_rejected(
+    hybrid, tmp_path: Path, name, value, message
+):
+    """numpy casts 1.5 to 1, 300 to int8 44 and NaN to any integer (with only a warning)."""
+    arrays = {
+        key: np.asarray(array) for key, array in np.load(hybrid.save(tmp_path / "s.npz")).items()
+    }
+    edited = arrays[name].astype(float if isinstance(value, float) else np.int64)
+    edited.flat[0] = value
+    arrays[name] = edited
+    path = tmp_path / "edited.npz"
+    np.savez(path, **arrays)
+    with pytest.raises(SolutionError, match=re.escape(message)):
+        load_solution(path)
+
+
 def test_nan_in_a_file_is_rejected(hybrid, tmp_path: Path):
     path = hybrid.save(tmp_path / "s.json")
     path.write_text(path.read_text(encoding="utf-8").replace("0.0", "NaN", 1), encoding="utf-8")

@@ -35,7 +35,7 @@ from mwr_opt.ik import ARRAY_OPS, arm_position_ik
 from mwr_opt.interpolate import interpolate_path
 from mwr_opt.nlp import NLPError, NLPResult, solve_weld_nlp
 from mwr_opt.problem import Problem
-from mwr_opt.retime import retime
+from mwr_opt.retime import require_rest, retime
 from mwr_opt.solution import PHASES, Solution, build_solution
 from mwr_opt.strategies.common import SeamReference
 from mwr_opt.strategies.stepping import plan_by_steps
@@ -62,7 +62,8 @@ def plan_optimal(
     Raises:
         InfeasibleError: the limits cannot hold the requested speed (``track``).
         NLPError: IPOPT failed for another reason.
-        RetimeError, InterpolationError: TOPP-RA or Ruckig failed.
+        RetimeError, InterpolationError: a velocity box excludes 0 (no start from rest), or
+            TOPP-RA or Ruckig failed.
     """
     objective = problem.planner.objective if objective is None else objective
     started = time.perf_counter()
@@ -73,6 +74,7 @@ def plan_optimal(
         times[name] = now - since
         return now
 
+    require_rest(problem.limits)  # before the NLP: the weld starts and ends at rest
     speed = problem.seam.speed
     reference = plan_by_steps(problem, correct=True, check_velocity=False)
     clock = lap("reference", started)
