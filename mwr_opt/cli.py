@@ -129,6 +129,8 @@ def _load_problem(args: argparse.Namespace) -> Problem:
 
     changes = {}
     for text in args.set:
+        if "=" not in text:
+            raise SweepError("expected PATH=VALUE, e.g. limits.velocity[3]=0.2", text)
         parameter = parse_assignment(text)
         if parameter.is_range or len(parameter.values) != 1:
             raise SweepError(

@@ -290,7 +290,7 @@ def test_set_changes_the_problem_for_check_and_plan(tmp_path: Path, capsys):
         ("limits.velocity[3]=0.1,0.2", "plan takes one value per --set"),
         ("limits.velocty[3]=0.1", "did you mean 'limits.velocity[3]'?"),
         ("limits.velocity[3]=-1", "limits.velocity[3] = -1: expected a positive finite number"),
-        ("limits.velocity[3]", "expected PATH=VALUES"),
+        ("limits.velocity[3]", "--set 'limits.velocity[3]': expected PATH=VALUE, e.g."),
     ],
 )
 def test_a_bad_set_is_one_line_and_exit_2_before_planning(expression, message, capsys):
