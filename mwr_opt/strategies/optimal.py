@@ -12,8 +12,9 @@
    the IK correction as the fallback.
 5. TOPP-RA: the time-optimal motion from rest to rest with the weld speed as a
    cap on the TCP speed (constant-speed weld, optimal ramps).
-6. Ruckig: every step interpolated at the servo period under velocity,
-   acceleration and jerk limits.
+6. Ruckig: the path interpolated at the servo period under velocity,
+   acceleration and jerk limits, in pieces with their own bounds
+   (:mod:`mwr_opt.interpolate`).
 """
 
 from __future__ import annotations
