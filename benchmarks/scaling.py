@@ -7,10 +7,10 @@ Up to the original 1.2 m the seam keeps its small x component (0.5 mm/s);
 beyond, that component shrinks as 1.2/L so the arm's radial drift stays the
 78 mm of the original seam (the arm cannot reach a drift growing with the
 length). The torch is tilted by θ4 = −0.3 rad at the start (long_seam_y's is
-vertical): with a vertical torch the ``track`` NLP uses the J1/J5 redundancy
-on long seams (θ1 from 0.3 to −1.05 rad over 5 m, the arm taking 0.5 m of the
-travel) and the tracking does not follow it (out of reach at 1.59 m), so the
-scaling of the pipeline is measured where every length completes. Tracking
+vertical), as in the first runs recorded in docs/reliability.md, so the numbers
+compare; the vertical torch, where the ``track`` NLP uses the J1/J5
+redundancy, completes at every length too since the NLP's knots keep clear of
+cos θ1 = 0 (docs/reliability.md, Scale). Tracking
 steps grow as L / (speed · step), 25,000 at 20 m, and servo samples as
 L / (speed · period), 2.5 million at 20 m.
 
