@@ -24,6 +24,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 
 from mwr_opt.feasibility import (
     InfeasibleError,
@@ -323,21 +324,29 @@ def _at_speed(problem: Problem, speed: float) -> Problem:
     )
 
 
-def _theta1_rate(weld: Problem, nlp: NLPResult) -> Callable[[np.ndarray], np.ndarray] | None:
+def _theta1_rate(weld: Problem, nlp: NLPResult) -> Callable[[np.ndarray, float], np.ndarray] | None:
     """The NLP's θ1 profile as a rate for the step loop, or None where θ1 stays fixed.
 
     Only a vertical torch leaves this redundancy (J1 and J5 counter-rotating,
     the vehicle and the arm making up the rest of the TCP velocity, see
-    :func:`mwr_opt.screw.linear_rates_expr`). Per NLP segment the rate is
-    Δθ1/Δσ times the weld speed, so θ1 passes through the NLP's knots.
+    :func:`mwr_opt.screw.linear_rates_expr`). θ1(σ) is the shape-preserving
+    C¹ cubic (PCHIP) through the NLP's knots, the rate its slope times the
+    weld speed: θ1 passes through the knots, moves monotonically between them
+    where they are monotone, and its rate has no kink at a knot. (The
+    per-segment secant Δθ1/Δσ had one at every knot, whose curvature terms
+    made the servo weld of long_seam_y at min_time 1.31× TOPP-RA's.)
     """
-    slope = np.diff(nlp.q[:, 1]) / np.diff(nlp.arc)  # [rad/m]
     if np.abs(np.diff(nlp.q[:, 1])).max(initial=0.0) <= REDUNDANCY_RADIANS:
         return None  # θ1 does not turn: the screw model's rates as they are
-    speed = weld.seam.speed
+    theta1 = PchipInterpolator(nlp.arc, nlp.q[:, 1])  # [rad] over σ [m]
+    slope = theta1.derivative()
+    speed, first, last = weld.seam.speed, nlp.arc[0], nlp.arc[-1]
 
-    def rate(t: np.ndarray) -> np.ndarray:
-        segment = np.searchsorted(nlp.arc, speed * np.asarray(t), side="right") - 1
-        return speed * slope[np.clip(segment, 0, len(slope) - 1)]
+    def rate(t: np.ndarray, h: float) -> np.ndarray:
+        start = np.clip(speed * np.asarray(t), first, last)
+        if h <= 0:
+            return speed * slope(start)
+        # the step's mean rate: θ1 then lands on the curve at every step's end
+        return (theta1(np.clip(start + speed * h, first, last)) - theta1(start)) / h
 
     return rate

@@ -123,15 +123,16 @@ class _ChunkRunner:
         seam: SeamReference,
         threshold: float,
         correct: bool,
-        theta1_rate: Callable[[np.ndarray], np.ndarray] | None = None,
+        theta1_rate: Callable[[np.ndarray, float], np.ndarray] | None = None,
     ) -> dict[str, np.ndarray]:
         """Steps from state x = [q; t]; per-step arrays (copies), one row per step.
 
-        theta1_rate: maps the steps' start times (M,) [s] to θ1 rates (M,) [rad/s].
+        theta1_rate: maps the steps' start times (M,) [s] and the step h [s] to θ1
+            rates (M,) [rad/s], the mean over each step (h = 0: at the time).
         """
         self.x[:] = x
         times = x[6] + h * np.arange(self.steps)
-        self.omega1[:] = 0.0 if theta1_rate is None else theta1_rate(times)
+        self.omega1[:] = 0.0 if theta1_rate is None else theta1_rate(times, h)
         self.h[:] = h
         self.v[:] = seam.velocity
         self.p0[:] = seam.start
@@ -187,7 +188,7 @@ def plan_by_steps(
     progress: Callable[[float], None] | None = None,
     *,
     check_velocity: bool = True,
-    theta1_rate: Callable[[np.ndarray], np.ndarray] | None = None,
+    theta1_rate: Callable[[np.ndarray, float], np.ndarray] | None = None,
 ) -> Solution:
     """Plan the seam with screw steps, with (``hybrid``) or without (``screw``) IK correction.
 
@@ -195,7 +196,8 @@ def plan_by_steps(
     Stops at the first sample that is unreachable, singular or outside a
     position limit, or (with ``check_velocity``) a velocity limit; the samples
     before it are kept and the Solution's status says what happened.
-    theta1_rate: maps times (M,) [s] to θ1 rates (M,) [rad/s]: the optimal
+    theta1_rate: maps step start times (M,) [s] and the step [s] to θ1 rates (M,)
+    [rad/s], the mean over each step: the optimal
     pipeline's use of the vertical torch's redundancy (see :func:`step_function`).
     """
     started = time.perf_counter()
