@@ -314,9 +314,11 @@ def _free_joints(vertical: bool, y: float | None) -> list[int]:
 
 
 def _error_norms(error: np.ndarray) -> tuple[float, float]:
-    """(position [m], orientation [rad]) norms of a pose error (6,); inf past 1e154, no warning."""
-    with np.errstate(over="ignore"):
-        return float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
+    """(position [m], orientation [rad]) norms of a pose error (6,).
+
+    ``math.hypot`` scales: no overflow (nor numpy's warning) for errors past 1e154.
+    """
+    return math.hypot(*error[:3]), math.hypot(*error[3:])
 
 
 def _refine(
