@@ -253,7 +253,8 @@ def solve_ik(
             )
         theta1 = math.copysign(math.pi / 2, math.sin(theta1))
     elbow = 1.0 if seed[3] >= 0 else -1.0
-    _, radial, height, cos_t3 = wrist_in_arm_plane(FLOAT_OPS, geometry, theta1, phi, position)
+    with np.errstate(over="ignore", invalid="ignore"):  # a target 1e200 m away: out of reach
+        _, radial, height, cos_t3 = wrist_in_arm_plane(FLOAT_OPS, geometry, theta1, phi, position)
     if not -1.0 - 1e-12 <= cos_t3 <= 1.0 + 1e-12:
         reach = math.hypot(radial, height)  # the wrist's distance from J2, without overflow
         return failure(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from conftest import PAPER_GEOMETRY, regular_configurations
@@ -67,6 +69,17 @@ def test_out_of_reach_is_named():
     assert result.status is IKStatus.OUT_OF_REACH
     assert "the arm reaches [0.05, 0.75] m" in result.message
     assert not result.found
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+@pytest.mark.parametrize("far", [[1e200, 0, 0], [1e155, 1e155, 1e155], [-1.7e308, 0, 0]])
+def test_a_target_far_out_is_out_of_reach_without_a_numpy_warning(far):
+    """R² in the closed form and the pose-error norm overflowed with a RuntimeWarning;
+    the error is now the finite distance (math.hypot scales)."""
+    _, rotation = _pose(PAPER_GEOMETRY, PAPER_START)
+    result = solve_ik(PAPER_GEOMETRY, np.array(far, dtype=float), rotation, PAPER_START)
+    assert result.status is IKStatus.OUT_OF_REACH and "m from J2" in result.message
+    assert result.position_error == pytest.approx(math.hypot(*far), rel=1e-9)
 
 
 def test_tilted_torch_with_inconsistent_vehicle_is_unreachable():
