@@ -156,10 +156,16 @@ def contract_points(geometry: Geometry, q: np.ndarray) -> dict[str, np.ndarray]:
 
     q: (6,) or (N, 6) [m, rad]. Returns a dict of (3,) or (N, 3) arrays:
     ``base``, ``p2``, ``p3``, ``p4`` (the wrist), ``tcp`` [m]; ``n`` (the common
-    J2–J4 axis) and ``t`` (the torch axis, J5) as unit vectors.
+    J2–J4 axis) and ``t`` (the torch axis, J5) as unit vectors. A row of q with
+    NaN or ±inf gives NaN or ±inf points in that row (no numpy warning).
     """
     check_geometry(geometry)
     q = check_array(q, "q", ((6,), (-1, 6)), finite="any")
+    with np.errstate(invalid="ignore", over="ignore"):
+        return _contract_points(geometry, q)
+
+
+def _contract_points(geometry: Geometry, q: np.ndarray) -> dict[str, np.ndarray]:
     y, t1, t2, t3, t4 = (q[..., i] for i in range(5))
     c1, s1 = np.cos(t1), np.sin(t1)
 

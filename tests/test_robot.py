@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
 from conftest import PAPER_GEOMETRY, random_configurations
 
 from mwr_opt.robot import (
@@ -91,3 +92,13 @@ def test_full_jacobian_determinant_closed_form(geometry):
 def test_vertical_torch_jacobian_has_rank_five():
     q = np.array([0.0, 0.0, -np.pi / 3, np.pi / 3, 0.0, 0.0])
     assert np.linalg.matrix_rank(robot_model(PAPER_GEOMETRY).tcp_jacobian(q), tol=1e-10) == 5
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_contract_points_keeps_non_finite_rows_to_themselves():
+    """sin(inf) and sums near 1e308 warned from numpy (found by the long fuzz run)."""
+    q = np.array([[np.inf] * 6, [8.98e307] * 6, [0.0, 0.3, -1.0, 1.0, 0.0, 0.0]])
+    points = contract_points(PAPER_GEOMETRY, q)
+    assert np.all(np.isnan(points["tcp"][:2]))
+    np.testing.assert_array_equal(points["tcp"][2], contract_points(PAPER_GEOMETRY, q[2])["tcp"])
+    assert np.all(np.isfinite(points["tcp"][2]))
