@@ -60,6 +60,8 @@ _LOWERING = 0.99
 """Factor on a junction speed Ruckig found no motion for (then planned again)."""
 _PRECISION = 1e-12
 """Relative miss of a piece's end state beyond which the junctions would not chain (jerk)."""
+_BLOCK = 65536
+"""Servo samples evaluated and checked at once (their temporaries: a few MB)."""
 
 
 class InterpolationError(MwrError):
@@ -377,22 +379,31 @@ def _merged(
 
 def _excess(servo: ServoTrajectory, limits: Limits, period: float) -> np.ndarray:
     """Largest ratio to its limit of the joints' velocity, acceleration and jerk (3,)."""
-    velocity = velocity_use(servo.qd, limits.velocity_min, limits.velocity_max)
-    acceleration = np.abs(servo.qdd) / limits.acceleration
-    jerk = np.abs(np.diff(servo.qdd, axis=0)) / period / limits.jerk
-    return np.array([velocity.max(), acceleration.max(), jerk.max(initial=0.0)])
+    return _excess_at(servo, limits, period).max(axis=0, initial=0.0)
 
 
 def _excess_at(servo: ServoTrajectory, limits: Limits, period: float) -> np.ndarray:
     """Ratio to its limit (S, 3) of the largest joint velocity, acceleration, jerk at each sample.
 
-    The jerk between two samples (a difference) counts at both.
+    The jerk between two samples (a difference) counts at both. Evaluated in
+    blocks of ``_BLOCK`` samples, so the temporaries stay small on long welds.
     """
-    velocity = _largest(velocity_use(servo.qd, limits.velocity_min, limits.velocity_max))
-    acceleration = _largest(np.abs(servo.qdd) / limits.acceleration)
-    between = _largest(np.abs(np.diff(servo.qdd, axis=0)) / period / limits.jerk)
-    jerk = np.maximum(np.append(between, 0.0), np.insert(between, 0, 0.0))
-    return np.column_stack([velocity, acceleration, jerk])
+    count = len(servo.t)
+    ratios = np.zeros((count, 3))
+    between = np.zeros(max(count - 1, 0))
+    for start in range(0, count, _BLOCK):
+        block = slice(start, min(start + _BLOCK, count))
+        qd, qdd = servo.qd[block], servo.qdd[block]
+        ratios[block, 0] = _largest(velocity_use(qd, limits.velocity_min, limits.velocity_max))
+        ratios[block, 1] = _largest(np.abs(qdd) / limits.acceleration)
+        # differences within the block and, from its second row on, to the row before it
+        ahead = servo.qdd[block.start : min(block.stop + 1, count)]
+        between[block.start : block.start + len(ahead) - 1] = _largest(
+            np.abs(np.diff(ahead, axis=0)) / period / limits.jerk
+        )
+    ratios[:-1, 2] = between
+    ratios[1:, 2] = np.maximum(ratios[1:, 2], between)
+    return ratios
 
 
 def _largest(ratios: np.ndarray) -> np.ndarray:
@@ -513,17 +524,29 @@ def _sample(
     duration = float(piece_t[-1])
     count = int(np.floor(duration / period)) + 2
     times = np.arange(count) * period
-    s, s_dot, s_ddot, _ = _evaluate(trajectories, piece_t, np.minimum(times, duration))
-    s = np.clip(s, arc[0], arc[-1])
-    s_dot = np.maximum(s_dot, 0.0)  # σ̇ ≥ 0 is Ruckig's bound; below it is round-off (1e-18)
-    first_path = retimed.path(s, 1)[:, :6]
+    s = np.empty(count)
+    q, qd, qdd = (np.empty((count, 6)) for _ in range(3))
+    for start in range(0, count, _BLOCK):  # blocks: the spline's temporaries stay small
+        block = slice(start, min(start + _BLOCK, count))
+        path, speed, path_acceleration, _ = _evaluate(
+            trajectories, piece_t, np.minimum(times[block], duration)
+        )
+        path = np.clip(path, arc[0], arc[-1])
+        speed = np.maximum(speed, 0.0)  # σ̇ ≥ 0 is Ruckig's bound; below it is round-off (1e-18)
+        first = retimed.path(path, 1)[:, :6]
+        s[block] = path
+        q[block] = retimed.path(path)[:, :6]
+        qd[block] = first * speed[:, None]
+        qdd[block] = (
+            retimed.path(path, 2)[:, :6] * speed[:, None] ** 2 + first * path_acceleration[:, None]
+        )
     return ServoTrajectory(
         period=period,
         t=times,
         arc=s,
-        q=retimed.path(s)[:, :6],
-        qd=first_path * s_dot[:, None],
-        qdd=retimed.path(s, 2)[:, :6] * s_dot[:, None] ** 2 + first_path * s_ddot[:, None],
+        q=q,
+        qd=qd,
+        qdd=qdd,
         duration=duration,
         compute_time_s=0.0,
         piece_t=piece_t,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cache
 
 import numpy as np
@@ -11,7 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
+from mwr_opt import interpolate
 from mwr_opt.errors import InputError
+from mwr_opt.feasibility import velocity_use
 from mwr_opt.interpolate import (
     ServoTrajectory,
     _evaluate,
@@ -209,3 +212,38 @@ def test_reachable_speed_is_a_monotone_ramp_over_the_length_that_ruckig_plans(
 def test_most_pieces_below_one_is_an_input_error():
     with pytest.raises(InputError, match="most_pieces"):
         interpolate_path(_slow_spot(), _limits(), PERIOD, SPOT_CAP, most_pieces=0)
+
+
+@pytest.mark.parametrize("block", [1, 7, 64, 10_000])
+def test_blockwise_limit_check_equals_the_whole_array_check(block, monkeypatch):
+    """_excess_at runs in blocks of _BLOCK samples; the jerk pairs across block edges count."""
+    rng = np.random.default_rng(7)
+    count, limits = 500, _limits()
+    servo = _spot_servo(50)
+    servo = dataclasses.replace(
+        servo,
+        t=np.arange(count) * PERIOD,
+        qd=rng.normal(size=(count, 6)) * limits.velocity_max,
+        qdd=rng.normal(size=(count, 6)) * limits.acceleration,
+    )
+    between = np.max(np.abs(np.diff(servo.qdd, axis=0)) / PERIOD / limits.jerk, axis=1)
+    expected = np.column_stack(
+        [
+            np.max(velocity_use(servo.qd, limits.velocity_min, limits.velocity_max), axis=1),
+            np.max(np.abs(servo.qdd) / limits.acceleration, axis=1),
+            np.maximum(np.append(between, 0.0), np.insert(between, 0, 0.0)),
+        ]
+    )
+    monkeypatch.setattr(interpolate, "_BLOCK", block)
+    np.testing.assert_array_equal(interpolate._excess_at(servo, limits, PERIOD), expected)
+    np.testing.assert_array_equal(interpolate._excess(servo, limits, PERIOD), expected.max(axis=0))
+
+
+def test_blockwise_sampling_equals_sampling_at_once(monkeypatch):
+    retimed = _slow_spot()
+    whole = interpolate_path(retimed, _limits(), PERIOD, SPOT_CAP)
+    monkeypatch.setattr(interpolate, "_BLOCK", 1000)  # the weld has ≈ 37,000 samples
+    blocks = interpolate_path(retimed, _limits(), PERIOD, SPOT_CAP)
+    assert len(whole.t) > 10 * 1000
+    for name in ("t", "arc", "q", "qd", "qdd"):
+        np.testing.assert_array_equal(getattr(blocks, name), getattr(whole, name), err_msg=name)
