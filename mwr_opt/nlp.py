@@ -19,6 +19,10 @@ Constraints:
   ``Δσ_k / s``: ``Δσ_k·q̇_k = s·(q_{k+1} − q_k)``, so the TCP moves along the
   seam at speed s and the torch does not turn;
 - acceleration limits between segments: ``s·|q̇_{k+1} − q̇_k| ≤ a·Δσ_k``;
+- ``min_time`` only: the screw model's instantaneous rates at every knot inside
+  the same box, as two-sided rows (the mean rates alone let a segment whose
+  rates grow fast, towards a singular set, pass the limit inside it: on
+  long_seam_y the NLP's 90.7 mm/s was lowered to 78.4 mm/s by the tracking);
 - joint position limits as bounds on the knots, narrowed so that θ1 and θ3
   stay on the start's side of the singular sets cos θ1 = 0 and sin θ3 = 0
   (``SINGULARITY_CLEARANCE``; the constraints hold at the knots only, so a knot
@@ -50,7 +54,7 @@ from mwr_opt.feasibility import speed_profile
 from mwr_opt.ik import VERTICAL_TOLERANCE
 from mwr_opt.problem import Geometry, Problem
 from mwr_opt.robot import contract_points
-from mwr_opt.screw import tcp_position_expr
+from mwr_opt.screw import linear_rates_expr, tcp_position_expr
 
 __all__ = ["NLPError", "NLPResult", "solve_weld_nlp"]
 
@@ -218,10 +222,13 @@ def _solver(
     margin_upper = rates - ca.repmat(mu, 6, 1) * ca.repmat(margin_hi, 1, K)
     margin_lower = ca.repmat(mu, 6, 1) * ca.repmat(margin_lo, 1, K) - rates
     # track: the speed is fixed by its bounds (its chain would be redundant rows);
-    # min_time: the margin has no weight, μ is fixed at 0 by its bounds, no margin rows
+    # min_time: the margin has no weight, μ is fixed at 0 by its bounds, no margin rows,
+    # but the instantaneous rates at the knots inside the box (two-sided rows)
     if free_speed:
         chain = ca.vec(speed[1:] - speed[:-1])
-        margin_rows = []
+        vertical = orientation_rows == 2
+        knot_rates = _knot_rates(geometry, vertical, knots, rates, speed, direction)
+        margin_rows = [ca.vec(knot_rates)]
     else:
         chain = ca.vec(mu[1:] - mu[:-1])
         margin_rows = [ca.vec(margin_upper), ca.vec(margin_lower)]
@@ -257,6 +264,27 @@ def _solver(
     }
     solver = ca.nlpsol("mwr_weld_nlp", "ipopt", nlp, options)
     return _Builder(solver, K, int(equalities.shape[0]), time.perf_counter() - started)
+
+
+def _knot_rates(
+    geometry: Geometry, vertical: bool, knots: ca.MX, rates: ca.MX, speed: ca.MX, direction: ca.MX
+) -> ca.MX:
+    """(6, K+1) instantaneous joint rates at the knots (6, K+1) for the weld speed there.
+
+    The screw model's closed form (:func:`mwr_opt.screw.linear_rates_expr`) at
+    TCP velocity s·d, with a vertical torch for the θ1 rate the neighbouring
+    segments (rates (6, K), speed (1, K)) give the knot (their mean inside, the
+    one segment at either end), as the tracker will run it.
+    """
+    K = rates.shape[1]
+    q, v, omega1 = ca.SX.sym("q", 6), ca.SX.sym("v", 3), ca.SX.sym("omega1")
+    closed_form = linear_rates_expr(geometry, q, v, omega1 if vertical else None)
+    at_knots = ca.Function("knot_rates", [q, v, omega1], [closed_form]).map(K + 1)
+    theta1 = rates[1, :]
+    inner = [0.5 * (theta1[:-1] + theta1[1:])] if K > 1 else []
+    knot_theta1 = ca.horzcat(theta1[0], *inner, theta1[K - 1])
+    knot_speed = ca.horzcat(speed, speed[K - 1])
+    return at_knots(knots, ca.mtimes(direction, knot_speed), knot_theta1)
 
 
 def solve_weld_nlp(
@@ -340,6 +368,10 @@ def solve_weld_nlp(
     n_g = builder.solver.size1_out("g")
     lbg = np.concatenate([np.zeros(n_eq), np.full(n_g - n_eq, -np.inf)])
     ubg = np.zeros(n_g)
+    if not track:  # the knots' instantaneous rates, last: inside the same box
+        knot_rows = 6 * (segments + 1)
+        lbg[n_g - knot_rows :] = np.tile(centre - half, segments + 1)
+        ubg[n_g - knot_rows :] = np.tile(centre + half, segments + 1)
     started = time.perf_counter()
     result = builder.solver(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     solve_time = time.perf_counter() - started

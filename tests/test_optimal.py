@@ -106,7 +106,8 @@ def test_square_problem_reproduces_the_closed_form_rates():
 
 
 def test_min_time_speed_is_the_eq4_bound_along_the_seam():
-    """Independent check: IK at the NLP's knots, secant rates, Eq. 4 minimum over the seam."""
+    """Independent check: IK at the NLP's knots, their secant and instantaneous rates, Eq. 4
+    minimum over the seam."""
     problem, result = _nlp("diagonal_seam", "min_time")
     seam, rotation = SeamReference.of(problem), SeamReference.of(problem).rotation
     knots = [problem.start_q]
@@ -114,12 +115,14 @@ def test_min_time_speed_is_the_eq4_bound_along_the_seam():
         ik = solve_ik(problem.robot, seam.point(arc / problem.seam.speed), rotation, knots[-1])
         assert ik.found
         knots.append(ik.q)
-    rates_per_speed = np.diff(np.array(knots), axis=0) / np.diff(result.arc)[:, None]
+    secants = np.diff(np.array(knots), axis=0) / np.diff(result.arc)[:, None]
+    # min_time also bounds the instantaneous rates at the knots (the closed form per unit speed)
+    at_knots = np.array([linear_rates(problem.robot, q, problem.seam.direction) for q in knots])
+    rates_per_speed = np.vstack([secants, at_knots])
+    arc = np.concatenate([result.arc[:-1], result.arc])
     lo, hi = problem.limits.velocity_min, problem.limits.velocity_max
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * (1 - VELOCITY_HEADROOM)
-    profile = speed_profile(
-        result.arc[:-1], result.arc[:-1], rates_per_speed, centre - half, centre + half
-    )
+    profile = speed_profile(arc, arc, rates_per_speed, centre - half, centre + half)
     assert result.speed == pytest.approx(profile.fastest, rel=1e-6)
     # the limits bind, less the headroom the NLP keeps for the tracking
     assert result.min_margin == pytest.approx(1 / (1 - VELOCITY_HEADROOM) - 1, abs=1e-6)
@@ -230,6 +233,16 @@ def test_vertical_torch_redundancy_welds_faster_than_the_theta1_fixed_bound():
     with pytest.raises(InfeasibleError) as raised:
         plan(_with(problem, velocity=problem.seam.direction * fastest_fixed * 20), "optimal")
     assert raised.value.fastest_overall > fastest_fixed * 1.1
+
+
+def test_min_time_with_the_redundancy_welds_at_the_nlps_own_speed():
+    """long_seam_y: the NLP bounded the segments' mean rates only; θ3's rate grows fast
+    towards sin θ3 = 0 at the seam's end, and the tracker had to lower the NLP's 90.7 mm/s
+    to 78.4 mm/s. With the instantaneous rates at the knots bounded too it holds the NLP's."""
+    pipeline = _optimal("long_seam_y", "min_time").metadata["pipeline"]
+    assert pipeline["theta1_redundancy"] is True
+    assert pipeline["weld_speed_m_s"] == pytest.approx(pipeline["nlp_speed_m_s"], rel=1e-12)
+    assert pipeline["weld_speed_m_s"] > 1.7 * pipeline["eq4_fastest_speed_m_s"]  # θ1 fixed: 51
 
 
 def test_min_time_pipeline_welds_at_the_fastest_speed_the_limits_allow():
