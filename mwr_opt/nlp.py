@@ -228,15 +228,15 @@ def _solver(
         chain = ca.vec(speed[1:] - speed[:-1])
         vertical = orientation_rows == 2
         knot_rates = _knot_rates(geometry, vertical, knots, rates, speed, direction)
-        margin_rows = [ca.vec(knot_rates)]
+        rate_rows = [ca.vec(knot_rates)]
     else:
         chain = ca.vec(mu[1:] - mu[:-1])
-        margin_rows = [ca.vec(margin_upper), ca.vec(margin_lower)]
+        rate_rows = [ca.vec(margin_upper), ca.vec(margin_lower)]
     # knot 0 is fixed (the start): its rows would hold no variable
     equalities = ca.vertcat(
         ca.vec(on_seam[:, 1:]), ca.vec(orientation[:, 1:]), ca.vec(motion), chain
     )
-    inequalities = ca.vertcat(ca.vec(accel_upper), ca.vec(accel_lower), *margin_rows)
+    inequalities = ca.vertcat(ca.vec(accel_upper), ca.vec(accel_lower), *rate_rows)
 
     normalised = rates / ca.repmat(velocity_scale, 1, K)
     smooth = step_speed * change / reach  # rate change over what the acceleration allows
