@@ -32,9 +32,10 @@ Objectives: ``track`` minimises normalised effort, vehicle rate, rate changes
 and μ (maximising the minimum speed margin 1/μ − 1) at the requested speed;
 ``min_time`` maximises the constant weld speed s. The bilinear equalities make
 this an NLP, solved with IPOPT through CasADi, warm-started from a screw-model
-(hybrid) path. With a tilted torch the knots are fixed by the seam (the
-problem is square in q) and the NLP reproduces the screw model's rates; with a
-vertical torch it uses the J1/J5 redundancy when that helps the objective.
+(hybrid) path (``min_time``: at the fastest speed that path allows). With a
+tilted torch the knots are fixed by the seam (the problem is square in q) and
+the NLP reproduces the screw model's rates; with a vertical torch it uses the
+J1/J5 redundancy when that helps the objective.
 """
 
 from __future__ import annotations
@@ -357,7 +358,14 @@ def solve_weld_nlp(
     lbx = np.concatenate([z_lower, knot_lower])
     ubx = np.concatenate([z_upper, knot_upper])
     utilisation = np.max(np.abs(guess_rates) / scale) if track and limits_speed_up.any() else 0.0
-    per_segment = np.full((segments, 2), [requested, utilisation])
+    start_speed = requested
+    if not track:  # start from the fastest speed the guess path itself allows
+        rest = np.zeros(segments)
+        fastest = speed_profile(rest, rest, guess_rates / requested, lo, hi).fastest
+        if np.isfinite(fastest) and fastest > 0:
+            start_speed = fastest * (1 - VELOCITY_HEADROOM)
+            guess_rates = guess_rates * (start_speed / requested)
+    per_segment = np.full((segments, 2), [start_speed, utilisation])
     x0 = np.concatenate(
         [
             np.hstack([knots[:-1], np.clip(guess_rates, lo, hi), per_segment]).ravel(),
