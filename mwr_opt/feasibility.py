@@ -131,6 +131,9 @@ def velocity_use(
     weld cannot mend it, and the use is about slowing down.
     """
     r = np.asarray(rates, dtype=float)
+    if np.all(np.asarray(velocity_min) < 0) and np.all(np.asarray(velocity_max) > 0):
+        with np.errstate(over="ignore"):  # boxes around 0: the larger ratio is the use
+            return np.maximum(r / velocity_max, r / velocity_min)
     lo = np.broadcast_to(velocity_min, r.shape)
     hi = np.broadcast_to(velocity_max, r.shape)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # tiny limits: inf

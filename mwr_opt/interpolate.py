@@ -378,8 +378,29 @@ def _merged(
 
 
 def _excess(servo: ServoTrajectory, limits: Limits, period: float) -> np.ndarray:
-    """Largest ratio to its limit of the joints' velocity, acceleration and jerk (3,)."""
-    return _excess_at(servo, limits, period).max(axis=0, initial=0.0)
+    """Largest ratio to its limit of the joints' velocity, acceleration and jerk (3,).
+
+    The maxima of :func:`_excess_at`, block by block without its per-sample rows.
+    """
+    count, largest = len(servo.t), np.zeros(3)
+    for block in _blocks(count):
+        qd, qdd = servo.qd[block], servo.qdd[block]
+        ahead = servo.qdd[block.start : min(block.stop + 1, count)]
+        jerk = np.abs(np.diff(ahead, axis=0)) / period / limits.jerk
+        largest = np.maximum(
+            largest,
+            [
+                velocity_use(qd, limits.velocity_min, limits.velocity_max).max(),
+                (np.abs(qdd) / limits.acceleration).max(),
+                jerk.max(initial=0.0),
+            ],
+        )
+    return largest
+
+
+def _blocks(count: int) -> list[slice]:
+    """Consecutive slices of at most ``_BLOCK`` of ``count`` samples."""
+    return [slice(start, min(start + _BLOCK, count)) for start in range(0, count, _BLOCK)]
 
 
 def _excess_at(servo: ServoTrajectory, limits: Limits, period: float) -> np.ndarray:
@@ -391,8 +412,7 @@ def _excess_at(servo: ServoTrajectory, limits: Limits, period: float) -> np.ndar
     count = len(servo.t)
     ratios = np.zeros((count, 3))
     between = np.zeros(max(count - 1, 0))
-    for start in range(0, count, _BLOCK):
-        block = slice(start, min(start + _BLOCK, count))
+    for block in _blocks(count):
         qd, qdd = servo.qd[block], servo.qdd[block]
         ratios[block, 0] = _largest(velocity_use(qd, limits.velocity_min, limits.velocity_max))
         ratios[block, 1] = _largest(np.abs(qdd) / limits.acceleration)
@@ -526,8 +546,7 @@ def _sample(
     times = np.arange(count) * period
     s = np.empty(count)
     q, qd, qdd = (np.empty((count, 6)) for _ in range(3))
-    for start in range(0, count, _BLOCK):  # blocks: the spline's temporaries stay small
-        block = slice(start, min(start + _BLOCK, count))
+    for block in _blocks(count):  # the spline's temporaries stay small
         path, speed, path_acceleration, _ = _evaluate(
             trajectories, piece_t, np.minimum(times[block], duration)
         )
