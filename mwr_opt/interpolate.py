@@ -416,7 +416,7 @@ def _excess_at(servo: ServoTrajectory, limits: Limits, period: float) -> np.ndar
         qd, qdd = servo.qd[block], servo.qdd[block]
         ratios[block, 0] = _largest(velocity_use(qd, limits.velocity_min, limits.velocity_max))
         ratios[block, 1] = _largest(np.abs(qdd) / limits.acceleration)
-        # differences within the block and, from its second row on, to the row before it
+        # differences within the block and from its last row to the next block's first
         ahead = servo.qdd[block.start : min(block.stop + 1, count)]
         between[block.start : block.start + len(ahead) - 1] = _largest(
             np.abs(np.diff(ahead, axis=0)) / period / limits.jerk
