@@ -8,9 +8,9 @@ beyond, that component shrinks as 1.2/L so the arm's radial drift stays the
 78 mm of the original seam (the arm cannot reach a drift growing with the
 length). The torch is tilted by θ4 = −0.3 rad at the start (long_seam_y's is
 vertical), as in the first runs recorded in docs/reliability.md, so the numbers
-compare; the vertical torch, where the ``track`` NLP uses the J1/J5
-redundancy, completes at every length too since the NLP's knots keep clear of
-cos θ1 = 0 (docs/reliability.md, Scale). Tracking
+compare; ``--vertical`` keeps the vertical torch, where the ``track`` NLP uses
+the J1/J5 redundancy (it completes at every length since the NLP's knots keep
+clear of cos θ1 = 0; docs/reliability.md, Scale). Tracking
 steps grow as L / (speed · step), 25,000 at 20 m, and servo samples as
 L / (speed · period), 2.5 million at 20 m.
 
@@ -27,7 +27,7 @@ shortest" fits the memory less that of the shortest plan (the CasADi/IPOPT
 solvers and TOPP-RA's setup, a constant ≈ 25 MB), i.e. the samples' share.
 ``wall`` includes building the NLP solver (≈ 0.6 s, once per process).
 
-Usage: ``python benchmarks/scaling.py [--lengths 0.05 0.2 1 5 20] [--markdown]``
+Usage: ``python benchmarks/scaling.py [--vertical] [--lengths 0.05 0.2 1 5 20] [--markdown]``
 """
 
 from __future__ import annotations
@@ -77,6 +77,11 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"seam lengths [m] (default: {' '.join(map(str, LENGTHS))})",
     )
     parser.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    parser.add_argument(
+        "--vertical",
+        action="store_true",
+        help="keep long_seam_y's vertical torch (the NLP uses the J1/J5 redundancy)",
+    )
     parser.add_argument("--child", type=float, help=argparse.SUPPRESS)  # one length, JSON out
     parser.add_argument("--baseline", action="store_true", help=argparse.SUPPRESS)
     return parser
@@ -85,16 +90,20 @@ def build_parser() -> argparse.ArgumentParser:
 # --------------------------------------------------------------------------- the child
 
 
-def scaled_problem(length: float) -> Any:
-    """long_seam_y with a seam of ``length`` [m] and room for the vehicle to carry it."""
+def scaled_problem(length: float, vertical: bool = False) -> Any:
+    """long_seam_y with a seam of ``length`` [m] and room for the vehicle to carry it.
+
+    vertical: keep the problem's vertical torch instead of tilting it by ``TILT``.
+    """
     from mwr_opt.problem import load_problem, with_values
 
     base = load_problem(PROBLEM)
     lateral = float(base.seam.velocity[0]) * min(1.0, ORIGINAL_LENGTH / length)
+    tilt = {} if vertical else {f"start.q[{THETA4}]": TILT}
     return with_values(
         base,
         {
-            f"start.q[{THETA4}]": TILT,
+            **tilt,
             "seam.velocity[0]": lateral,
             "seam.length": length,
             "limits.position_min[0]": -1.0,
@@ -110,7 +119,7 @@ def _peak_rss_bytes() -> int:
     return int(peak if sys.platform == "darwin" else peak * 1024)  # Linux reports KiB
 
 
-def child(length: float | None) -> dict[str, Any]:
+def child(length: float | None, vertical: bool = False) -> dict[str, Any]:
     """Plan one length (None: only import and load, the baseline); the row as a dict."""
     import time
 
@@ -119,7 +128,7 @@ def child(length: float | None) -> dict[str, Any]:
     if length is None:
         scaled_problem(1.0)
         return {"peak_rss_bytes": _peak_rss_bytes()}
-    problem = scaled_problem(length)
+    problem = scaled_problem(length, vertical)
     started = time.perf_counter()
     solution = plan(problem, "optimal")
     wall = time.perf_counter() - started
@@ -135,6 +144,7 @@ def child(length: float | None) -> dict[str, Any]:
         "nlp_segments": pipeline.get("nlp_segments", 0),
         "servo_samples": pipeline.get("servo_samples", 0),
         "weld_speed_m_s": pipeline.get("weld_speed_m_s", math.nan),
+        "theta1_redundancy": pipeline.get("theta1_redundancy"),
     }
 
 
@@ -214,17 +224,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark (or, with the hidden ``--child``, one measurement)."""
     args = build_parser().parse_args(argv)
     if args.baseline or args.child is not None:
-        print(json.dumps(child(None if args.baseline else args.child)))
+        print(json.dumps(child(None if args.baseline else args.child, args.vertical)))
         return 0
     baseline = run_child(["--baseline"])["peak_rss_bytes"]
     rows = []
     for length in sorted(args.lengths):
-        row = run_child(["--child", repr(length)])
+        row = run_child(["--child", repr(length), *(["--vertical"] if args.vertical else [])])
         row["memory_bytes"] = row["peak_rss_bytes"] - baseline
         rows.append(row)
         print(
             f"# {length:g} m: {row['status']}, {row['compute_time_s']:.2f} s, "
-            f"{row['memory_bytes'] / 1e6:.1f} MB",
+            f"{row['memory_bytes'] / 1e6:.1f} MB, θ1 redundancy {row['theta1_redundancy']}",
             file=sys.stderr,
             flush=True,
         )
