@@ -9,7 +9,7 @@
    cycle (interpolation time / servo samples).
 2. The NLP alone (:func:`mwr_opt.nlp.solve_weld_nlp`) on ``paper_line`` with
    ``planner.step`` = 0.05 s (a 1001-sample hybrid guess) and
-   ``planner.nlp_steps`` = 100 and 500, both objectives. "Cold" is the first
+   ``planner.nlp_segments`` = 100 and 500, both objectives. "Cold" is the first
    solve of a new problem size: the solver cache is cleared first, so the
    CasADi/IPOPT build is included (reported separately from the solve);
    "warm" is the median of ``--repeat`` further solves with the built solver.
@@ -23,7 +23,6 @@ Usage: ``python benchmarks/pipeline.py [--repeat N] [--markdown]``
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import platform
 import statistics
 import sys
@@ -101,7 +100,6 @@ def measure_pipeline(path: Path, repeat: int) -> dict[str, Any]:
         return {**row, "skipped": f"{warm_up.status.value}: {warm_up.message}"}
     solutions = [plan(problem, "optimal") for _ in range(repeat)]
     last = solutions[-1]
-    pipeline = last.metadata["pipeline"]
     phases = {
         phase: statistics.median(s.stats.phase_times_s[phase] for s in solutions)
         for phase in PHASES
@@ -111,10 +109,10 @@ def measure_pipeline(path: Path, repeat: int) -> dict[str, Any]:
         "phases_s": phases,
         "compute_time_s": statistics.median(s.stats.compute_time_s for s in solutions),
         "tracking_steps": len(last.t),
-        "nlp_segments": pipeline["nlp_segments"],
-        "nlp_iterations": pipeline["nlp_iterations"],
-        "servo_samples": pipeline["servo_samples"],
-        "ruckig_s_per_cycle": phases["interpolation"] / pipeline["servo_samples"],
+        "nlp_segments": last.nlp.segments,
+        "nlp_iterations": last.nlp.iterations,
+        "servo_samples": last.servo.samples,
+        "ruckig_s_per_cycle": phases["interpolation"] / last.servo.samples,
     }
 
 
@@ -123,25 +121,24 @@ def measure_nlp(repeat: int) -> list[dict[str, Any]]:
     import time
 
     from mwr_opt import nlp
+    from mwr_opt.path import seam_path
     from mwr_opt.problem import load_problem
-    from mwr_opt.strategies.stepping import plan_by_steps
+    from mwr_opt.strategies.reference import reference_path
 
     base = load_problem(PAPER)
     rows = []
     for segments in NLP_SEGMENTS:
-        problem = dataclasses.replace(
-            base,
-            planner=dataclasses.replace(base.planner, step=NLP_STEP, nlp_steps=segments),
-        )
-        reference = plan_by_steps(problem, True, check_velocity=False)
-        guess_arc, guess_q = problem.seam.speed * reference.t, reference.q
+        problem = base.with_values({"planner.step": NLP_STEP, "planner.nlp_segments": segments})
+        path, speed = seam_path(problem), problem.seam.speed
+        reference = reference_path(problem, path, speed).tracked
+        guess_arc, guess_q = speed * reference.t, reference.q
         for objective in NLP_OBJECTIVES:
-            nlp._solver.cache_clear()
-            cold = nlp.solve_weld_nlp(problem, guess_arc, guess_q, objective)
+            nlp.build_weld_nlp.cache_clear()
+            cold = nlp.solve_weld_nlp(problem, path, speed, guess_arc, guess_q, objective)
             warm, calls = [], []
             for _ in range(repeat):
                 started = time.perf_counter()
-                warm.append(nlp.solve_weld_nlp(problem, guess_arc, guess_q, objective))
+                warm.append(nlp.solve_weld_nlp(problem, path, speed, guess_arc, guess_q, objective))
                 calls.append(time.perf_counter() - started)
             solves = [result.solve_time_s for result in warm]
             rows.append(

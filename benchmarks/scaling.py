@@ -132,7 +132,6 @@ def child(length: float | None, vertical: bool = False) -> dict[str, Any]:
     started = time.perf_counter()
     solution = plan(problem, "optimal")
     wall = time.perf_counter() - started
-    pipeline = solution.metadata.get("pipeline", {})
     return {
         "length_m": length,
         "status": solution.status.value,
@@ -141,10 +140,10 @@ def child(length: float | None, vertical: bool = False) -> dict[str, Any]:
         "phase_times_s": solution.stats.phase_times_s,
         "peak_rss_bytes": _peak_rss_bytes(),
         "tracking_steps": len(solution.t),
-        "nlp_segments": pipeline.get("nlp_segments", 0),
-        "servo_samples": pipeline.get("servo_samples", 0),
-        "weld_speed_m_s": pipeline.get("weld_speed_m_s", math.nan),
-        "theta1_redundancy": pipeline.get("theta1_redundancy"),
+        "nlp_segments": solution.nlp.segments if solution.nlp else 0,
+        "servo_samples": solution.servo.samples if solution.servo else 0,
+        "weld_speed_m_s": solution.weld.speed_m_s if solution.weld else math.nan,
+        "theta1_redundancy": solution.weld.theta1_redundancy if solution.weld else None,
     }
 
 

@@ -2,7 +2,7 @@
 
 For every problem in ``problems/*.toml`` and both objectives (``track``,
 ``min_time``): ``plan(problem, "optimal", objective=...)``, then from
-``metadata["pipeline"]`` the retimed (TOPP-RA) and servo (Ruckig) durations,
+the solution's ``retimed`` and ``servo`` parts the TOPP-RA and Ruckig durations,
 their ratio and the servo samples. The retimed path, retimed again from the
 solution's knots, is interpolated once more for the number of Ruckig pieces
 (the same servo duration) and in one piece under the tightest bounds of the
@@ -67,23 +67,22 @@ def measure(path: Path, objective: str) -> dict[str, Any]:
         return {**row, "skipped": f"{type(error).__name__}: {error}"}
     if not solution.complete:
         return {**row, "skipped": f"{solution.status.value}: {solution.message}"}
-    pipeline = solution.metadata["pipeline"]
-    speed = pipeline["weld_speed_m_s"]
+    speed = solution.weld.speed_m_s
     arc = np.linalg.norm(solution.tcp_position - solution.tcp_position[0], axis=1)
     retimed = retime(arc, solution.q, problem.limits, speed)
     period = problem.planner.servo_period
     again = interpolate_path(retimed, problem.limits, period, speed)
     single = interpolate_path(retimed, problem.limits, period, speed, most_pieces=1)
-    if abs(again.t[-1] - pipeline["servo_duration_s"]) > 1e-9:
+    if abs(again.t[-1] - solution.servo.duration_s) > 1e-9:
         return {**row, "skipped": "retimed again from the knots, the path is not the pipeline's"}
     return {
         **row,
-        "retimed_s": pipeline["retimed_duration_s"],
-        "servo_s": pipeline["servo_duration_s"],
+        "retimed_s": solution.retimed.duration_s,
+        "servo_s": solution.servo.duration_s,
         "single_s": float(single.t[-1]),
         "pieces": len(again.piece_bounds),
-        "samples": pipeline["servo_samples"],
-        "per_cycle_s": solution.stats.phase_times_s["interpolation"] / pipeline["servo_samples"],
+        "samples": solution.servo.samples,
+        "per_cycle_s": solution.stats.phase_times_s["interpolation"] / solution.servo.samples,
     }
 
 

@@ -14,7 +14,6 @@ Usage: ``python benchmarks/strategies.py [--repeat N] [--markdown] [--save]``
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import platform
 import statistics
@@ -76,11 +75,8 @@ def row_sets() -> list[tuple[str, Any]]:
     from mwr_opt.problem import load_problem
 
     problem = load_problem(PROBLEM)
-    fine = dataclasses.replace(
-        problem,
-        planner=dataclasses.replace(
-            problem.planner, step=FINE_STEP, error_threshold=FINE_THRESHOLD
-        ),
+    fine = problem.with_values(
+        {"planner.step": FINE_STEP, "planner.error_threshold": FINE_THRESHOLD}
     )
     return [
         (

@@ -36,6 +36,7 @@ _EXPORTS = {
     "ProblemError": "mwr_opt.errors",
     "RobotModel": "mwr_opt.robot",
     "Seam": "mwr_opt.problem",
+    "SeamPath": "mwr_opt.path",
     "SingularityError": "mwr_opt.errors",
     "SpeedInterval": "mwr_opt.screw",
     "SweepError": "mwr_opt.sweeps",
@@ -53,6 +54,7 @@ _EXPORTS = {
     "sweep": "mwr_opt.sweeps",
     "problem_from_mapping": "mwr_opt.problem",
     "robot_model": "mwr_opt.robot",
+    "seam_path": "mwr_opt.path",
     "speed_interval": "mwr_opt.screw",
 }
 

@@ -8,7 +8,7 @@ Each frame shows, in world coordinates [m]:
 - the vehicle: a wireframe cuboid under the arm base at the vehicle's y
   (label ``"vehicle"``), and its travel along y as a dotted line on the floor
   (``"travel"``);
-- the arm: the polyline base → p2 → p3 → p4 → TCP of the DESIGN.md contract
+- the arm: the polyline base → p2 → p3 → p4 → TCP of the contract (docs/design.md)
   with a marker at each joint (``"arm"``), the torch p4 → TCP drawn over it in
   another colour (``"torch"``) and the TCP as a star (``"TCP"``);
 - the ideal seam, dashed (``"ideal seam"``), and the TCP's trace so far (``"TCP trace"``);
@@ -167,17 +167,17 @@ class _Scene:
 
     @classmethod
     def of(cls, solution: Solution, problem: Problem) -> _Scene:
-        geometry = problem.robot
+        geometry = problem.geometry
         t_knots = _checked_times(solution.t, "t")
         q_knots = _checked_q(solution.q, "q", len(t_knots))
         ideal = _checked_array(solution.ideal_position, "ideal_position", (len(t_knots), 3))
         knots_tcp = contract_points(geometry, q_knots)["tcp"]
         _check_geometry(solution, problem, knots_tcp)
 
-        servo = len(solution.servo_t) > 0 or len(solution.servo_q) > 0
-        if servo:
-            t = _checked_times(solution.servo_t, "servo_t")
-            q = _checked_q(solution.servo_q, "servo_q", len(t))
+        servo = solution.servo is not None and not solution.servo.omitted
+        if solution.servo is not None and servo:
+            t = _checked_times(solution.servo.t, "servo.t")
+            q = _checked_q(solution.servo.q, "servo.q", len(t))
             knot_error = None
         else:
             t, q = t_knots, q_knots

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
+from mwr_opt.path import seam_path
 from mwr_opt.problem import Problem
 from mwr_opt.robot import DHRow, dh_table, fixed_xyz_angles, robot_model
 from mwr_opt.screw import SpeedInterval, linear_rates, speed_interval
@@ -116,14 +117,15 @@ class CheckReport:
 
 def check_problem(problem: Problem) -> CheckReport:
     """Evaluate the model at the problem's start (raises SingularityError if singular)."""
-    geometry = problem.robot
+    geometry = problem.geometry
     q = problem.start_q
     pose = robot_model(geometry).tcp_transform(q)
-    rates = linear_rates(geometry, q, problem.seam.velocity)
+    path = seam_path(problem)
+    rates = linear_rates(geometry, q, path.tangent(0.0) * problem.seam.speed)
     interval = speed_interval(
         geometry,
         q,
-        problem.seam.direction,
+        path.tangent(0.0),
         problem.limits.velocity_min,
         problem.limits.velocity_max,
     )

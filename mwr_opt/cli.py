@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -33,7 +34,13 @@ from mwr_opt.problem import OBJECTIVES, STRATEGIES
 
 if TYPE_CHECKING:
     from mwr_opt.problem import Problem
-    from mwr_opt.solution import Solution
+    from mwr_opt.solution import (
+        NLPSummary,
+        RetimedSummary,
+        ServoSamples,
+        Solution,
+        WeldSummary,
+    )
 
 EXIT_OK = 0
 EXIT_INFEASIBLE = 1
@@ -257,7 +264,7 @@ def _plan_header(problem: Problem) -> str:
 
 def _has_pipeline(solution: Solution) -> bool:
     """Whether ``solution`` is a complete ``optimal`` plan (NLP margins and servo samples)."""
-    return "pipeline" in solution.metadata and len(solution.step_margin) > 0
+    return all(part is not None for part in (solution.weld, solution.nlp, solution.servo))
 
 
 def _plan_report(solution: Solution) -> str:
@@ -266,39 +273,45 @@ def _plan_report(solution: Solution) -> str:
     if not solution.complete:
         status += f": {solution.message}"
     strategy = solution.strategy
-    pipeline = _has_pipeline(solution)
-    if pipeline:
-        strategy += f"  (objective {solution.metadata['pipeline']['objective']})"
+    pipeline: list[str] = []
+    if solution.weld is not None and solution.nlp is not None and solution.servo is not None:
+        strategy += f"  (objective {solution.weld.objective})"
+        pipeline = _pipeline_lines(solution.weld, solution.nlp, solution.retimed, solution.servo)
     return "\n".join(
         [
             f"strategy  {strategy}",
             f"status    {status}",
-            *(_pipeline_lines(solution) if pipeline else []),
+            *pipeline,
             f"samples   {s.samples} over {s.duration_s:.6g} s",
             f"position error     max {s.max_position_error_m * 1e6:.4g} µm, "
             f"RMS {s.rms_position_error_m * 1e6:.4g} µm",
             f"orientation error  max {s.max_orientation_error_rad:.3g} rad",
-            f"IK calls  {s.ik_calls} (corrections {len(solution.correction_sample)}, "
+            f"IK calls  {s.ik_calls} (corrections {len(solution.ik_corrections)}, "
             f"max jump {s.max_correction_jump_m * 1e6:.4g} µm)",
             f"compute   {s.compute_time_s * 1e3:.3f} ms ({_phase_text(solution, ' ms')})",
         ]
     )
 
 
-def _pipeline_lines(solution: Solution) -> list[str]:
+def _pipeline_lines(
+    summary: WeldSummary,
+    result: NLPSummary,
+    retimed_part: RetimedSummary | None,
+    servo: ServoSamples,
+) -> list[str]:
     """The ``optimal`` report lines: weld speed, binding limit and margin, NLP, durations."""
-    p = solution.metadata["pipeline"]
-    weld, requested = p["weld_speed_m_s"] * 1e3, p["requested_speed_m_s"] * 1e3
-    nlp, eq4 = p["nlp_speed_m_s"] * 1e3, p["eq4_fastest_speed_m_s"] * 1e3
-    margin = p["min_speed_margin"]
-    if p["objective"] == "min_time":
+    weld, requested = summary.speed_m_s * 1e3, summary.requested_speed_m_s * 1e3
+    nlp, eq4 = result.speed_m_s * 1e3, summary.eq4_fastest_speed_m_s * 1e3
+    margin = result.min_margin
+    retimed = retimed_part.duration_s if retimed_part is not None else math.nan
+    if summary.objective == "min_time":
         lowered = ""
         if abs(nlp - weld) > 1e-9 * weld:
             lowered = f"; NLP {nlp:.6g} mm/s, lowered to what the tracker holds"
         speed = [
             f"weld speed  {weld:.6g} mm/s, the fastest constant speed the limits allow "
             f"(requested {requested:.6g} mm/s; Eq. 4 along the seam: {eq4:.6g} mm/s{lowered})",
-            f"binding     {p['binding']} stops a faster weld "
+            f"binding     {result.binding_text} stops a faster weld "
             f"(min speed margin {margin * 100:.3g} %)",
         ]
     else:
@@ -306,15 +319,15 @@ def _pipeline_lines(solution: Solution) -> list[str]:
             f"weld speed  {weld:.6g} mm/s (requested {requested:.6g} mm/s; the fastest "
             f"constant speed by Eq. 4 along the seam: {eq4:.6g} mm/s)",
             f"margin      min {margin * 100:.6g} % (the limits allow {1 + margin:.6g} × the weld "
-            f"speed), binding {p['binding']}",
+            f"speed), binding {result.binding_text}",
         ]
     return [
         *speed,
-        f"NLP         {p['nlp_status']} after {p['nlp_iterations']} iterations, "
-        f"{p['nlp_segments']} segments",
-        f"duration    NLP {p['nlp_duration_s']:.6g} s, TOPP-RA retimed "
-        f"{p['retimed_duration_s']:.6g} s, servo {p['servo_duration_s']:.6g} s "
-        f"({p['servo_samples']} servo samples)",
+        f"NLP         {result.status} after {result.iterations} iterations, "
+        f"{result.segments} segments",
+        f"duration    NLP {result.duration_s:.6g} s, TOPP-RA retimed "
+        f"{retimed:.6g} s, servo {servo.duration_s:.6g} s "
+        f"({servo.samples} servo samples)",
     ]
 
 

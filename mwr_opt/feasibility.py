@@ -63,7 +63,11 @@ class SpeedProfile:
     arc: (N,) arc length [m]; t: (N,) time at the requested speed [s];
     upper/lower: (N,) the interval of feasible signed speeds [m/s];
     joint_upper, side_upper: (N,) which limit sets the upper end (index, "min"/"max");
-    limit_upper: (N,) its value.
+    limit_upper: (N,) its value; joint_lower, side_lower, limit_lower: the same for
+    the lower end. Where an end is infinite no limit sets it (its joint index is
+    then 0 and means nothing). Where a joint must stay at rest but its box
+    excludes 0, no speed is feasible: that joint sets both ends (lower = +inf,
+    upper = −inf). Ties go to the lowest joint index.
     """
 
     arc: np.ndarray
@@ -73,6 +77,9 @@ class SpeedProfile:
     joint_upper: np.ndarray
     side_upper: np.ndarray
     limit_upper: np.ndarray
+    joint_lower: np.ndarray
+    side_lower: np.ndarray
+    limit_lower: np.ndarray
 
     @property
     def fastest(self) -> float:
@@ -91,30 +98,45 @@ def speed_profile(
     velocity_min: np.ndarray,
     velocity_max: np.ndarray,
 ) -> SpeedProfile:
-    """Eq. 4 at every sample: rates_per_speed (N, 6) → interval of speeds and binding limits."""
+    """Eq. 4 at every sample: rates_per_speed (N, 6) → interval of speeds and binding limits.
+
+    The rates are linear in the speed, q̇ = s·r, so each limit
+    ``velocity_min[i] <= s·r_i <= velocity_max[i]`` bounds s from one side (a
+    negative rate swaps the sides; a tiny rate gives an infinite bound) or, for
+    r_i = 0, holds for every s or none. The interval is the intersection.
+    """
     r = np.asarray(rates_per_speed, dtype=float)
     lo = np.broadcast_to(velocity_min, r.shape)
     hi = np.broadcast_to(velocity_max, r.shape)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # tiny rates: ±inf
-        # s·r >= lo and s·r <= hi; a negative rate swaps the sides
         upper_each = np.where(r > 0, hi / r, np.where(r < 0, lo / r, np.inf))
         lower_each = np.where(r > 0, lo / r, np.where(r < 0, hi / r, -np.inf))
     # a joint that must not move (r = 0) but whose box excludes zero allows no speed
     blocked = (r == 0) & ((lo > 0) | (hi < 0))
     upper_each = np.where(blocked, -np.inf, upper_each)
-    joint = np.argmin(upper_each, axis=1)
+    lower_each = np.where(blocked, np.inf, lower_each)
+    # the side whose limit a speed-up meets: max for a positive rate, min for a negative one;
+    # a blocked joint's limit is the one that excludes zero
+    up_side_max = np.where(blocked, lo <= 0, r > 0)
+    down_side_max = np.where(blocked, lo <= 0, r < 0)
     rows = np.arange(len(r))
-    rate = r[rows, joint]
-    side = np.where(rate < 0, "min", "max")
-    limit = np.where(rate < 0, lo[rows, joint], hi[rows, joint])
+    upper_joint = np.argmin(upper_each, axis=1)
+    lower_joint = np.argmax(lower_each, axis=1)
+    upper = upper_each[rows, upper_joint]
+    lower = lower_each[rows, lower_joint]
+    up_max = up_side_max[rows, upper_joint]
+    down_max = down_side_max[rows, lower_joint]
     return SpeedProfile(
         arc=np.asarray(arc, dtype=float),
         t=np.asarray(t, dtype=float),
-        lower=lower_each.max(axis=1),
-        upper=upper_each[rows, joint],
-        joint_upper=joint,
-        side_upper=side,
-        limit_upper=limit,
+        lower=lower,
+        upper=upper,
+        joint_upper=upper_joint,
+        side_upper=np.where(up_max, "max", "min"),
+        limit_upper=np.where(up_max, hi[rows, upper_joint], lo[rows, upper_joint]),
+        joint_lower=lower_joint,
+        side_lower=np.where(down_max, "max", "min"),
+        limit_lower=np.where(down_max, hi[rows, lower_joint], lo[rows, lower_joint]),
     )
 
 

@@ -26,6 +26,13 @@ HASH_SCHEME = "mwr_opt.problem/1"
 """Hashed together with the content; bumped when the canonical form changes."""
 
 
+_PERSISTED_NAMES = {"geometry": "robot", "nlp_segments": "nlp_steps"}
+"""Python field names whose hashed (and ``solver_settings``) name is the one files always had.
+
+The canonical form does not follow renames in the code, so a problem hashes
+the same across versions and old golden files keep matching."""
+
+
 def problem_content(problem: Problem) -> dict[str, Any]:
     """All fields of ``problem`` except ``source`` as JSON-ready data (arrays as lists)."""
     content = _fields(problem)
@@ -53,14 +60,18 @@ def planner_settings(settings: PlannerSettings) -> dict[str, Any]:
     """The planner settings as a plain dict (the ``solver_settings`` of a solution's metadata).
 
     Keys: strategy, step [s], error_threshold [m], max_step_angle [rad],
-    servo_period [s], objective, nlp_steps, weights (a dict of the four weights).
+    servo_period [s], objective, nlp_steps (the NLP's segments, under the name
+    solution files always had), weights (a dict of the four weights).
     """
     return _fields(settings)
 
 
 def _fields(value: Any) -> dict[str, Any]:
-    """The fields of a dataclass instance as a dict of plain values."""
-    return {item.name: _plain(getattr(value, item.name)) for item in dataclasses.fields(value)}
+    """The fields of a dataclass instance as a dict of plain values, under their persisted names."""
+    return {
+        _PERSISTED_NAMES.get(item.name, item.name): _plain(getattr(value, item.name))
+        for item in dataclasses.fields(value)
+    }
 
 
 def _plain(value: Any) -> Any:

@@ -10,8 +10,9 @@ The closed form follows the contract (docs/model.md, "Inverse kinematics"):
 3. a planar two-link solve gives θ3 = ±acos(D) (the elbow sign of the seed)
    and θ2; then θ4 = φ − θ2 − θ3 and θ5 from the remaining roll.
 
-The same position core, written once over a math namespace, is used by
-:func:`solve_ik` (floats) and, symbolically, by the compiled hybrid step loop.
+The position core (:func:`mwr_opt.kinematics.arm_position_ik`), written once
+over a math namespace, is used here on floats, by the optimal pipeline on
+arrays and, symbolically, by the compiled hybrid step loop.
 """
 
 from __future__ import annotations
@@ -19,41 +20,21 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Any
 
-import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from mwr_opt.arguments import check_array, check_geometry, check_number
 from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import InputError
+from mwr_opt.kinematics import arm_position_ik, wrist_in_arm_plane
+from mwr_opt.ops import FLOAT_OPS
 from mwr_opt.problem import Geometry, Limits
-from mwr_opt.robot import check_array, check_geometry, check_number, robot_model
+from mwr_opt.robot import robot_model
 from mwr_opt.singularity import SINGULAR_TOLERANCE, singularity_measures
 
-__all__ = ["IKResult", "IKStatus", "arm_position_ik", "solve_ik", "wrist_in_arm_plane"]
-
-FLOAT_OPS = SimpleNamespace(
-    sin=math.sin,
-    cos=math.cos,
-    tan=math.tan,
-    atan2=math.atan2,
-    acos=lambda x: math.acos(min(1.0, max(-1.0, x))),
-)
-"""Math functions for float evaluation of the shared closed form (acos clipped to [−1, 1])."""
-
-ARRAY_OPS = SimpleNamespace(
-    sin=np.sin,
-    cos=np.cos,
-    tan=np.tan,
-    atan2=np.arctan2,
-    acos=lambda x: np.arccos(np.clip(x, -1.0, 1.0)),
-)
-"""The same functions for numpy arrays: many configurations at once."""
-
-SYMBOLIC_OPS = SimpleNamespace(sin=ca.sin, cos=ca.cos, tan=ca.tan, atan2=ca.atan2, acos=ca.acos)
-"""The same functions for CasADi expressions."""
+__all__ = ["IKResult", "IKStatus", "solve_ik"]
 
 VERTICAL_TOLERANCE = 1e-9
 """|sin φ| below this counts as a vertical torch (J1 ∥ J5): θ1 is then a free choice."""
@@ -89,53 +70,6 @@ class IKResult:
     def found(self) -> bool:
         """Whether a configuration within tolerance and limits was found."""
         return self.status is IKStatus.SOLVED
-
-
-def wrist_in_arm_plane(
-    ops: Any, geometry: Geometry, theta1: Any, phi: Any, tcp: Any
-) -> tuple[Any, Any, Any, Any]:
-    """(y, R, Z, D): vehicle, wrist radius and height in the arm plane, D = cos θ3 needed.
-
-    The wrist p4 = TCP − d5·t with t = −u(φ); the vehicle coordinate follows
-    from θ1 because the arm plane must contain the wrist. |D| > 1 means the
-    wrist is out of the arm's reach.
-    """
-    bx, by, bz = geometry.base_offset
-    c1, s1 = ops.cos(theta1), ops.sin(theta1)
-    sin_phi = ops.sin(phi)
-    wx = tcp[0] + geometry.d5 * sin_phi * c1
-    wy = tcp[1] + geometry.d5 * sin_phi * s1
-    wz = tcp[2] + geometry.d5 * ops.cos(phi)
-    y = wy - by - ops.tan(theta1) * (wx - bx)
-    radial = c1 * (wx - bx) + s1 * (wy - y - by)
-    vertical = wz - bz - geometry.a1
-    a2, a3 = geometry.a2, geometry.a3
-    cos_t3 = (radial * radial + vertical * vertical - a2 * a2 - a3 * a3) / (2 * a2 * a3)
-    return y, radial, vertical, cos_t3
-
-
-def arm_position_ik(
-    ops: Any,
-    geometry: Geometry,
-    theta1: Any,
-    phi: Any,
-    theta5: Any,
-    tcp: Any,
-    elbow: Any,
-) -> list[Any]:
-    """Closed-form (y, θ1..θ5) placing the TCP at ``tcp`` with θ1, φ = θ2+θ3+θ4, θ5 given.
-
-    ``elbow`` (±1) picks the sign of θ3. Works on floats (``FLOAT_OPS``, which
-    clips cos θ3 into [−1, 1]: check reach with :func:`wrist_in_arm_plane`
-    first) and on CasADi expressions (``SYMBOLIC_OPS``: out of reach gives NaN).
-    """
-    y, radial, vertical, cos_t3 = wrist_in_arm_plane(ops, geometry, theta1, phi, tcp)
-    a2, a3 = geometry.a2, geometry.a3
-    theta3 = elbow * ops.acos(cos_t3)
-    theta2 = ops.atan2(radial, vertical) - ops.atan2(
-        a3 * ops.sin(theta3), a2 + a3 * ops.cos(theta3)
-    )
-    return [y, theta1, theta2, theta3, phi - theta2 - theta3, theta5]
 
 
 def _nearest_turn(angle: float, reference: float) -> float:

@@ -49,15 +49,24 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import MwrError
 from mwr_opt.feasibility import speed_profile
 from mwr_opt.ik import VERTICAL_TOLERANCE
+from mwr_opt.path import SeamPath
 from mwr_opt.problem import Geometry, Problem
-from mwr_opt.robot import contract_points
 from mwr_opt.screw import linear_rates_expr, tcp_position_expr
+from mwr_opt.solution import NLPSummary
 
-__all__ = ["NLPError", "NLPResult", "solve_weld_nlp"]
+__all__ = [
+    "Layout",
+    "NLPError",
+    "NLPInputs",
+    "NLPResult",
+    "WeldNLP",
+    "build_weld_nlp",
+    "nlp_inputs",
+    "solve_weld_nlp",
+]
 
 
 MAX_ITERATIONS = 200
@@ -112,12 +121,19 @@ class NLPResult:
         """The smallest speed margin over the seam."""
         return float(self.margin.min())
 
-    @property
-    def binding_summary(self) -> str:
-        """Which limit stops a faster weld and where, e.g. ``theta3 velocity_max at s = 0.02 m``."""
-        k = int(np.argmin(self.margin))
-        joint, side = JOINT_NAMES[int(self.binding[k])], str(self.binding_side[k])
-        return f"{joint} velocity_{side} at s = {0.5 * (self.arc[k] + self.arc[k + 1]):.6g} m"
+    def summary(self, fallback: str = "") -> NLPSummary:
+        """The part of the Solution that keeps this result (``fallback``: see NLPSummary)."""
+        return NLPSummary(
+            objective=self.objective,
+            status=self.status,
+            iterations=self.iterations,
+            speed_m_s=self.speed,
+            arc=self.arc,
+            margin=self.margin,
+            binding=self.binding.astype(np.int64),
+            binding_max=self.binding_side == "max",
+            fallback=fallback,
+        )
 
 
 def segment_margins(
@@ -159,59 +175,128 @@ def _orientation_rows(start_q: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool
     return rows, rows @ start_q, vertical
 
 
+class Layout:
+    """Named blocks of one flat vector, shared by the symbolic and the numeric side.
+
+    Each block is a (rows, cols) matrix stored column by column (CasADi's
+    ``vec``). :meth:`symbols` gives one CasADi symbol of the whole vector and
+    its blocks as matrices; :meth:`pack` fills the same vector from numbers.
+    """
+
+    def __init__(self, blocks: list[tuple[str, tuple[int, int]]]) -> None:
+        self.blocks = dict(blocks)
+        self.offsets: dict[str, int] = {}
+        offset = 0
+        for name, (rows, cols) in blocks:
+            self.offsets[name] = offset
+            offset += rows * cols
+        self.size = offset
+
+    def symbols(self, name: str) -> tuple[ca.MX, dict[str, ca.MX]]:
+        """(the whole vector, its blocks by name) as CasADi MX symbols."""
+        whole = ca.MX.sym(name, self.size)
+        parts = {}
+        for block, (rows, cols) in self.blocks.items():
+            start = self.offsets[block]
+            parts[block] = ca.reshape(whole[start : start + rows * cols], rows, cols)
+        return whole, parts
+
+    def pack(self, **values: Any) -> np.ndarray:
+        """The flat vector of numbers; every block given, each broadcast to its shape."""
+        if set(values) != set(self.blocks):
+            raise ValueError(f"expected the blocks {list(self.blocks)}, got {list(values)}")
+        pieces = [
+            np.broadcast_to(np.asarray(values[name], dtype=float), shape).ravel(order="F")
+            for name, shape in self.blocks.items()
+        ]
+        return np.concatenate(pieces)
+
+    def unpack(self, vector: np.ndarray, name: str) -> np.ndarray:
+        """Block ``name`` of a flat numeric vector, as a (rows, cols) array."""
+        rows, cols = self.blocks[name]
+        start = self.offsets[name]
+        return np.asarray(vector[start : start + rows * cols]).reshape((rows, cols), order="F")
+
+
+SEGMENT_ROWS = {"q": slice(0, 6), "qd": slice(6, 12), "speed": slice(12, 13), "mu": slice(13, 14)}
+"""The rows of each segment's block of decision variables: its start knot q_k, its rates
+q̇_k, the weld speed s and the utilisation μ (a per-segment copy each, see below)."""
+
+
+def variable_layout(segments: int) -> Layout:
+    """The decision variables: per segment [q_k; q̇_k; s_k; μ_k] (14, K), then the last knot q_K.
+
+    The speed s and the utilisation μ are single numbers, held equal along the
+    seam by s_{k+1} = s_k and μ_{k+1} = μ_k: one shared variable would couple every
+    segment (a dense column in IPOPT's linear systems), the chain keeps them banded.
+    """
+    return Layout([("segments", (14, segments)), ("q_last", (6, 1))])
+
+
+def parameter_layout(segments: int, orientation_rows: int) -> Layout:
+    """The NLP's parameters (see :func:`nlp_inputs` for their values)."""
+    return Layout(
+        [
+            ("points", (3, segments + 1)),  # the seam points of the knots [m]
+            ("tangents", (3, segments + 1)),  # the seam's unit tangent there
+            ("arc", (1, segments + 1)),  # their arc length [m]
+            ("A", (orientation_rows, 6)),  # the orientation as A·q = b
+            ("b", (orientation_rows, 1)),
+            ("acceleration", (6, 1)),  # the acceleration limits
+            ("velocity_scale", (6, 1)),  # max(|velocity_min|, velocity_max)
+            ("margin_lo", (6, 1)),  # velocity_min where it is < 0, else 0
+            ("margin_hi", (6, 1)),  # velocity_max where it is > 0, else 0
+            ("weights", (5, 1)),  # effort, vehicle, smoothness, margin, time
+        ]
+    )
+
+
 @dataclass(frozen=True)
-class _Builder:
-    """A compiled IPOPT solver for one geometry, segment count and orientation structure."""
+class WeldNLP:
+    """A compiled IPOPT solver for one geometry, segment count and orientation structure.
+
+    variables, parameters: the layouts of its decision vector and parameter
+    vector; equalities: how many of its constraint rows are equalities (they
+    come first); free_speed: whether the weld speed is free (``min_time``).
+    """
 
     solver: ca.Function
     segments: int
+    variables: Layout
+    parameters: Layout
     equalities: int
+    free_speed: bool
     build_time_s: float
 
 
 @functools.lru_cache(maxsize=16)
-def _solver(
+def build_weld_nlp(
     geometry: Geometry,
     segments: int,
     orientation_rows: int,
     free_speed: bool,
     max_iterations: int = MAX_ITERATIONS,
-) -> _Builder:
+) -> WeldNLP:
+    """Build (once per arguments and process) the weld NLP's solver; see the module docstring."""
     started = time.perf_counter()
     K = segments
     q = ca.SX.sym("q", 6)
     tcp = ca.Function("tcp", [q], [tcp_position_expr(geometry, q)]).map(K + 1)
 
-    # variables: per segment [q_k; q̇_k; s_k; μ_k], then q_K. The speed s and the
-    # utilisation μ are single numbers, held equal along the seam by s_{k+1} = s_k
-    # and μ_{k+1} = μ_k: one shared variable would couple every segment (a dense
-    # column in IPOPT's linear systems), the chain keeps them banded.
-    z = ca.MX.sym("z", 14, K)
-    q_last = ca.MX.sym("q_last", 6)
-    x = ca.vertcat(ca.vec(z), q_last)
-    knots = ca.horzcat(z[:6, :], q_last)
-    rates = z[6:12, :]
-    speed, mu = z[12, :], z[13, :]
-
-    # parameters
-    start = ca.MX.sym("p0", 3)
-    direction = ca.MX.sym("d", 3)
-    arc = ca.MX.sym("arc", 1, K + 1)
-    rows = ca.MX.sym("A", orientation_rows, 6)
-    targets = ca.MX.sym("b", orientation_rows)
-    acceleration = ca.MX.sym("a", 6)
-    velocity_scale = ca.MX.sym("vscale", 6)
-    margin_lo = ca.MX.sym("mlo", 6)  # velocity_min where it is < 0, else 0
-    margin_hi = ca.MX.sym("mhi", 6)  # velocity_max where it is > 0, else 0
-    weights = ca.MX.sym("w", 5)  # effort, vehicle, smoothness, margin, time
-    p = ca.vertcat(
-        start, direction, ca.vec(arc), ca.vec(rows), targets, acceleration,
-        velocity_scale, margin_lo, margin_hi, weights,
-    )  # fmt: skip
+    variables = variable_layout(K)
+    x, blocks = variables.symbols("x")
+    z = blocks["segments"]
+    knots = ca.horzcat(z[SEGMENT_ROWS["q"], :], blocks["q_last"])
+    rates = z[SEGMENT_ROWS["qd"], :]
+    speed, mu = z[SEGMENT_ROWS["speed"], :], z[SEGMENT_ROWS["mu"], :]
+    parameters = parameter_layout(K, orientation_rows)
+    p, par = parameters.symbols("p")
+    arc, acceleration = par["arc"], par["acceleration"]
+    margin_lo, margin_hi, weights = par["margin_lo"], par["margin_hi"], par["weights"]
 
     delta = arc[1:] - arc[:-1]
-    on_seam = tcp(knots) - (ca.repmat(start, 1, K + 1) + ca.mtimes(direction, arc))
-    orientation = ca.mtimes(rows, knots) - ca.repmat(targets, 1, K + 1)
+    on_seam = tcp(knots) - par["points"]
+    orientation = ca.mtimes(par["A"], knots) - ca.repmat(par["b"], 1, K + 1)
     motion = ca.repmat(delta, 6, 1) * rates - ca.repmat(speed, 6, 1) * (
         knots[:, 1:] - knots[:, :-1]
     )
@@ -228,7 +313,7 @@ def _solver(
     if free_speed:
         chain = ca.vec(speed[1:] - speed[:-1])
         vertical = orientation_rows == 2
-        knot_rates = _knot_rates(geometry, vertical, knots, rates, speed, direction)
+        knot_rates = _knot_rates(geometry, vertical, knots, rates, speed, par["tangents"])
         rate_rows = [ca.vec(knot_rates)]
     else:
         chain = ca.vec(mu[1:] - mu[:-1])
@@ -239,7 +324,7 @@ def _solver(
     )
     inequalities = ca.vertcat(ca.vec(accel_upper), ca.vec(accel_lower), *rate_rows)
 
-    normalised = rates / ca.repmat(velocity_scale, 1, K)
+    normalised = rates / ca.repmat(par["velocity_scale"], 1, K)
     smooth = step_speed * change / reach  # rate change over what the acceleration allows
     objective = (
         weights[0] * ca.sumsqr(normalised) / K
@@ -264,16 +349,24 @@ def _solver(
         "ipopt.max_iter": int(max_iterations),
     }
     solver = ca.nlpsol("mwr_weld_nlp", "ipopt", nlp, options)
-    return _Builder(solver, K, int(equalities.shape[0]), time.perf_counter() - started)
+    return WeldNLP(
+        solver,
+        K,
+        variables,
+        parameters,
+        int(equalities.shape[0]),
+        free_speed,
+        time.perf_counter() - started,
+    )
 
 
 def _knot_rates(
-    geometry: Geometry, vertical: bool, knots: ca.MX, rates: ca.MX, speed: ca.MX, direction: ca.MX
+    geometry: Geometry, vertical: bool, knots: ca.MX, rates: ca.MX, speed: ca.MX, tangents: ca.MX
 ) -> ca.MX:
     """(6, K+1) instantaneous joint rates at the knots (6, K+1) for the weld speed there.
 
     The screw model's closed form (:func:`mwr_opt.screw.linear_rates_expr`) at
-    TCP velocity s·d, with a vertical torch for the θ1 rate the neighbouring
+    TCP velocity s·p'(σ) (tangents (3, K+1)), with a vertical torch for the θ1 rate the neighbouring
     segments (rates (6, K), speed (1, K)) give the knot (their mean inside, the
     one segment at either end), as the tracker will run it.
     """
@@ -285,112 +378,150 @@ def _knot_rates(
     inner = [0.5 * (theta1[:-1] + theta1[1:])] if K > 1 else []
     knot_theta1 = ca.horzcat(theta1[0], *inner, theta1[K - 1])
     knot_speed = ca.horzcat(speed, speed[K - 1])
-    return at_knots(knots, ca.mtimes(direction, knot_speed), knot_theta1)
+    return at_knots(knots, tangents * ca.repmat(knot_speed, 3, 1), knot_theta1)
 
 
-def solve_weld_nlp(
+@dataclass(frozen=True)
+class NLPInputs:
+    """The numbers one solve of a :class:`WeldNLP` takes (CasADi's nlpsol arguments)."""
+
+    x0: np.ndarray
+    p: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+
+
+def nlp_inputs(
     problem: Problem,
-    guess_arc: np.ndarray,
-    guess_q: np.ndarray,
-    objective: str | None = None,
-) -> NLPResult:
-    """Solve the weld NLP of ``problem`` warm-started from a path on the seam.
+    path: SeamPath,
+    speed: float,
+    built: WeldNLP,
+    arc: np.ndarray,
+    knots: np.ndarray,
+) -> NLPInputs:
+    """Parameters, bounds and start point of the weld NLP at the knots ``arc`` (K+1,) [m].
 
-    guess_arc: (M,) arc length of the guess samples [m]; guess_q: (M, 6) a
-    path that follows the seam (e.g. the hybrid strategy's samples). The NLP
-    uses ``planner.nlp_steps`` segments (at most M − 1), knots at guess samples.
-
-    Raises:
-        NLPError: IPOPT did not converge (the raw status is kept).
+    knots: (K+1, 6) the guess path's configurations there (knot 0 is the start);
+    speed: the requested weld speed [m/s] (``track`` holds it, ``min_time`` starts
+    from the fastest speed the guess path allows).
     """
-    objective = problem.planner.objective if objective is None else objective
     limits = problem.limits
-    samples = len(guess_arc)
-    segments = max(1, min(problem.planner.nlp_steps, samples - 1))
-    index = np.unique(np.round(np.linspace(0, samples - 1, segments + 1)).astype(int))
-    segments = len(index) - 1
-    arc, knots = guess_arc[index], guess_q[index]
+    segments, track = built.segments, not built.free_speed
     rows, targets, _ = _orientation_rows(problem.start_q)
-    builder = _solver(problem.robot, segments, len(rows), objective == "min_time", MAX_ITERATIONS)
-
-    requested = problem.seam.speed
     delta = np.diff(arc)
-    guess_rates = requested * np.diff(knots, axis=0) / delta[:, None]
+    guess_rates = speed * np.diff(knots, axis=0) / delta[:, None]
     lo, hi = limits.velocity_min, limits.velocity_max
     scale = np.maximum(np.abs(lo), np.abs(hi))
     # μ bounds a rate by μ·max where the max is a speed-up's limit (> 0), by μ·min where
     # the min is (< 0); elsewhere the row reads rate ≤ 0 (or ≥ 0), implied by the bounds
     limits_speed_up = (lo < 0) | (hi > 0)
     w = problem.planner.weights
-    track = objective == "track"
     weights = (
-        [w.effort, w.vehicle, w.smoothness, w.margin if track else 0.0, 0.0]
+        [w.effort, w.vehicle, w.smoothness, w.margin, 0.0]
         if track
         else [1e-6 * w.effort, 1e-6 * w.vehicle, 1e-6 * w.smoothness, 0.0, 1.0]
     )
-    parameters = np.concatenate(
-        [
-            contract_points(problem.robot, problem.start_q)["tcp"],
-            problem.seam.direction,
-            arc,
-            rows.ravel(order="F"),
-            targets,
-            limits.acceleration,
-            scale,
-            np.where(lo < 0, lo, 0.0),
-            np.where(hi > 0, hi, 0.0),
-            weights,
-        ]
+    parameters = built.parameters.pack(
+        points=path.position(arc).T,
+        tangents=path.tangent(arc).T,
+        arc=arc[None, :],
+        A=rows,
+        b=targets[:, None],
+        acceleration=limits.acceleration[:, None],
+        velocity_scale=scale[:, None],
+        margin_lo=np.where(lo < 0, lo, 0.0)[:, None],
+        margin_hi=np.where(hi > 0, hi, 0.0)[:, None],
+        weights=np.array(weights)[:, None],
     )
     # the box shrunk by VELOCITY_HEADROOM about its centre: the step loop that follows
     # the NLP uses instantaneous rates, a little off the segments' mean rates
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * (1 - VELOCITY_HEADROOM)
-    speed_bounds = (requested, requested) if track else (1e-9, np.inf)
+    speed_bounds = (speed, speed) if track else (1e-9, np.inf)
     branch_lower, branch_upper = _branch_bounds(problem.start_q)
     knot_lower = np.maximum(limits.position_min, branch_lower)
     knot_upper = np.minimum(limits.position_max, branch_upper)
-    z_lower = np.tile(np.concatenate([knot_lower, centre - half, [speed_bounds[0], 0.0]]), segments)
-    z_upper = np.tile(
-        np.concatenate([knot_upper, centre + half, [speed_bounds[1], np.inf if track else 0.0]]),
-        segments,
-    )
-    z_lower[:6] = z_upper[:6] = problem.start_q
-    lbx = np.concatenate([z_lower, knot_lower])
-    ubx = np.concatenate([z_upper, knot_upper])
+
+    def per_segment(q: object, qd: object, s: object, mu: object) -> np.ndarray:
+        """The (14, K) block of the segments' variables; each value (K, n), (n,) or a number."""
+        block = np.empty((14, segments))
+        for name, value in (("q", q), ("qd", qd), ("speed", s), ("mu", mu)):
+            rows = SEGMENT_ROWS[name]
+            width = rows.stop - rows.start
+            block[rows, :] = np.broadcast_to(np.asarray(value, dtype=float), (segments, width)).T
+        return block
+
+    z_lower = per_segment(knot_lower, centre - half, speed_bounds[0], 0.0)
+    z_upper = per_segment(knot_upper, centre + half, speed_bounds[1], np.inf if track else 0.0)
+    z_lower[SEGMENT_ROWS["q"], 0] = z_upper[SEGMENT_ROWS["q"], 0] = problem.start_q
+    lbx = built.variables.pack(segments=z_lower, q_last=knot_lower[:, None])
+    ubx = built.variables.pack(segments=z_upper, q_last=knot_upper[:, None])
     utilisation = np.max(np.abs(guess_rates) / scale) if track and limits_speed_up.any() else 0.0
-    start_speed = requested
+    start_speed = speed
     if not track:  # start from the fastest speed the guess path itself allows
         rest = np.zeros(segments)
-        fastest = speed_profile(rest, rest, guess_rates / requested, lo, hi).fastest
+        fastest = speed_profile(rest, rest, guess_rates / speed, lo, hi).fastest
         if np.isfinite(fastest) and fastest > 0:
             start_speed = fastest * (1 - VELOCITY_HEADROOM)
-            guess_rates = guess_rates * (start_speed / requested)
-    per_segment = np.full((segments, 2), [start_speed, utilisation])
-    x0 = np.concatenate(
-        [
-            np.hstack([knots[:-1], np.clip(guess_rates, lo, hi), per_segment]).ravel(),
-            knots[-1],
-        ]
+            guess_rates = guess_rates * (start_speed / speed)
+    x0 = built.variables.pack(
+        segments=per_segment(knots[:-1], np.clip(guess_rates, lo, hi), start_speed, utilisation),
+        q_last=knots[-1][:, None],
     )
-    n_eq = builder.equalities
-    n_g = builder.solver.size1_out("g")
+    n_eq = built.equalities
+    n_g = built.solver.size1_out("g")
     lbg = np.concatenate([np.zeros(n_eq), np.full(n_g - n_eq, -np.inf)])
     ubg = np.zeros(n_g)
     if not track:  # the knots' instantaneous rates, last: inside the same box
         knot_rows = 6 * (segments + 1)
         lbg[n_g - knot_rows :] = np.tile(centre - half, segments + 1)
         ubg[n_g - knot_rows :] = np.tile(centre + half, segments + 1)
+    return NLPInputs(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+
+
+def solve_weld_nlp(
+    problem: Problem,
+    path: SeamPath,
+    speed: float,
+    guess_arc: np.ndarray,
+    guess_q: np.ndarray,
+    objective: str | None = None,
+) -> NLPResult:
+    """Solve the weld NLP of ``problem`` along ``path``, warm-started from a path on the seam.
+
+    speed: the requested weld speed [m/s]; guess_arc: (M,) arc length of the guess
+    samples [m]; guess_q: (M, 6) a path that follows the seam (e.g. the hybrid
+    strategy's samples). The NLP uses ``planner.nlp_segments`` segments (at most
+    M − 1), knots at guess samples.
+
+    Raises:
+        NLPError: IPOPT did not converge (the raw status is kept).
+    """
+    objective = problem.planner.objective if objective is None else objective
+    samples = len(guess_arc)
+    segments = max(1, min(problem.planner.nlp_segments, samples - 1))
+    index = np.unique(np.round(np.linspace(0, samples - 1, segments + 1)).astype(int))
+    segments = len(index) - 1
+    arc, knots = guess_arc[index], guess_q[index]
+    rows, _, _ = _orientation_rows(problem.start_q)
+    built = build_weld_nlp(
+        problem.geometry, segments, len(rows), objective == "min_time", MAX_ITERATIONS
+    )
+    inputs = nlp_inputs(problem, path, speed, built, arc, knots)
     started = time.perf_counter()
-    result = builder.solver(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    result = built.solver(
+        x0=inputs.x0, p=inputs.p, lbx=inputs.lbx, ubx=inputs.ubx, lbg=inputs.lbg, ubg=inputs.ubg
+    )
     solve_time = time.perf_counter() - started
-    stats = builder.solver.stats()
+    stats = built.solver.stats()
     status = str(stats["return_status"])
     if not stats["success"]:
         hint = ""
         if status == "Maximum_Iterations_Exceeded":
             hint = (
                 f": the iteration limit mwr_opt.nlp.MAX_ITERATIONS = {MAX_ITERATIONS} was "
-                "reached (raise it, or use fewer planner.nlp_steps)"
+                "reached (raise it, or use fewer planner.nlp_segments)"
             )
         raise NLPError(
             f"the weld NLP ({objective}, {segments} segments) did not converge: IPOPT "
@@ -399,19 +530,20 @@ def solve_weld_nlp(
             problem,
         )
     x = np.asarray(result["x"]).ravel()
-    z = x[: 14 * segments].reshape(segments, 14)
-    q = np.vstack([z[:, :6], x[14 * segments : 14 * segments + 6]])
-    qd = z[:, 6:12]
-    speed = float(z[0, 12])
-    margin, binding, side = segment_margins(qd, speed, lo, hi)
+    z = built.variables.unpack(x, "segments")
+    q = np.vstack([z[SEGMENT_ROWS["q"], :].T, built.variables.unpack(x, "q_last").T])
+    qd = z[SEGMENT_ROWS["qd"], :].T
+    nlp_speed = float(z[SEGMENT_ROWS["speed"], 0][0])
+    lo, hi = problem.limits.velocity_min, problem.limits.velocity_max
+    margin, binding, side = segment_margins(qd, nlp_speed, lo, hi)
     return NLPResult(
         status=status,
         success=True,
         iterations=int(stats["iter_count"]),
         solve_time_s=solve_time,
-        build_time_s=builder.build_time_s,
+        build_time_s=built.build_time_s,
         objective=objective,
-        speed=speed,
+        speed=nlp_speed,
         arc=arc,
         q=q,
         qd=qd,

@@ -45,7 +45,7 @@ from matplotlib.figure import Figure
 
 from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import MwrError
-from mwr_opt.solution import PHASES, Solution
+from mwr_opt.solution import PHASES, NLPSummary, Solution, WeldSummary
 
 __all__ = [
     "ROWS",
@@ -154,9 +154,9 @@ def strategy_figure(solutions: Sequence[Solution], threshold: float | None = Non
 def margin_figure(solution: Solution) -> Figure:
     """Speed margins along the seam and the TCP speed of an ``optimal`` plan; two axes.
 
-    ``fig.axes[0]``: the NLP's speed margin per segment [%] (``step_margin`` ×
+    ``fig.axes[0]``: the NLP's speed margin per segment [%] (``nlp.margin`` ×
     100) against arc length along the seam [mm], a step line labelled
-    ``"margin"`` (a :class:`~matplotlib.patches.StepPatch` over ``step_arc``)
+    ``"margin"`` (a :class:`~matplotlib.patches.StepPatch` over ``nlp.arc``)
     with a marker at each segment's middle in the colour of its binding limit
     (lines labelled like ``"theta3 max"``: velocity_max of θ3), and a note
     with the minimum margin and where it is. ``fig.axes[1]``: the TCP speed
@@ -167,21 +167,19 @@ def margin_figure(solution: Solution) -> Figure:
     Raises:
         PlotError: the solution has no step margins (not a complete ``optimal`` plan).
     """
-    margin = np.asarray(solution.step_margin, dtype=float)
-    if margin.size == 0:
+    nlp, weld = solution.nlp, solution.weld
+    if nlp is None or weld is None or solution.servo is None:
         raise PlotError(
-            f"margin_figure needs a complete 'optimal' plan with step margins; "
+            f"margin_figure needs a complete 'optimal' plan with NLP margins; "
             f"{solution.problem_name!r} was planned with {solution.strategy!r} "
             f"(status {solution.status.value})"
         )
-    pipeline = solution.metadata.get("pipeline", {})
     fig = Figure(figsize=(10.0, 7.5), layout="constrained")
     top, bottom = fig.subplots(2, 1)
-    objective = pipeline.get("objective")
     title = f"Optimal plan of {solution.problem_name}"
-    fig.suptitle(title + (f" (objective {objective})" if objective else ""), fontsize="large")
-    _margin_panel(top, solution, pipeline)
-    _speed_panel(bottom, solution, pipeline)
+    fig.suptitle(f"{title} (objective {weld.objective})", fontsize="large")
+    _margin_panel(top, nlp, weld)
+    _speed_panel(bottom, solution, weld, nlp)
     for ax in (top, bottom):
         ax.grid(True, linewidth=0.4, alpha=0.5)
     return fig
@@ -270,11 +268,11 @@ def _error_row(ax: Axes, solution: Solution, threshold: float | None) -> None:
             linewidth=1.3,
             label="threshold",
         )
-    samples = np.asarray(solution.correction_sample, dtype=int)
+    samples = np.asarray(solution.ik_corrections.sample, dtype=int)
     if samples.size:
         ax.plot(
             solution.t[samples],
-            np.asarray(solution.correction_error_before) * UM_PER_M,
+            np.asarray(solution.ik_corrections.error_before) * UM_PER_M,
             linestyle="none",
             marker="v",
             markersize=8,
@@ -305,13 +303,13 @@ def _component_row(ax: Axes, solution: Solution) -> None:
     _three_lines(ax, solution.t, components, "xyz")
 
 
-def _margin_panel(ax: Axes, solution: Solution, pipeline: dict[str, Any]) -> None:
+def _margin_panel(ax: Axes, nlp: NLPSummary, weld: WeldSummary) -> None:
     """Speed margin per NLP segment [%] along the seam [mm], coloured by the binding limit."""
-    margin = np.asarray(solution.step_margin, dtype=float) * 100.0
-    edges = np.asarray(solution.step_arc, dtype=float) * MM_PER_M
+    margin = np.asarray(nlp.margin, dtype=float) * 100.0
+    edges = np.asarray(nlp.arc, dtype=float) * MM_PER_M
     middle = 0.5 * (edges[:-1] + edges[1:])
-    joints = np.asarray(solution.step_binding, dtype=int)
-    upper = np.asarray(solution.step_binding_max, dtype=bool)
+    joints = np.asarray(nlp.binding, dtype=int)
+    upper = np.asarray(nlp.binding_max, dtype=bool)
     ax.stairs(margin, edges, color="0.55", linewidth=1.2, label="margin", zorder=2)
     markersize = 5 if len(margin) <= 200 else 3
     for joint, is_max in sorted(set(zip(joints.tolist(), upper.tolist(), strict=True))):
@@ -344,13 +342,11 @@ def _margin_panel(ax: Axes, solution: Solution, pipeline: dict[str, Any]) -> Non
         f"min margin {_percent(margin[k])} % at s = {middle[k]:.4g} mm "
         f"({JOINT_NAMES[joints[k]]} velocity_{side})"
     )
-    weld = pipeline.get("weld_speed_m_s")
-    nlp = pipeline.get("nlp_speed_m_s", weld)  # the speed the margins are relative to
-    if isinstance(weld, float) and isinstance(nlp, float):
-        allowed = nlp * (1.0 + margin[k] / 100.0) * MM_PER_M
-        text += (
-            f"\nweld speed {weld * MM_PER_M:.4g} mm/s; the limits allow {allowed:.4g} mm/s there"
-        )
+    allowed = nlp.speed_m_s * (1.0 + margin[k] / 100.0) * MM_PER_M  # margins are the NLP's
+    text += (
+        f"\nweld speed {weld.speed_m_s * MM_PER_M:.4g} mm/s; the limits allow "
+        f"{allowed:.4g} mm/s there"
+    )
     _note(ax, text, top=True)
     low, high = float(margin.min()), float(margin.max())
     span = max(high - low, 1e-3 * max(abs(high), 1.0))
@@ -381,7 +377,7 @@ def _percent(value: float) -> str:
     return f"{value:,.0f}" if abs(value) >= 1000 else f"{value:.4g}"
 
 
-def _speed_panel(ax: Axes, solution: Solution, pipeline: dict[str, Any]) -> None:
+def _speed_panel(ax: Axes, solution: Solution, weld: WeldSummary, nlp: NLPSummary) -> None:
     """The knots' TCP speed [mm/s] against time [s], the weld speed dashed."""
     t = np.asarray(solution.t, dtype=float)
     tcp = np.asarray(solution.tcp_position, dtype=float)
@@ -389,22 +385,16 @@ def _speed_panel(ax: Axes, solution: Solution, pipeline: dict[str, Any]) -> None
     ax.plot(0.5 * (t[:-1] + t[1:]), speed, color="black", linewidth=1.4, label="TCP speed")
     top = float(speed.max(initial=0.0))
     text = f"peak {top:.4g} mm/s"
-    weld = pipeline.get("weld_speed_m_s")
-    if isinstance(weld, float):
-        ax.axhline(
-            weld * MM_PER_M, color="tab:orange", linestyle="--", linewidth=1.4, label="weld speed"
-        )
-        top = max(top, weld * MM_PER_M)
-        text = f"weld speed {weld * MM_PER_M:.4g} mm/s, TCP {text}"
-    durations = ", ".join(
-        f"{name} {pipeline[key]:.4g} s"
-        for name, key in (
-            ("NLP", "nlp_duration_s"),
-            ("retimed", "retimed_duration_s"),
-            ("servo", "servo_duration_s"),
-        )
-        if isinstance(pipeline.get(key), float)
-    )
+    speed = weld.speed_m_s * MM_PER_M
+    ax.axhline(speed, color="tab:orange", linestyle="--", linewidth=1.4, label="weld speed")
+    top = max(top, speed)
+    text = f"weld speed {speed:.4g} mm/s, TCP {text}"
+    named = [
+        ("NLP", nlp.duration_s),
+        ("retimed", solution.retimed.duration_s if solution.retimed else None),
+        ("servo", solution.servo.duration_s if solution.servo else None),
+    ]
+    durations = ", ".join(f"{name} {value:.4g} s" for name, value in named if value is not None)
     if durations:
         text += f"\nduration: {durations}"
     _note(ax, text, top=True)
@@ -461,7 +451,7 @@ def _row_legend(row: Sequence[Axes]) -> None:
 
 def _mark_corrections(ax: Axes, solution: Solution) -> None:
     """A dotted vertical line at each IK correction."""
-    for sample in np.asarray(solution.correction_sample, dtype=int):
+    for sample in np.asarray(solution.ik_corrections.sample, dtype=int):
         ax.axvline(
             solution.t[sample], color=_CORRECTION_COLOUR, linestyle=":", linewidth=1.2, zorder=1
         )
@@ -491,7 +481,9 @@ def _limit_angle_row(ax: Axes, solutions: Sequence[Solution]) -> None:
 def _limit_error_row(ax: Axes, solutions: Sequence[Solution], threshold: float | None) -> None:
     """From 0 to above the largest error and the threshold, with room for the note."""
     largest = max(
-        max(float(np.max(s.position_error)), float(np.max(s.correction_error_before, initial=0)))
+        max(
+            float(np.max(s.position_error)), float(np.max(s.ik_corrections.error_before, initial=0))
+        )
         for s in solutions
     )
     top = max(largest, threshold or 0.0) * UM_PER_M

@@ -8,6 +8,8 @@ file, the key path, the bad value and what is expected.
 
 from __future__ import annotations
 
+import contextvars
+import dataclasses
 import difflib
 import json
 import math
@@ -25,6 +27,7 @@ from mwr_opt.errors import ProblemError, SingularityError
 from mwr_opt.singularity import check_not_singular
 
 __all__ = [
+    "PATH_ALIASES",
     "Geometry",
     "Limits",
     "PlannerSettings",
@@ -47,11 +50,49 @@ def _frozen_array(values: object, shape: tuple[int, ...]) -> np.ndarray:
     return array
 
 
+class _ValueEquality:
+    """``==`` and ``hash`` by value for frozen dataclasses that hold numpy arrays.
+
+    Arrays compare by shape and values (``-0.0`` equals ``0.0`` and hashes alike);
+    other fields by ``==``. Two loads of the same file are equal and hash alike.
+    """
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return all(
+            _same(getattr(self, item.name), getattr(other, item.name))
+            for item in dataclasses.fields(self)  # type: ignore[arg-type]
+        )
+
+    def __hash__(self) -> int:
+        return hash(
+            tuple(_hash_key(getattr(self, item.name)) for item in dataclasses.fields(self))  # type: ignore[arg-type]
+        )
+
+
+def _same(a: object, b: object) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return bool(
+            isinstance(a, np.ndarray)
+            and isinstance(b, np.ndarray)
+            and a.shape == b.shape
+            and np.array_equal(a, b)
+        )
+    return bool(a == b)
+
+
+def _hash_key(value: object) -> object:
+    if isinstance(value, np.ndarray):
+        return value.shape, (value + 0.0).tobytes()
+    return value
+
+
 @dataclass(frozen=True)
 class Geometry:
     """Link lengths of the arm [m] and the fixed offset of its base on the vehicle [m].
 
-    The arm base sits at world ``(0, y, 0) + base_offset``; see DESIGN.md.
+    The arm base sits at world ``(0, y, 0) + base_offset``; see docs/design.md.
     """
 
     a1: float
@@ -61,8 +102,8 @@ class Geometry:
     base_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True)
-class Limits:
+@dataclass(frozen=True, eq=False)
+class Limits(_ValueEquality):
     """Joint limits, each a read-only (6,) array in the order (y, θ1..θ5).
 
     velocity_min/max: [m/s, rad/s]; acceleration: [m/s², rad/s²] (symmetric);
@@ -77,8 +118,8 @@ class Limits:
     position_max: np.ndarray
 
 
-@dataclass(frozen=True)
-class Seam:
+@dataclass(frozen=True, eq=False)
+class Seam(_ValueEquality):
     """A straight seam: the TCP moves at constant world ``velocity`` [m/s] for ``duration`` [s]."""
 
     velocity: np.ndarray
@@ -126,8 +167,10 @@ class PlannerSettings:
     max_step_angle: largest θ2/θ3 change in one step [rad], smaller steps are
     taken where it would be exceeded; servo_period: servo sample time [s];
     objective: "track" (hold the seam speed) or "min_time" (the fastest
-    constant weld speed); nlp_steps: segments of the seam in the NLP of the
-    ``optimal`` strategy; weights: of the ``track`` objective.
+    constant weld speed); nlp_segments: segments of the seam in the NLP of the
+    ``optimal`` strategy (TOML ``planner.nlp_segments``, or its older name
+    ``planner.nlp_steps``); weights: of the ``track`` objective. A *step* is
+    always one step of the step loops (``step``), a *segment* one piece of the NLP.
     """
 
     strategy: str = "optimal"
@@ -136,22 +179,56 @@ class PlannerSettings:
     max_step_angle: float = 0.01
     servo_period: float = 1e-3
     objective: str = "track"
-    nlp_steps: int = 100
+    nlp_segments: int = 100
     weights: Weights = field(default_factory=Weights)
 
 
-@dataclass(frozen=True)
-class Problem:
-    """A complete, validated planning problem (immutable, SI units)."""
+_LOADING: contextvars.ContextVar[bool] = contextvars.ContextVar("_LOADING", default=False)
+"""True while :func:`problem_from_mapping` builds a Problem from entries it has checked."""
+
+
+@dataclass(frozen=True, eq=False)
+class Problem(_ValueEquality):
+    """A complete, validated planning problem (immutable, SI units).
+
+    Built by :func:`load_problem` or :func:`problem_from_mapping` and changed by
+    :func:`with_values` (or :meth:`with_values`). A Problem built any other way,
+    ``dataclasses.replace`` included, is validated the same way on construction
+    (its parts converted to the file's structure and checked), so an invalid
+    Problem cannot exist: :class:`~mwr_opt.errors.ProblemError` names the entry.
+    Equal problems (same content and source) compare equal and hash alike.
+    """
 
     name: str
     description: str
-    robot: Geometry
+    geometry: Geometry
     limits: Limits
     start_q: np.ndarray
     seam: Seam
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     source: str = "<mapping>"
+
+    def __post_init__(self) -> None:
+        if _LOADING.get():
+            return
+        try:
+            data = problem_to_mapping(self)
+        except (AttributeError, TypeError, ValueError, IndexError) as error:
+            source = self.source if isinstance(self.source, str) else "<problem>"
+            raise _fail(
+                source,
+                _ROOT_KEY,
+                None,
+                "a Problem whose parts are mwr_opt.problem types (build it with load_problem, "
+                f"problem_from_mapping or with_values): {' '.join(str(error).split())[:200]}",
+            ) from None
+        checked = problem_from_mapping(data, self.source if isinstance(self.source, str) else "")
+        for item in dataclasses.fields(self):
+            object.__setattr__(self, item.name, getattr(checked, item.name))
+
+    def with_values(self, assignments: Mapping[str, object]) -> Problem:
+        """This problem with entries changed, validated again: see :func:`with_values`."""
+        return with_values(self, assignments)
 
 
 # --- loading -------------------------------------------------------------------------------
@@ -184,7 +261,7 @@ _PLANNER_UNITS = {
     "servo_period": "[s]",
 }
 _PLANNER_CHOICES = {"strategy": STRATEGIES, "objective": OBJECTIVES}
-_PLANNER_KEYS = ("strategy", *_PLANNER_UNITS, "objective", "nlp_steps", "weights")
+_PLANNER_KEYS = ("strategy", *_PLANNER_UNITS, "objective", "nlp_segments", "nlp_steps", "weights")
 _WEIGHT_KEYS = ("effort", "vehicle", "smoothness", "margin")
 MAX_NLP_STEPS = 100_000
 
@@ -229,16 +306,20 @@ def problem_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> 
     start_q = _start_q(_required_table(root, "start", source, _START_KEYS), limits, source)
     seam = _seam(_required_table(root, "seam", source, _SEAM_KEYS), source)
     planner = _planner(root, source)
-    return Problem(
-        name=name,
-        description=description,
-        robot=robot,
-        limits=limits,
-        start_q=_frozen_array(start_q, (_N_COORDS,)),
-        seam=seam,
-        planner=planner,
-        source=source,
-    )
+    token = _LOADING.set(True)
+    try:
+        return Problem(
+            name=name,
+            description=description,
+            geometry=robot,
+            limits=limits,
+            start_q=_frozen_array(start_q, (_N_COORDS,)),
+            seam=seam,
+            planner=planner,
+            source=source,
+        )
+    finally:
+        _LOADING.reset(token)
 
 
 # --- back to a mapping; changed values -----------------------------------------------------
@@ -248,7 +329,16 @@ _PATH_KEY = "<key path>"
 
 _KEY_PATH = re.compile(r"([A-Za-z0-9_-]+(?:\.[A-Za-z0-9_-]+)*)(?:\[(\d+)\])?")
 _PATH_EXAMPLES = "e.g. limits.velocity[3], planner.step, seam.velocity[0], planner.weights.vehicle"
-_OTHER_FORMS = ("limits.velocity_min", "limits.velocity_max", "seam.length", "start.q_deg")
+PATH_ALIASES = {"planner.nlp_steps": "planner.nlp_segments"}
+"""Older key paths that name the same entry as a newer one (older name → newer name)."""
+
+_OTHER_FORMS = (
+    "limits.velocity_min",
+    "limits.velocity_max",
+    "seam.length",
+    "start.q_deg",
+    "planner.nlp_steps",
+)
 """Entries :func:`with_values` can set although :func:`problem_to_mapping` writes the other form."""
 
 
@@ -261,47 +351,57 @@ def problem_to_mapping(problem: Problem) -> dict[str, Any]:
     and ``velocity_max``; the start as ``q`` [m, rad]; the seam as ``velocity``
     [m/s] and ``duration`` [s]; the planner with its nested ``weights``.
     """
-    robot, limits, planner = problem.robot, problem.limits, problem.planner
-    velocity: dict[str, list[float]]
-    if np.array_equal(limits.velocity_min, -limits.velocity_max) and bool(
-        np.all(limits.velocity_max > 0)
+    robot, limits, planner = problem.geometry, problem.limits, problem.planner
+    velocity: dict[str, list[Any]]
+    velocity_min, velocity_max = _plain(limits.velocity_min), _plain(limits.velocity_max)
+    if velocity_min == [-value for value in velocity_max] and all(
+        value > 0 for value in velocity_max
     ):
-        velocity = {"velocity": limits.velocity_max.tolist()}
+        velocity = {"velocity": velocity_max}
     else:
-        velocity = {
-            "velocity_min": limits.velocity_min.tolist(),
-            "velocity_max": limits.velocity_max.tolist(),
-        }
+        velocity = {"velocity_min": velocity_min, "velocity_max": velocity_max}
     return {
         "name": problem.name,
         "description": problem.description,
         "robot": {
-            **{name: float(getattr(robot, name)) for name in _LINK_KEYS},
-            "base_offset": [float(value) for value in robot.base_offset],
+            **{name: _plain(getattr(robot, name)) for name in _LINK_KEYS},
+            "base_offset": _plain(robot.base_offset),
         },
         "limits": {
             **velocity,
-            "acceleration": limits.acceleration.tolist(),
-            "jerk": limits.jerk.tolist(),
-            "position_min": limits.position_min.tolist(),
-            "position_max": limits.position_max.tolist(),
+            "acceleration": _plain(limits.acceleration),
+            "jerk": _plain(limits.jerk),
+            "position_min": _plain(limits.position_min),
+            "position_max": _plain(limits.position_max),
         },
-        "start": {"q": problem.start_q.tolist()},
+        "start": {"q": _plain(problem.start_q)},
         "seam": {
-            "velocity": problem.seam.velocity.tolist(),
-            "duration": float(problem.seam.duration),
+            "velocity": _plain(problem.seam.velocity),
+            "duration": _plain(problem.seam.duration),
         },
         "planner": {
             "strategy": planner.strategy,
-            "step": float(planner.step),
-            "error_threshold": float(planner.error_threshold),
-            "max_step_angle": float(planner.max_step_angle),
-            "servo_period": float(planner.servo_period),
+            "step": _plain(planner.step),
+            "error_threshold": _plain(planner.error_threshold),
+            "max_step_angle": _plain(planner.max_step_angle),
+            "servo_period": _plain(planner.servo_period),
             "objective": planner.objective,
-            "nlp_steps": int(planner.nlp_steps),
-            "weights": {name: float(getattr(planner.weights, name)) for name in _WEIGHT_KEYS},
+            "nlp_segments": planner.nlp_segments,
+            "weights": {name: _plain(getattr(planner.weights, name)) for name in _WEIGHT_KEYS},
         },
     }
+
+
+def _plain(value: Any) -> Any:
+    """Numbers and arrays as plain Python values (floats, lists) for the mapping.
+
+    Anything else is passed on unchanged, for :func:`problem_from_mapping` to judge.
+    """
+    if isinstance(value, np.ndarray | list | tuple):
+        return [_plain(item) for item in np.asarray(value, dtype=object).tolist()]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 def with_values(problem: Problem, assignments: Mapping[str, object]) -> Problem:
@@ -385,6 +485,8 @@ def _use_form(
     elif key == "seam.length" and "length" not in table:
         table.pop("duration", None)
         table["length"] = None
+    elif key == "planner.nlp_steps" and "nlp_steps" not in table:
+        table["nlp_steps"] = table.pop("nlp_segments", None)
     elif key == "start.q_deg" and "q_deg" not in table:
         q = table.pop("q", None)
         table["q_deg"] = (
@@ -694,8 +796,16 @@ def _planner(root: Mapping[str, Any], source: str) -> PlannerSettings:
             settings[name] = _number(
                 table[name], f"planner.{name}", source, positive=True, unit=unit
             )
-    if "nlp_steps" in table:
-        settings["nlp_steps"] = _count(table["nlp_steps"], "planner.nlp_steps", source)
+    if "nlp_segments" in table and "nlp_steps" in table:
+        raise _fail(
+            source,
+            "planner.nlp_steps",
+            table["nlp_steps"],
+            "either planner.nlp_segments or its older name planner.nlp_steps, not both",
+        )
+    for key in ("nlp_segments", "nlp_steps"):
+        if key in table:
+            settings["nlp_segments"] = _count(table[key], f"planner.{key}", source)
     if "weights" in table:
         weights = _table(table["weights"], "planner.weights", source, _WEIGHT_KEYS)
         values = {}

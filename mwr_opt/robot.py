@@ -1,11 +1,11 @@
-"""The MWR's rigid-body model three ways: the DESIGN.md contract, a D-H table, Pinocchio.
+"""The MWR's rigid-body model three ways: the contract (docs/design.md), a D-H table, Pinocchio.
 
 Coordinates everywhere: ``q = (y, θ1, θ2, θ3, θ4, θ5)`` [m, rad]. ``y`` is the
 vehicle's travel along world y (prismatic); θ1..θ5 are the arm's revolute
 joints. The three descriptions agree to machine precision (tests/test_robot.py):
 
 - :func:`contract_points` / :func:`contract_tcp_pose`: the closed-form geometry
-  of DESIGN.md, written directly from its table;
+  of docs/design.md (:mod:`mwr_opt.kinematics`, written once for numpy and CasADi);
 - :func:`dh_table` / :func:`dh_forward_kinematics`: classic (distal) D-H,
   ``T_i = Rz(θ_i) · Tz(d_i) · Tx(a_i) · Rx(α_i)``, preceded by a fixed base
   transform;
@@ -22,16 +22,15 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from mwr_opt import kinematics
+from mwr_opt.arguments import check_array, check_geometry
 from mwr_opt.coordinates import JOINT_NAMES
-from mwr_opt.errors import InputError
+from mwr_opt.ops import ARRAY_OPS
 from mwr_opt.problem import Geometry
 
 __all__ = [
     "DHRow",
     "RobotModel",
-    "check_array",
-    "check_geometry",
-    "check_number",
     "contract_points",
     "contract_tcp_pose",
     "contract_tool_rotation",
@@ -45,85 +44,6 @@ __all__ = [
 TORCH_FRAME = "torch"
 
 _RY_PI = np.array([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
-
-
-# --------------------------------------------------------------------------- arguments
-
-
-def check_geometry(value: object, name: str = "geometry") -> Geometry:
-    """``value`` if it is a valid :class:`~mwr_opt.problem.Geometry`, else :class:`InputError`.
-
-    Valid: link lengths a1, a2, a3, d5 finite and > 0 [m], base_offset a tuple of 3
-    finite numbers [m] (as :func:`~mwr_opt.problem.load_problem` guarantees).
-    """
-    if not isinstance(value, Geometry):
-        raise InputError(name, value, "a mwr_opt.problem.Geometry", type(value).__name__)
-    for link in ("a1", "a2", "a3", "d5"):
-        length = getattr(value, link)
-        if not (_finite_real(length) and length > 0):
-            raise InputError(f"{name}.{link}", length, "a positive finite number [m]")
-    offset = value.base_offset
-    if not (isinstance(offset, tuple) and len(offset) == 3 and all(map(_finite_real, offset))):
-        raise InputError(f"{name}.base_offset", offset, "a tuple of 3 finite numbers [m]")
-    return value
-
-
-def _finite_real(value: object) -> bool:
-    """Whether ``value`` is a finite real number (int or float, numpy too; not a bool)."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        return False
-    try:
-        return math.isfinite(value)
-    except OverflowError:
-        return False
-
-
-def check_array(
-    value: object, name: str, shapes: tuple[tuple[int, ...], ...], *, finite: str = "all"
-) -> np.ndarray:
-    """``value`` as a float array of one of ``shapes`` (-1: any length), else :class:`InputError`.
-
-    finite: ``"all"`` (no NaN or inf), ``"no_nan"`` (±inf allowed) or ``"any"``.
-    """
-    shown = " or ".join(str(shape).replace("-1", "N") for shape in shapes)
-    kind = {"all": "finite numbers", "no_nan": "numbers (not NaN)", "any": "numbers"}[finite]
-    expected = f"an array of shape {shown} of {kind}"
-    try:
-        with np.errstate(all="ignore"):
-            array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError, OverflowError) as error:
-        given = f"{type(value).__name__} ({' '.join(str(error).split())[:80]})"
-        raise InputError(name, value, expected, given) from None
-    if not any(
-        array.ndim == len(shape)
-        and all(want in (-1, got) for want, got in zip(shape, array.shape, strict=True))
-        for shape in shapes
-    ):
-        raise InputError(name, value, expected, f"shape {array.shape}")
-    bad = ~np.isfinite(array) if finite == "all" else np.isnan(array)
-    if finite != "any" and bad.any():
-        index = tuple(int(i) for i in np.argwhere(bad)[0])
-        given = f"{float(array[index])!r} at index {index[0] if len(index) == 1 else index}"
-        raise InputError(name, value, expected, given)
-    return array
-
-
-def check_number(
-    value: object, name: str, *, minimum: float | None = None, integer: bool = False
-) -> float:
-    """A finite real number (an int if ``integer``; not a bool) >= ``minimum``, else InputError."""
-    kinds = (int, np.integer) if integer else (int, float, np.integer, np.floating)
-    what = "a whole number" if integer else "a finite number"
-    expected = what if minimum is None else f"{what} >= {minimum:g}"
-    if isinstance(value, bool) or not isinstance(value, kinds):
-        raise InputError(name, value, expected, type(value).__name__)
-    try:
-        number = float(value)
-    except OverflowError:
-        raise InputError(name, value, expected) from None
-    if not math.isfinite(number) or (minimum is not None and not number >= minimum):
-        raise InputError(name, value, expected)
-    return number
 
 
 def _rot_x(angle: float) -> np.ndarray:
@@ -152,7 +72,7 @@ def _homogeneous(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
 
 
 def contract_points(geometry: Geometry, q: np.ndarray) -> dict[str, np.ndarray]:
-    """Joint points and axes of DESIGN.md's contract, in world coordinates.
+    """Joint points and axes of the contract (:mod:`mwr_opt.kinematics`), in world coordinates.
 
     q: (6,) or (N, 6) [m, rad]. Returns a dict of (3,) or (N, 3) arrays:
     ``base``, ``p2``, ``p3``, ``p4`` (the wrist), ``tcp`` [m]; ``n`` (the common
@@ -162,45 +82,12 @@ def contract_points(geometry: Geometry, q: np.ndarray) -> dict[str, np.ndarray]:
     check_geometry(geometry)
     q = check_array(q, "q", ((6,), (-1, 6)), finite="any")
     with np.errstate(invalid="ignore", over="ignore"):
-        return _contract_points(geometry, q)
-
-
-def _contract_points(geometry: Geometry, q: np.ndarray) -> dict[str, np.ndarray]:
-    y, t1, t2, t3, t4 = (q[..., i] for i in range(5))
-    c1, s1 = np.cos(t1), np.sin(t1)
-
-    def u(phi: np.ndarray) -> np.ndarray:
-        return np.stack([np.sin(phi) * c1, np.sin(phi) * s1, np.cos(phi)], axis=-1)
-
-    zeros = np.zeros_like(y)
-    base = np.stack([zeros, y, zeros], axis=-1) + np.asarray(geometry.base_offset, dtype=float)
-    p2 = base + np.array([0.0, 0.0, geometry.a1])
-    p3 = p2 + geometry.a2 * u(t2)
-    p4 = p3 + geometry.a3 * u(t2 + t3)
-    t = -u(t2 + t3 + t4)
-    n = np.stack([-s1, c1, zeros], axis=-1)
-    return {"base": base, "p2": p2, "p3": p3, "p4": p4, "tcp": p4 + geometry.d5 * t, "n": n, "t": t}
+        return kinematics.contract_points(ARRAY_OPS, geometry, [q[..., i] for i in range(6)])
 
 
 def contract_tool_rotation(q: np.ndarray) -> np.ndarray:
     """(3, 3) or (N, 3, 3) tool orientation ``Rz(θ1)·Ry(θ2+θ3+θ4)·Ry(π)·Rz(θ5)``."""
-    q = np.asarray(q, dtype=float)
-    t1, phi, t5 = q[..., 1], q[..., 2] + q[..., 3] + q[..., 4], q[..., 5]
-    c1, s1, cp, sp, c5, s5 = (
-        np.cos(t1),
-        np.sin(t1),
-        np.cos(phi),
-        np.sin(phi),
-        np.cos(t5),
-        np.sin(t5),
-    )
-    # Rz(θ1)·Ry(φ)·Ry(π) = Rz(θ1)·[[−cφ, 0, −sφ], [0, 1, 0], [sφ, 0, −cφ]], then ·Rz(θ5)
-    columns_x = np.stack([-c1 * cp, -s1 * cp, sp], axis=-1)
-    columns_y = np.stack([-s1, c1, np.zeros_like(t1)], axis=-1)
-    columns_z = np.stack([-c1 * sp, -s1 * sp, -cp], axis=-1)
-    x = c5[..., None] * columns_x + s5[..., None] * columns_y
-    y = -s5[..., None] * columns_x + c5[..., None] * columns_y
-    return np.stack([x, y, columns_z], axis=-1)
+    return kinematics.tool_rotation(q)
 
 
 def contract_tcp_pose(geometry: Geometry, q: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ vehicle's, is the end twist ``S_m = v_wl·S_wl + Σ ω_i·S_i`` (the paper's
 Eq. 1); its moment part is the velocity of the body point at the world origin,
 which equals the TCP velocity exactly when the angular part is zero.
 
-All formulas are derived from DESIGN.md's contract; docs/model.md lists where
+All formulas are derived from the contract (docs/design.md); docs/model.md lists where
 they differ from the paper's printed ones. Symbolic expressions are built once
 per geometry and compiled into named ``casadi.Function`` objects.
 """
@@ -21,10 +21,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from mwr_opt import kinematics
+from mwr_opt.arguments import check_array, check_geometry, check_number
 from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import InputError
+from mwr_opt.feasibility import speed_profile
+from mwr_opt.ops import SYMBOLIC_OPS
 from mwr_opt.problem import Geometry
-from mwr_opt.robot import check_array, check_geometry, check_number
 from mwr_opt.singularity import SINGULAR_TOLERANCE, check_not_singular
 
 Symbolic = Any
@@ -47,21 +50,9 @@ __all__ = [
 # --------------------------------------------------------------------------- symbolic geometry
 
 
-def _unit_in_arm_plane(theta1: Symbolic, phi: Symbolic) -> Symbolic:
-    """The contract's u(φ) = (sin φ cos θ1, sin φ sin θ1, cos φ)."""
-    return ca.vertcat(ca.sin(phi) * ca.cos(theta1), ca.sin(phi) * ca.sin(theta1), ca.cos(phi))
-
-
 def _symbolic_points(geometry: Geometry, q: Symbolic) -> dict[str, Symbolic]:
-    """Contract points and axes as CasADi expressions of q (see robot.contract_points)."""
-    y, t1, t2, t3, t4 = q[0], q[1], q[2], q[3], q[4]
-    base = ca.vertcat(0, y, 0) + ca.DM(geometry.base_offset)
-    p2 = base + ca.vertcat(0, 0, geometry.a1)
-    p3 = p2 + geometry.a2 * _unit_in_arm_plane(t1, t2)
-    p4 = p3 + geometry.a3 * _unit_in_arm_plane(t1, t2 + t3)
-    t = -_unit_in_arm_plane(t1, t2 + t3 + t4)
-    n = ca.vertcat(-ca.sin(t1), ca.cos(t1), 0)
-    return {"base": base, "p2": p2, "p3": p3, "p4": p4, "tcp": p4 + geometry.d5 * t, "n": n, "t": t}
+    """Contract points and axes as CasADi expressions of q (:mod:`mwr_opt.kinematics`)."""
+    return kinematics.contract_points(SYMBOLIC_OPS, geometry, [q[i] for i in range(6)])
 
 
 def tcp_position_expr(geometry: Geometry, q: Symbolic) -> Symbolic:
@@ -254,9 +245,8 @@ def speed_interval(
 ) -> SpeedInterval:
     """Interval of feasible speeds along ``direction`` (3,) at q under the velocity box.
 
-    The rates are linear in the TCP velocity, qdot = s·r(q, d), so each limit
-    ``velocity_min[i] <= s·r_i <= velocity_max[i]`` bounds s from one side or,
-    for r_i = 0, holds for every s or none. The interval is the intersection.
+    One row of the vectorised Eq. 4 (:func:`mwr_opt.feasibility.speed_profile`)
+    with the screw model's rates per unit speed, qdot = s·r(q, d).
 
     Raises:
         SingularityError: the configuration is singular (see :func:`linear_rates`).
@@ -273,29 +263,21 @@ def speed_interval(
     velocity_min = check_array(velocity_min, "velocity_min", ((6,),), finite="no_nan")
     velocity_max = check_array(velocity_max, "velocity_max", ((6,),), finite="no_nan")
     rates = linear_rates(geometry, q, direction / norm, tolerance)
-    lower, upper = -math.inf, math.inf
-    binding_lower: Binding | None = None
-    binding_upper: Binding | None = None
-    for joint, rate in enumerate(rates):
-        lo, hi = float(velocity_min[joint]), float(velocity_max[joint])
-        if rate == 0.0:
-            if not lo <= 0.0 <= hi:
-                side, limit = ("min", lo) if lo > 0.0 else ("max", hi)
-                binding = Binding(joint, side, limit)
-                lower, upper = math.inf, -math.inf
-                binding_lower = binding_upper = binding
-                break
-            continue
-        # s·rate >= lo and s·rate <= hi; dividing by a negative rate swaps the sides
-        # (a tiny rate gives an infinite bound: no limit from that joint)
-        with np.errstate(over="ignore"):
-            bound_lo, bound_hi = (lo / rate, hi / rate) if rate > 0 else (hi / rate, lo / rate)
-        side_lo, side_hi = ("min", "max") if rate > 0 else ("max", "min")
-        if bound_lo > lower:
-            lower = bound_lo
-            binding_lower = Binding(joint, side_lo, lo if side_lo == "min" else hi)
-        if bound_hi < upper:
-            upper = bound_hi
-            binding_upper = Binding(joint, side_hi, lo if side_hi == "min" else hi)
+    row = speed_profile(np.zeros(1), np.zeros(1), rates[None, :], velocity_min, velocity_max)
     rates.setflags(write=False)
-    return SpeedInterval(float(lower), float(upper), binding_lower, binding_upper, rates)
+    lower, upper = float(row.lower[0]), float(row.upper[0])
+
+    def binding(
+        joint: np.ndarray, side: np.ndarray, limit: np.ndarray, end: float
+    ) -> Binding | None:
+        if math.isinf(end) and not lower > upper:  # no limit sets this end
+            return None
+        return Binding(int(joint[0]), str(side[0]), float(limit[0]))
+
+    return SpeedInterval(
+        lower,
+        upper,
+        binding(row.joint_lower, row.side_lower, row.limit_lower, lower),
+        binding(row.joint_upper, row.side_upper, row.limit_upper, upper),
+        rates,
+    )

@@ -30,9 +30,10 @@ Importing this module is cheap (numpy only); solutions are loaded on use.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -75,8 +76,6 @@ ATOL_TIME = 1e-8
 RTOL_STATS = 1e-6
 """Default relative tolerance of summary numbers (stats, NLP margins, pipeline metadata)."""
 
-IGNORED_PIPELINE_KEYS = frozenset({"nlp_iterations"})
-"""Keys of ``metadata["pipeline"]`` never compared."""
 
 AXES = ("x", "y", "z")
 ANGLES = ("alpha", "beta", "gamma")
@@ -179,11 +178,8 @@ def compare_solutions(
         found += _metadata_differences(a, g)
     found += _header_differences(a, g)
     found += _sample_differences(a, g, tolerances)
-    found += _correction_differences(a, g, tolerances)
-    found += _step_differences(a, g, tolerances)
-    found += _servo_differences(a, g, tolerances)
+    found += _part_differences(a, g, tolerances)
     found += _stats_differences(a, g, tolerances)
-    found += _pipeline_differences(a, g, tolerances)
     return found
 
 
@@ -459,176 +455,167 @@ def _at_time(label: str, t_actual: np.ndarray, t_golden: np.ndarray, k: int, ato
     return f"{label} (t = {t_golden[k]:.9g} s)"
 
 
-# --------------------------------------------------------------------------- corrections, steps
+# --------------------------------------------------------------------------- typed parts
+
+_KIND_RULES: dict[str, tuple[str, Callable[[str], str]]] = {
+    # compare kind → (tolerance attribute, unit of a component)
+    "time": ("time", _seconds),
+    "position": ("position", _metres),
+    "q": ("q", _units("")),
+    "qd": ("qd", _units("/s")),
+    "qdd": ("qdd", _units("/s²")),
+    "ratio": ("stats", _no_unit),
+    "speed": ("stats", _no_unit),
+}
 
 
-def _correction_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
+def _part_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
+    """The typed parts (IK corrections, weld, NLP, retimed, servo), field by field.
+
+    How each field is compared is the field's ``compare`` metadata
+    (:func:`mwr_opt.solution.compared`): exactly, within an absolute tolerance,
+    or relative; ``ignore`` fields (the NLP's iteration count) never.
+    """
+    found = _corrections_differences(a, g, tol)
+    for name in ("weld", "nlp", "retimed", "servo"):
+        pa, pg = getattr(a, name), getattr(g, name)
+        if pa is None and pg is None:
+            continue
+        if pa is None or pg is None:
+            found.append(
+                Difference(
+                    name,
+                    f"{name}: actual {'has' if pa is not None else 'has no'} {name} part, "
+                    f"golden {'has' if pg is not None else 'has no'}",
+                )
+            )
+            continue
+        if name == "nlp" and pa.segments != pg.segments:
+            found.append(
+                Difference(
+                    "nlp.segments",
+                    f"nlp.segments: actual {pa.segments} NLP segments vs golden {pg.segments}",
+                    actual=pa.segments,
+                    golden=pg.segments,
+                )
+            )
+            continue
+        skip_samples = name == "servo" and (pa.omitted or pg.omitted or len(pa.t) != len(pg.t))
+        found += _fields_differences(name, pa, pg, tol, _part_where(name, g), skip_samples)
+    return found
+
+
+def _corrections_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
+    ca, cg = a.ik_corrections, g.ik_corrections
     found = []
-    count_a, count_g = len(a.correction_sample), len(g.correction_sample)
-    if count_a != count_g:
+    if len(ca) != len(cg):
         found.append(
             Difference(
                 "corrections",
-                f"corrections: actual {count_a} IK corrections vs golden {count_g}",
-                actual=count_a,
-                golden=count_g,
+                f"corrections: actual {len(ca)} IK corrections vs golden {len(cg)}",
+                actual=len(ca),
+                golden=len(cg),
             )
         )
-    common = min(count_a, count_g)
+    common = min(len(ca), len(cg))
 
     def where(j: int) -> tuple[str, float | None]:
-        k = int(g.correction_sample[j])
+        k = int(cg.sample[j])
         return f"correction {j} (golden sample {k}, t = {g.t[k]:.9g} s)", float(g.t[k])
 
-    found += _exact_difference(
-        "correction_sample", a.correction_sample[:common], g.correction_sample[:common], where
-    )
-    for name, tolerance, kind, components in (
-        ("correction_error_before", tol.position, "position", None),
-        ("correction_jump", tol.position, "position", None),
-        ("correction_q_jump", tol.q, "q", JOINT_NAMES),
-    ):
-        found += _array_difference(
-            name,
-            getattr(a, name)[:common],
-            getattr(g, name)[:common],
-            tolerance,
-            f"atol_{kind}",
-            components,
-            _units("") if components else _metres,
-            where,
-        )
-    return found
+    head_a = dataclasses.replace(ca, **{f.name: getattr(ca, f.name)[:common] for f in fields(ca)})
+    head_g = dataclasses.replace(cg, **{f.name: getattr(cg, f.name)[:common] for f in fields(cg)})
+    return found + _fields_differences("ik_corrections", head_a, head_g, tol, where)
 
 
-def _step_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
-    """The NLP's segments: their ends along the seam, speed margins and binding joints."""
-    found = []
-    if len(a.step_margin) != len(g.step_margin):
-        found.append(
-            Difference(
-                "steps",
-                f"steps: actual {len(a.step_margin)} NLP segments vs golden {len(g.step_margin)}",
-                actual=len(a.step_margin),
-                golden=len(g.step_margin),
-            )
-        )
-        return found
-
-    def where(j: int) -> tuple[str, float | None]:
-        return f"NLP segment {j} (s = {g.step_arc[j]:.9g} m along the seam)", None
-
-    found += _array_difference(
-        "step_arc", a.step_arc, g.step_arc, tol.position, "atol_position", None, _metres, where
-    )
-    found += _array_difference(
-        "step_margin",
-        a.step_margin,
-        g.step_margin,
-        tol.stats,
-        "rtol_stats",
-        None,
-        _no_unit,
-        where,
-        relative=True,
-    )
-
-    def joint(index: Any) -> str:
-        return JOINT_NAMES[index] if isinstance(index, int) and 0 <= index < 6 else repr(index)
-
-    found += _exact_difference("step_binding", a.step_binding, g.step_binding, where, joint)
-    found += _exact_difference(
-        "step_binding_max",
-        a.step_binding_max,
-        g.step_binding_max,
-        where,
-        lambda v: "velocity_max" if v else "velocity_min",
-    )
-    return found
+def _part_where(name: str, g: Solution) -> Callable[[int], tuple[str, float | None]]:
+    """How to name row j of a part's arrays."""
+    if name == "nlp" and g.nlp is not None:
+        arc = g.nlp.arc
+        return lambda j: (f"NLP segment {j} (s = {arc[j]:.9g} m along the seam)", None)
+    if name == "servo" and g.servo is not None:
+        times = g.servo.t
+        return lambda k: (f"servo sample {k} (t = {times[k]:.9g} s)", float(times[k]))
+    return lambda j: (f"row {j}", None)
 
 
-# --------------------------------------------------------------------------- servo
+def _fields_differences(
+    name: str,
+    actual: Any,
+    golden: Any,
+    tol: _Tolerances,
+    where: Callable[[int], tuple[str, float | None]],
+    skip_samples: bool = False,
+) -> list[Difference]:
+    """One part's fields compared by their ``compare`` metadata (see :func:`_part_differences`).
 
-
-def _servo_summary(solution: Solution) -> dict[str, Any] | None:
-    """Servo sample count, duration, last q, largest |q̇|; from the arrays or the metadata."""
-    if len(solution.servo_t):
-        return {
-            "servo_samples": len(solution.servo_t),
-            "servo_duration_s": float(solution.servo_t[-1] - solution.servo_t[0]),
-            "servo_q_end": [float(v) for v in solution.servo_q[-1]],
-            "servo_qd_max_abs": [float(v) for v in np.abs(solution.servo_qd).max(axis=0)],
-        }
-    if solution.metadata.get("servo_omitted"):
-        return solution.metadata
-    return None
-
-
-def _servo_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
-    summary_a, summary_g = _servo_summary(a), _servo_summary(g)
-    if summary_a is None and summary_g is None:
-        return []
-    if summary_a is None or summary_g is None:
-        count_a = summary_a["servo_samples"] if summary_a else 0
-        count_g = summary_g["servo_samples"] if summary_g else 0
-        return [
-            Difference(
-                "servo_samples",
-                f"servo_samples: actual {count_a} vs golden {count_g}",
-                actual=count_a,
-                golden=count_g,
-            )
-        ]
-    found = []
-    if summary_a.get("servo_samples") != summary_g.get("servo_samples"):
-        found.append(_value_difference("servo_samples", summary_a, summary_g, "servo_samples"))
-    if len(a.servo_t) and len(g.servo_t) and len(a.servo_t) == len(g.servo_t):
-
-        def where(k: int) -> tuple[str, float]:
-            return _at_time(f"servo sample {k}", a.servo_t, g.servo_t, k, tol.time), float(
-                g.servo_t[k]
-            )
-
-        for name, kind, unit in (
-            ("servo_t", "time", _seconds),
-            ("servo_q", "q", _units("")),
-            ("servo_qd", "qd", _units("/s")),
-            ("servo_qdd", "qdd", _units("/s²")),
-        ):
+    skip_samples: leave out the per-row arrays (a servo part kept as its summary only).
+    """
+    found: list[Difference] = []
+    for item in fields(actual):
+        kind = item.metadata.get("compare", "exact")
+        va, vg = getattr(actual, item.name), getattr(golden, item.name)
+        quantity = f"{name}.{item.name}"
+        joint_vector = bool(item.metadata.get("joint_vector"))
+        if kind == "ignore":
+            continue
+        if isinstance(va, np.ndarray) and joint_vector:
+            attribute, _ = _KIND_RULES[kind]
+            atol = getattr(tol, attribute)
+            rule = _Rule(atol, 0.0, f"atol_{attribute} = {atol:.3g}")
+            found += _vector_difference(quantity, va, vg, rule, _RATE_SUFFIX[kind])
+        elif isinstance(va, np.ndarray):
+            if skip_samples:
+                continue
+            if kind == "exact":
+                found += _exact_difference(quantity, va, vg, where, _describer(item.name))
+                continue
+            attribute, unit = _KIND_RULES[kind]
             found += _array_difference(
-                name,
-                getattr(a, name),
-                getattr(g, name),
-                getattr(tol, kind),
-                f"atol_{kind}",
-                None if name == "servo_t" else JOINT_NAMES,
+                quantity,
+                va,
+                vg,
+                getattr(tol, attribute),
+                "rtol_stats" if attribute == "stats" else f"atol_{attribute}",
+                JOINT_NAMES if va.ndim == 2 and va.shape[1] == 6 else None,
                 unit,
                 where,
+                relative=attribute == "stats",
             )
-        return found
-    # one side (or both) keeps only the summary: compare that
-    found += _number_difference(
-        "servo_duration_s",
-        summary_a.get("servo_duration_s"),
-        summary_g.get("servo_duration_s"),
-        _Rule(tol.time, 0.0, f"atol_time = {tol.time:.3g}"),
-        "s",
-    )
-    for key, atol, name, base in (
-        ("servo_q_end", tol.q, "atol_q", ""),
-        ("servo_qd_max_abs", tol.qd, "atol_qd", "/s"),
-    ):
-        found += _vector_difference(
-            key,
-            summary_a.get(key),
-            summary_g.get(key),
-            _Rule(atol, 0.0, f"{name} = {atol:.3g}"),
-            base,
-        )
+        elif kind == "exact" or isinstance(va, str | bool):
+            if va != vg:
+                text = f"{quantity}: actual {va!r} vs golden {vg!r}"
+                found.append(Difference(quantity, text, actual=va, golden=vg))
+        else:
+            rule, unit_text = _scalar_rule(kind, tol)
+            found += _number_difference(quantity, va, vg, rule, unit_text)
     return found
 
 
-# --------------------------------------------------------------------------- stats, pipeline
+_RATE_SUFFIX = {"q": "", "qd": "/s", "qdd": "/s²"}
+
+
+def _describer(name: str) -> Callable[[Any], str]:
+    """How the values of an exactly compared array read in a message."""
+    if name == "binding":
+        return lambda index: (
+            JOINT_NAMES[index] if isinstance(index, int) and 0 <= index < 6 else repr(index)
+        )
+    if name == "binding_max":
+        return lambda value: "velocity_max" if value else "velocity_min"
+    return repr
+
+
+def _scalar_rule(kind: str, tol: _Tolerances) -> tuple[_Rule, str]:
+    """The tolerance of a number: durations [s] absolute, speeds relative, ratios both."""
+    if kind == "time":
+        return _Rule(tol.time, 0.0, f"atol_time = {tol.time:.3g}"), "s"
+    if kind == "speed":
+        return _Rule(0.0, tol.stats, f"rtol_stats = {tol.stats:.3g} × |golden|"), "m/s"
+    if kind in ("position", "q", "qd", "qdd"):
+        atol = getattr(tol, kind)
+        return _Rule(atol, 0.0, f"atol_{kind} = {atol:.3g}"), ""
+    return _Rule(tol.stats, tol.stats, f"rtol_stats = {tol.stats:.3g} × (1 + |golden|)"), ""
 
 
 @dataclass(frozen=True)
@@ -674,40 +661,6 @@ def _stats_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Diffe
     ):
         found += _vector_difference(f"stats.{key}", getattr(sa, key), getattr(sg, key), rule, base)
     return found
-
-
-def _pipeline_differences(a: Solution, g: Solution, tol: _Tolerances) -> list[Difference]:
-    """metadata["pipeline"]: text and counts exactly, numbers within tolerance."""
-    pa, pg = a.metadata.get("pipeline"), g.metadata.get("pipeline")
-    if not isinstance(pa, dict) or not isinstance(pg, dict):
-        if isinstance(pa, dict) != isinstance(pg, dict):
-            return [
-                Difference(
-                    "pipeline",
-                    f"pipeline: actual {'has' if pa else 'has no'} metadata['pipeline'], golden "
-                    f"{'has' if pg else 'has no'}",
-                )
-            ]
-        return []
-    found = []
-    for key in sorted((pa.keys() | pg.keys()) - IGNORED_PIPELINE_KEYS):
-        va, vg = pa.get(key), pg.get(key)
-        numbers = all(isinstance(v, int | float) and not isinstance(v, bool) for v in (va, vg))
-        if numbers and (isinstance(va, float) or isinstance(vg, float)):
-            rule, unit = _pipeline_rule(key, tol)
-            found += _number_difference(f"pipeline.{key}", va, vg, rule, unit)
-        elif va != vg:
-            found.append(_value_difference(f"pipeline.{key}", pa, pg, key))
-    return found
-
-
-def _pipeline_rule(key: str, tol: _Tolerances) -> tuple[_Rule, str]:
-    """Durations [s] within atol_time; speeds and (dimensionless) margins within rtol_stats."""
-    if key.endswith("_m_s"):
-        return _Rule(0.0, tol.stats, f"rtol_stats = {tol.stats:.3g} × |golden|"), "m/s"
-    if key.endswith("_s"):
-        return _Rule(tol.time, 0.0, f"atol_time = {tol.time:.3g}"), "s"
-    return _Rule(tol.stats, tol.stats, f"rtol_stats = {tol.stats:.3g} × (1 + |golden|)"), ""
 
 
 def _number_difference(

@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from mwr_opt.problem import Geometry
+from mwr_opt.path import seam_path
+from mwr_opt.problem import Geometry, Problem, with_values
+from mwr_opt.strategies.results import TrackedPath
+from mwr_opt.strategies.stepping import track_steps
 
 REPO = Path(__file__).resolve().parents[1]
 PROBLEM_FILES = sorted((REPO / "problems").glob("*.toml"))
@@ -53,3 +56,24 @@ def lp_speed_range(jacobian, direction, lower, upper):
         return None
     assert results[0].status == 0 and results[1].status == 0
     return results[0].x[6], results[1].x[6]
+
+
+def reference_of(
+    problem: Problem, *, correct: bool = True, check_velocity: bool = False
+) -> TrackedPath:
+    """The problem's seam by the step loop at the requested speed (by default the hybrid
+    reference path of the optimal pipeline: IK-corrected, velocity limits off)."""
+    return track_steps(
+        problem,
+        seam_path(problem),
+        problem.seam.speed,
+        problem.planner.step,
+        correct=correct,
+        check_velocity=check_velocity,
+    )
+
+
+def with_seam_velocity(problem: Problem, velocity) -> Problem:
+    """``problem`` with the seam's TCP velocity [m/s] changed, its length kept."""
+    velocity = [float(v) for v in velocity]
+    return with_values(problem, {"seam.velocity": velocity, "seam.length": problem.seam.length})

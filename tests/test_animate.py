@@ -20,7 +20,7 @@ from mwr_opt.animate import (
 )
 from mwr_opt.cli import EXIT_INVALID, EXIT_OK, main
 from mwr_opt.errors import MwrError
-from mwr_opt.problem import Problem, load_problem
+from mwr_opt.problem import Problem, load_problem, with_values
 from mwr_opt.robot import contract_points
 from mwr_opt.solution import Solution
 from mwr_opt.strategies import plan
@@ -85,7 +85,7 @@ def test_frames_are_evenly_spaced_in_time():
 def test_robot_figure_arm_is_the_contract_points(solution, problem, sample):
     fig = robot_figure(solution, problem, sample)
     ax = fig.axes[0]
-    points = contract_points(problem.robot, solution.q[sample])
+    points = contract_points(problem.geometry, solution.q[sample])
     expected = np.stack([points[name] for name in ARM_POINTS])
     arm = np.column_stack(line(ax, "arm").get_data_3d())
     np.testing.assert_allclose(arm, expected, rtol=0, atol=1e-12)
@@ -106,7 +106,7 @@ def test_robot_figure_fixed_equal_axes_cover_the_motion(solution, problem):
     ]
     np.testing.assert_array_equal(limits[0], limits[1])
     lower, upper = limits[0][:, 0], limits[0][:, 1]
-    points = contract_points(problem.robot, solution.q)
+    points = contract_points(problem.geometry, solution.q)
     for name in ARM_POINTS:
         assert np.all(points[name] >= lower) and np.all(points[name] <= upper)
     box = np.array(first.axes[0].get_box_aspect())
@@ -122,13 +122,13 @@ def test_robot_figure_title_has_time_and_error(solution, problem):
 
 def test_servo_samples_are_drawn_when_present(problem):
     optimal = plan(problem, "optimal")
-    assert len(optimal.servo_t) > len(optimal.t)
-    sample = len(optimal.servo_t) // 2
+    assert len(optimal.servo.t) > len(optimal.t)
+    sample = len(optimal.servo.t) // 2
     fig = robot_figure(optimal, problem, sample)
-    points = contract_points(problem.robot, optimal.servo_q[sample])
+    points = contract_points(problem.geometry, optimal.servo.q[sample])
     arm = np.column_stack(line(fig.axes[0], "arm").get_data_3d())
     np.testing.assert_allclose(arm[-1], points["tcp"], rtol=0, atol=1e-12)
-    assert f"t = {optimal.servo_t[sample]:.2f} s" in fig.texts[0].get_text()
+    assert f"t = {optimal.servo.t[sample]:.2f} s" in fig.texts[0].get_text()
 
 
 @pytest.mark.parametrize(
@@ -159,7 +159,17 @@ def test_bad_solution_is_an_animation_error(solution, problem, tmp_path, change,
 
 
 def test_other_robot_and_bad_options_are_animation_errors(solution, problem, tmp_path):
-    other = dataclasses.replace(problem, robot=OFFSET_GEOMETRY)
+    g = OFFSET_GEOMETRY
+    other = with_values(
+        problem,
+        {
+            "robot.a1": g.a1,
+            "robot.a2": g.a2,
+            "robot.a3": g.a3,
+            "robot.d5": g.d5,
+            "robot.base_offset": list(g.base_offset),
+        },
+    )
     with pytest.raises(AnimationError, match="another robot"):
         robot_figure(solution, other, 0)
     with pytest.raises(AnimationError, match="frames"):

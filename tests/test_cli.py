@@ -243,13 +243,12 @@ def test_plan_optimal_writes_a_json_with_the_servo_samples(tmp_path: Path, capsy
     assert main(["plan", PAPER, "--strategy", "optimal", "--out", str(out_path)]) == EXIT_OK
     assert f"saved     optimal: {out_path}" in capsys.readouterr().out
     solution = load_solution(out_path)
-    pipeline = solution.metadata["pipeline"]
     assert solution.strategy == "optimal" and solution.complete
-    assert len(solution.servo_t) == pipeline["servo_samples"] > len(solution.t)
-    for name in ("servo_q", "servo_qd", "servo_qdd"):
-        assert getattr(solution, name).shape == (len(solution.servo_t), 6)
-    assert len(solution.step_margin) == pipeline["nlp_segments"] == len(solution.step_arc) - 1
-    assert pipeline["nlp_status"] == "Solve_Succeeded"
+    assert len(solution.servo.t) == solution.servo.samples > len(solution.t)
+    for name in ("q", "qd", "qdd"):
+        assert getattr(solution.servo, name).shape == (len(solution.servo.t), 6)
+    assert len(solution.nlp.margin) == solution.nlp.segments == len(solution.nlp.arc) - 1
+    assert solution.nlp.status == "Solve_Succeeded"
 
 
 def test_plan_optimal_plot_draws_the_margin_figure(tmp_path: Path, capsys):

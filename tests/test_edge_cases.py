@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import REPO, lp_speed_range
+from conftest import REPO, lp_speed_range, reference_of
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -27,14 +27,14 @@ from mwr_opt.errors import ProblemError
 from mwr_opt.feasibility import InfeasibleError, speed_profile
 from mwr_opt.ik import solve_ik
 from mwr_opt.nlp import NLPError
-from mwr_opt.problem import STRATEGIES, Problem, load_problem, with_values
+from mwr_opt.path import seam_path
+from mwr_opt.problem import STRATEGIES, Limits, Problem, load_problem, with_values
 from mwr_opt.robot import contract_points, robot_model
 from mwr_opt.screw import speed_interval
 from mwr_opt.singularity import SINGULAR_TOLERANCE
 from mwr_opt.solution import PlanStatus, Solution
 from mwr_opt.strategies import plan
 from mwr_opt.strategies.common import first_violation
-from mwr_opt.strategies.stepping import plan_by_steps
 
 STOPPED = {PlanStatus.SINGULARITY, PlanStatus.UNREACHABLE, PlanStatus.VELOCITY_LIMIT}
 """How a seam that runs the arm out straight may end (whichever the strategy sees first)."""
@@ -162,7 +162,7 @@ def test_stretching_the_arm_stops_before_sin_theta3_vanishes(strategy: str):
     assert_valid_part(problem, solution)
     assert_all_finite(solution)
     # it stops close to where the wrist leaves the reach (x = −√(0.75² − 0.55²)), not early
-    start_x = contract_points(problem.robot, problem.start_q)["tcp"][0]
+    start_x = contract_points(problem.geometry, problem.start_q)["tcp"][0]
     end = start_x + math.sqrt(A2_PLUS_A3**2 - 0.55**2)
     s_stop = problem.seam.speed * solution.t[-1]
     assert 0.9 * end <= s_stop <= end + (1e-3 if strategy == "screw" else 0.0)  # screw drifts
@@ -194,7 +194,7 @@ def test_a_step_across_the_singular_set_is_a_singularity():
     t = np.array([0.0, 1.0, 2.0])
     q = np.tile(problem.start_q, (3, 1))
     q[:, 3] = [0.3, 0.1, -0.1]
-    violation = first_violation(problem, t, q, None)
+    violation = first_violation(problem.limits, seam_path(problem), problem.seam.speed, t, q, None)
     assert violation is not None
     assert violation.status is PlanStatus.SINGULARITY and violation.sample == 2
     assert "sin θ3 changes sign" in violation.message
@@ -233,14 +233,11 @@ def test_near_cos_theta1_zero_a_seam_in_the_arm_plane_plans(strategy: str):
 @pytest.mark.parametrize(
     "start", [[0.0, math.pi / 2, -1.0, 1.0, 0.0, 0.0], [0, 0, -1.0, 0, 1.0, 0]]
 )
-def test_a_singular_start_that_bypasses_the_loader_ends_at_once(strategy: str, start: list[float]):
-    """dataclasses.replace skips validation: the plan must still end cleanly, not hang or NaN."""
-    problem = dataclasses.replace(_paper(), start_q=np.array(start, dtype=float))
-    solution = plan(problem, strategy)
-    assert solution.status is PlanStatus.SINGULARITY, solution.message
-    assert "singularity" in solution.message and "sample 0" in solution.message
-    assert solution.stats.samples == 1
-    assert_all_finite(solution)
+def test_a_singular_start_cannot_bypass_the_loader(strategy: str, start: list[float]):
+    """dataclasses.replace once skipped validation (the plan then stopped at sample 0); a
+    Problem now validates itself on construction, so no strategy ever sees it."""
+    with pytest.raises(ProblemError, match=r"start\.q = .*a non-singular start"):
+        dataclasses.replace(_paper(), start_q=np.array(start, dtype=float))
 
 
 # --------------------------------------------------------------------------- (c) position limit
@@ -264,7 +261,7 @@ def test_position_limit_mid_seam_names_the_joint(strategy: str):
 def _eq4_bound() -> float:
     """The fastest θ1-fixed speed along paper_line's hybrid path (Eq. 4 at every sample)."""
     problem = _paper()
-    reference = plan_by_steps(problem, True, check_velocity=False)
+    reference = reference_of(problem)
     speed = problem.seam.speed
     limits = problem.limits
     profile = speed_profile(
@@ -294,8 +291,8 @@ def test_eq4_bound_of_paper_line_is_the_lp_bound_at_the_binding_start():
     """The bound binds at the start; there the independent LP (θ1 held) gives the same number."""
     problem = _paper()
     bound = _eq4_bound()
-    assert bound == pytest.approx(0.5 * problem.robot.a3, rel=1e-12)  # ω3 = s / a3
-    jacobian = robot_model(problem.robot).tcp_jacobian(problem.start_q)
+    assert bound == pytest.approx(0.5 * problem.geometry.a3, rel=1e-12)  # ω3 = s / a3
+    jacobian = robot_model(problem.geometry).tcp_jacobian(problem.start_q)
     lo, hi = problem.limits.velocity_min.copy(), problem.limits.velocity_max.copy()
     free = lp_speed_range(jacobian, problem.seam.direction, lo, hi)
     lo[1] = hi[1] = 0.0  # θ1 held, as the paper's strategies and Eq. 4 hold it
@@ -319,7 +316,7 @@ def test_optimal_welds_a_speed_inside_the_nlp_headroom(factor: float):
     """Regression: the NLP keeps 1e-3 of every box free; a speed in that band is still feasible."""
     solution = plan(_at(factor), "optimal")
     assert solution.complete, solution.message
-    assert solution.metadata["pipeline"].get("nlp_fallback") == "min_time"
+    assert solution.nlp.fallback == "min_time"
     assert_all_finite(solution)
 
 
@@ -372,7 +369,7 @@ def test_a_speed_the_lp_allows_is_never_reported_infeasible(
     q = np.array([0.0, theta1, theta2, theta3, theta4, theta5])
     d = np.asarray(direction) / np.linalg.norm(direction)
     lo, hi = -np.asarray(lower), np.asarray(upper)
-    geometry = _paper().robot
+    geometry = _paper().geometry
     lp = lp_speed_range(robot_model(geometry).tcp_jacobian(q), d, lo, hi)
     assert lp is not None  # zero is inside every box: s = 0 is always feasible
     interval = speed_interval(geometry, q, d, lo, hi)
@@ -386,12 +383,13 @@ def test_a_speed_the_lp_allows_is_never_reported_infeasible(
         assert not interval.contains(interval.upper * (1 + 1e-9))
     # and the strategies' own check at that speed: q̇ = s·r passes first_violation
     wide = np.full(6, 10.0)
-    limits = dataclasses.replace(
-        _paper().limits, velocity_min=lo, velocity_max=hi, position_min=-wide, position_max=wide
-    )
-    problem = dataclasses.replace(_paper(), limits=limits, start_q=q)
+    paper = _paper()
+    limits = Limits(lo, hi, paper.limits.acceleration, paper.limits.jerk, -wide, wide)
     rates = interval.upper * (1 - 1e-9) * interval.rates_per_speed
-    assert first_violation(problem, np.zeros(1), q[None], rates[None]) is None
+    path = seam_path(paper)
+    assert (
+        first_violation(limits, path, paper.seam.speed, np.zeros(1), q[None], rates[None]) is None
+    )
 
 
 # --------------------------------------------------------------------------- (f) step > seam
@@ -406,12 +404,12 @@ def test_a_step_larger_than_the_seam(strategy: str, max_step_angle: float):
     solution = plan(problem, strategy)
     assert solution.complete, solution.message
     assert_all_finite(solution)
-    end = contract_points(problem.robot, problem.start_q)["tcp"] + 0.05 * problem.seam.direction
+    end = contract_points(problem.geometry, problem.start_q)["tcp"] + 0.05 * problem.seam.direction
     if strategy != "screw":
         np.testing.assert_allclose(solution.tcp_position[-1], end, atol=1e-5)
     if strategy == "optimal":  # TOPP-RA gets enough knots to move between rest and rest
         assert len(solution.t) >= 5 and solution.t[-1] > problem.seam.duration
-        assert len(solution.servo_t) > 0
+        assert len(solution.servo.t) > 0
 
 
 # --------------------------------------------------------------------------- (g) IK failures
@@ -429,7 +427,7 @@ def test_ik_strategy_out_of_reach_mid_seam_keeps_the_ik_message():
 
 def test_ik_that_does_not_converge_mid_seam_is_ik_failed(monkeypatch: pytest.MonkeyPatch):
     problem = _paper()
-    start = contract_points(problem.robot, problem.start_q)["tcp"]
+    start = contract_points(problem.geometry, problem.start_q)["tcp"]
 
     def stubborn(geometry, position, rotation, seed, **options):
         if position[0] - start[0] > 0.02:  # from 20 mm on, Newton is given no chance

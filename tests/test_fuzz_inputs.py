@@ -598,7 +598,7 @@ def test_pickled_npz_is_refused_without_unpickling(fuzz_dir):
     with open(fuzz_dir / "evil.npz", "wb") as handle:
         np.savez(handle, header=np.array([Exploding()], dtype=object))
     Exploding.unpickled = False
-    with pytest.raises(SolutionError, match="not a readable solution file"):
+    with pytest.raises(SolutionError, match="pickles are never read"):
         load_solution(fuzz_dir / "evil.npz")
     assert not Exploding.unpickled
 
@@ -772,9 +772,9 @@ def test_input_error_is_a_named_value_error():
 
 def test_valid_arguments_are_unchanged(paper):
     """The validation does not touch good input: the start rates and IK as before."""
-    rates = linear_rates(paper.robot, paper.start_q, paper.seam.velocity)
+    rates = linear_rates(paper.geometry, paper.start_q, paper.seam.velocity)
     assert rates.shape == (6,)
-    result = solve_ik(paper.robot, _POSITION, _ROTATION, paper.start_q)
+    result = solve_ik(paper.geometry, _POSITION, _ROTATION, paper.start_q)
     assert result.found
 
 

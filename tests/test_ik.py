@@ -10,7 +10,9 @@ from conftest import PAPER_GEOMETRY, regular_configurations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mwr_opt.ik import FLOAT_OPS, SYMBOLIC_OPS, IKStatus, arm_position_ik, solve_ik
+from mwr_opt.ik import IKStatus, solve_ik
+from mwr_opt.kinematics import arm_position_ik
+from mwr_opt.ops import FLOAT_OPS, SYMBOLIC_OPS
 from mwr_opt.problem import Limits
 from mwr_opt.robot import robot_model
 

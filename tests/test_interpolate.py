@@ -85,16 +85,16 @@ def test_servo_weld_takes_at_most_1_1_times_the_retimed_duration(stem: str, obje
     path's tightest bounds; 1.31× in pieces while θ1's rate kinked at every NLP knot
     (its secants); 0.99× with θ1 along the PCHIP through the knots, 1.07× at the
     faster weld of the knot-rate NLP (docs/pipeline.md)."""
-    pipeline = _optimal(stem, objective).metadata["pipeline"]
-    assert pipeline["servo_duration_s"] <= 1.1 * pipeline["retimed_duration_s"]
+    solution = _optimal(stem, objective)
+    assert solution.servo.duration_s <= 1.1 * solution.retimed.duration_s
 
 
 def test_long_seam_min_time_servo_reaches_the_weld_speed_where_the_path_allows_it():
     """One motion under the whole path's tightest bounds cruised at 48 % of the weld speed."""
     problem, solution = _problem("long_seam_y"), _optimal("long_seam_y", "min_time")
-    tcp = contract_points(problem.robot, solution.servo_q)["tcp"]
+    tcp = contract_points(problem.geometry, solution.servo.q)["tcp"]
     speed = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / PERIOD
-    assert speed.max() >= 0.85 * solution.metadata["pipeline"]["weld_speed_m_s"]
+    assert speed.max() >= 0.85 * solution.weld.speed_m_s
 
 
 def test_a_slow_spot_slows_only_its_piece():
@@ -137,7 +137,7 @@ def test_junctions_keep_path_velocity_and_acceleration_continuous(case: str):
 def _long_seam_servo() -> ServoTrajectory:
     """long_seam_y at min_time, retimed again from the solution's knots (it keeps no Retimed)."""
     problem, solution = _problem("long_seam_y"), _optimal("long_seam_y", "min_time")
-    speed = solution.metadata["pipeline"]["weld_speed_m_s"]
+    speed = solution.weld.speed_m_s
     arc = np.linalg.norm(solution.tcp_position - solution.tcp_position[0], axis=1)
     retimed = retime(arc, solution.q, problem.limits, speed)
     return interpolate_path(retimed, problem.limits, PERIOD, speed)

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PROBLEM_FILES, REPO
+from conftest import PROBLEM_FILES, REPO, reference_of, with_seam_velocity
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -20,14 +19,13 @@ from mwr_opt.nlp import (
     _branch_bounds,
     solve_weld_nlp,
 )
-from mwr_opt.problem import Problem, Weights, load_problem, with_values
+from mwr_opt.path import seam_path
+from mwr_opt.problem import Problem, load_problem, with_values
 from mwr_opt.retime import RetimeError
 from mwr_opt.robot import contract_points, contract_tool_rotation
 from mwr_opt.screw import linear_rates
 from mwr_opt.solution import PlanStatus
 from mwr_opt.strategies import plan
-from mwr_opt.strategies.common import SeamReference
-from mwr_opt.strategies.stepping import plan_by_steps
 
 COMPLETE = [p for p in PROBLEM_FILES if p.stem != "runs_into_limit"]
 SERVO_TOLERANCE = 1e-6
@@ -42,9 +40,10 @@ def _problem(stem: str) -> Problem:
 @cache
 def _nlp(stem: str, objective: str):
     problem = _problem(stem)
-    reference = plan_by_steps(problem, True, check_velocity=False)
+    reference = reference_of(problem)
+    speed = problem.seam.speed
     return problem, solve_weld_nlp(
-        problem, problem.seam.speed * reference.t, reference.q, objective
+        problem, seam_path(problem), speed, speed * reference.t, reference.q, objective
     )
 
 
@@ -53,16 +52,10 @@ def _optimal(stem: str, objective: str = "track"):
     return plan(_problem(stem), "optimal", objective=objective)
 
 
-def _with(problem: Problem, velocity=None, **planner) -> Problem:
-    seam = problem.seam
+def _with(problem: Problem, velocity=None, **weights) -> Problem:
     if velocity is not None:
-        velocity = np.asarray(velocity, dtype=float)
-        seam = dataclasses.replace(
-            seam, velocity=velocity, duration=seam.length / np.linalg.norm(velocity)
-        )
-    return dataclasses.replace(
-        problem, seam=seam, planner=dataclasses.replace(problem.planner, **planner)
-    )
+        problem = with_seam_velocity(problem, velocity)
+    return with_values(problem, {f"planner.weights.{k}": v for k, v in weights.items()})
 
 
 @pytest.mark.parametrize("objective", ["track", "min_time"])
@@ -77,11 +70,11 @@ def test_nlp_solution_satisfies_every_constraint(stem: str, objective: str):
     assert np.all(result.q >= limits.position_min - tol) and np.all(
         result.q <= limits.position_max + tol
     )
-    seam = SeamReference.of(problem)
-    tcp = contract_points(problem.robot, result.q)["tcp"]
-    np.testing.assert_allclose(tcp, seam.point(result.arc / problem.seam.speed), atol=1e-9)
+    seam = seam_path(problem)
+    tcp = contract_points(problem.geometry, result.q)["tcp"]
+    np.testing.assert_allclose(tcp, seam.position(result.arc), atol=1e-9)
     rotations = contract_tool_rotation(result.q)
-    assert np.abs(rotations - seam.rotation).max() < 1e-9
+    assert np.abs(rotations - seam.rotation(result.arc)).max() < 1e-9
     delta = np.diff(result.arc)
     np.testing.assert_allclose(
         delta[:, None] * result.qd, result.speed * np.diff(result.q, axis=0), atol=1e-11
@@ -95,11 +88,11 @@ def test_nlp_solution_satisfies_every_constraint(stem: str, objective: str):
 def test_square_problem_reproduces_the_closed_form_rates():
     """Tilted torch: the seam fixes every knot, the NLP's rates are the screw model's."""
     problem, result = _nlp("diagonal_seam", "track")
-    robot, rotation = problem.robot, SeamReference.of(problem).rotation
-    seam = SeamReference.of(problem)
+    seam = seam_path(problem)
+    robot, rotation = problem.geometry, seam.rotation(0.0)
     for k in range(0, len(result.qd), 7):
-        middle = 0.5 * (result.arc[k] + result.arc[k + 1]) / problem.seam.speed
-        ik = solve_ik(robot, seam.point(middle), rotation, result.q[k])
+        middle = 0.5 * (result.arc[k] + result.arc[k + 1])
+        ik = solve_ik(robot, seam.position(middle), rotation, result.q[k])
         assert ik.found
         expected = linear_rates(robot, ik.q, problem.seam.velocity)
         np.testing.assert_allclose(result.qd[k], expected, rtol=1e-5, atol=1e-12)
@@ -109,15 +102,16 @@ def test_min_time_speed_is_the_eq4_bound_along_the_seam():
     """Independent check: IK at the NLP's knots, their secant and instantaneous rates, Eq. 4
     minimum over the seam."""
     problem, result = _nlp("diagonal_seam", "min_time")
-    seam, rotation = SeamReference.of(problem), SeamReference.of(problem).rotation
+    seam = seam_path(problem)
+    rotation = seam.rotation(0.0)
     knots = [problem.start_q]
     for arc in result.arc[1:]:
-        ik = solve_ik(problem.robot, seam.point(arc / problem.seam.speed), rotation, knots[-1])
+        ik = solve_ik(problem.geometry, seam.position(arc), rotation, knots[-1])
         assert ik.found
         knots.append(ik.q)
     secants = np.diff(np.array(knots), axis=0) / np.diff(result.arc)[:, None]
     # min_time also bounds the instantaneous rates at the knots (the closed form per unit speed)
-    at_knots = np.array([linear_rates(problem.robot, q, problem.seam.direction) for q in knots])
+    at_knots = np.array([linear_rates(problem.geometry, q, problem.seam.direction) for q in knots])
     rates_per_speed = np.vstack([secants, at_knots])
     arc = np.concatenate([result.arc[:-1], result.arc])
     lo, hi = problem.limits.velocity_min, problem.limits.velocity_max
@@ -136,7 +130,7 @@ def test_min_time_speed_is_the_eq4_bound_along_the_seam():
 )
 def test_infeasible_speed_names_the_binding_limit(stem: str, factor: float, joint: tuple[int, ...]):
     problem = _problem(stem)
-    reference = plan_by_steps(problem, True, check_velocity=False)
+    reference = reference_of(problem)
     fastest = speed_profile(
         problem.seam.speed * reference.t, reference.t, reference.qd / problem.seam.speed,
         problem.limits.velocity_min, problem.limits.velocity_max,
@@ -158,14 +152,14 @@ def test_a_vehicle_that_only_drives_forward_keeps_its_one_sided_limit(objective:
     (IPOPT: infeasible) and the servo check divided by the zero limit (Ruckig: no motion)."""
     problem = with_values(_problem("long_seam_y"), {"limits.velocity_min[0]": 0.0})
     solution = plan(problem, "optimal", objective=objective)
-    assert solution.complete and solution.metadata["pipeline"]["nlp_status"] == "Solve_Succeeded"
+    assert solution.complete and solution.nlp.status == "Solve_Succeeded"
     limits, period = problem.limits, problem.planner.servo_period
-    velocity = np.diff(solution.servo_q, axis=0) / period
+    velocity = np.diff(solution.servo.q, axis=0) / period
     assert velocity[:, 0].min() >= -1e-12 and velocity[:, 0].max() > 0.5 * problem.seam.speed
     assert np.all(velocity <= limits.velocity_max * (1 + SERVO_TOLERANCE))
     assert np.all(velocity >= limits.velocity_min * (1 + SERVO_TOLERANCE) - 1e-12)
     if objective == "min_time":  # with the vehicle at its forward limit
-        assert "y velocity_max" in solution.metadata["pipeline"]["binding"]
+        assert "y velocity_max" in solution.nlp.binding_text
 
 
 @settings(max_examples=300, deadline=None)
@@ -193,13 +187,16 @@ def test_a_5m_vertical_torch_seam_keeps_the_theta1_redundancy_to_the_end():
     problem = with_values(
         _problem("long_seam_y"), {"seam.length": 5.0, "limits.position_max[0]": 6.0}
     )
-    reference = plan_by_steps(problem, True, check_velocity=False)
-    result = solve_weld_nlp(problem, problem.seam.speed * reference.t, reference.q, "track")
+    reference = reference_of(problem)
+    speed = problem.seam.speed
+    result = solve_weld_nlp(
+        problem, seam_path(problem), speed, speed * reference.t, reference.q, "track"
+    )
     theta1 = result.q[:, 1]
     assert theta1.min() < problem.start_q[1] - 1.0  # the redundancy is used ...
     assert np.all(np.cos(theta1) >= np.sin(SINGULARITY_CLEARANCE) - 1e-9)  # ... this side
     solution = plan(problem, "optimal")
-    assert solution.complete and solution.metadata["pipeline"]["theta1_redundancy"] is True
+    assert solution.complete and solution.weld.theta1_redundancy is True
     assert np.all(np.cos(solution.q[:, 1]) > 0)
 
 
@@ -221,7 +218,7 @@ def test_branch_bounds_keep_the_start_side_of_both_singular_sets(theta1, theta3)
 def test_vertical_torch_redundancy_welds_faster_than_the_theta1_fixed_bound():
     """long_seam_y: the vehicle limit binds with θ1 fixed; turning θ1 lets the arm help."""
     problem = _problem("long_seam_y")
-    reference = plan_by_steps(problem, True, check_velocity=False)
+    reference = reference_of(problem)
     fastest_fixed = speed_profile(
         problem.seam.speed * reference.t, reference.t, reference.qd / problem.seam.speed,
         problem.limits.velocity_min, problem.limits.velocity_max,
@@ -229,7 +226,7 @@ def test_vertical_torch_redundancy_welds_faster_than_the_theta1_fixed_bound():
     faster = _with(problem, velocity=problem.seam.direction * fastest_fixed * 1.1)
     solution = plan(faster, "optimal")
     assert solution.complete
-    assert np.all(solution.servo_qd[:, 0] <= problem.limits.velocity_max[0] * (1 + 1e-6))
+    assert np.all(solution.servo.qd[:, 0] <= problem.limits.velocity_max[0] * (1 + 1e-6))
     with pytest.raises(InfeasibleError) as raised:
         plan(_with(problem, velocity=problem.seam.direction * fastest_fixed * 20), "optimal")
     assert raised.value.fastest_overall > fastest_fixed * 1.1
@@ -239,19 +236,19 @@ def test_min_time_with_the_redundancy_welds_at_the_nlps_own_speed():
     """long_seam_y: the NLP bounded the segments' mean rates only; θ3's rate grows fast
     towards sin θ3 = 0 at the seam's end, and the tracker had to lower the NLP's 90.7 mm/s
     to 78.4 mm/s. With the instantaneous rates at the knots bounded too it holds the NLP's."""
-    pipeline = _optimal("long_seam_y", "min_time").metadata["pipeline"]
-    assert pipeline["theta1_redundancy"] is True
-    assert pipeline["weld_speed_m_s"] == pytest.approx(pipeline["nlp_speed_m_s"], rel=1e-12)
-    assert pipeline["weld_speed_m_s"] > 1.7 * pipeline["eq4_fastest_speed_m_s"]  # θ1 fixed: 51
+    solution = _optimal("long_seam_y", "min_time")
+    weld = solution.weld
+    assert weld.theta1_redundancy is True
+    assert weld.speed_m_s == pytest.approx(solution.nlp.speed_m_s, rel=1e-12)
+    assert weld.speed_m_s > 1.7 * weld.eq4_fastest_speed_m_s  # θ1 fixed: 51
 
 
 def test_min_time_pipeline_welds_at_the_fastest_speed_the_limits_allow():
     solution = _optimal("paper_line", "min_time")
-    pipeline = solution.metadata["pipeline"]
     assert solution.complete
-    assert pipeline["weld_speed_m_s"] == pytest.approx(0.175, rel=2e-3)
-    assert pipeline["weld_speed_m_s"] <= pipeline["nlp_speed_m_s"]
-    assert "theta3" in pipeline["binding"] or "theta4" in pipeline["binding"]
+    assert solution.weld.speed_m_s == pytest.approx(0.175, rel=2e-3)
+    assert solution.weld.speed_m_s <= solution.nlp.speed_m_s
+    assert "theta3" in solution.nlp.binding_text or "theta4" in solution.nlp.binding_text
 
 
 @pytest.mark.parametrize("objective", ["track", "min_time"])
@@ -261,60 +258,57 @@ def test_servo_samples_respect_velocity_acceleration_and_jerk_limits(path: Path,
     limits = _problem(path.stem).limits
     period = _problem(path.stem).planner.servo_period
     assert solution.complete
-    np.testing.assert_allclose(np.diff(solution.servo_t), period, rtol=1e-9)
+    np.testing.assert_allclose(np.diff(solution.servo.t), period, rtol=1e-9)
     slack = 1 + SERVO_TOLERANCE
-    velocity = np.diff(solution.servo_q, axis=0) / period
+    velocity = np.diff(solution.servo.q, axis=0) / period
     assert np.all(velocity <= limits.velocity_max * slack) and np.all(
         velocity >= limits.velocity_min * slack
     )
-    acceleration = np.abs(np.diff(solution.servo_qd, axis=0)) / period
+    acceleration = np.abs(np.diff(solution.servo.qd, axis=0)) / period
     assert np.all(acceleration <= limits.acceleration * slack)
-    jerk = np.abs(np.diff(solution.servo_qdd, axis=0)) / period
+    jerk = np.abs(np.diff(solution.servo.qdd, axis=0)) / period
     assert np.all(jerk <= limits.jerk * slack)
     # third differences of the positions themselves: Ruckig's steps are chained continuously
-    jerk_from_positions = np.abs(np.diff(solution.servo_q, 3, axis=0)) / period**3
+    jerk_from_positions = np.abs(np.diff(solution.servo.q, 3, axis=0)) / period**3
     assert np.all(jerk_from_positions <= limits.jerk * (1 + 1e-3))
-    assert np.all(np.abs(solution.servo_qd[[0, -1]]) < 1e-9)  # from rest to rest
+    assert np.all(np.abs(solution.servo.qd[[0, -1]]) < 1e-9)  # from rest to rest
 
 
 @pytest.mark.parametrize("path", COMPLETE, ids=[p.stem for p in COMPLETE])
 def test_retimed_path_stays_on_the_seam(path: Path):
     problem, solution = _problem(path.stem), _optimal(path.stem)
-    seam = SeamReference.of(problem)
-    tcp = contract_points(problem.robot, solution.servo_q)["tcp"]
-    offset = tcp - seam.start
-    along = offset @ problem.seam.direction
-    across = np.linalg.norm(offset - np.outer(along, problem.seam.direction), axis=1)
+    seam = seam_path(problem)
+    tcp = contract_points(problem.geometry, solution.servo.q)["tcp"]
+    offset = tcp - seam.position(0.0)
+    direction = seam.tangent(0.0)
+    along = offset @ direction
+    across = np.linalg.norm(offset - np.outer(along, direction), axis=1)
     # the knots lie within the threshold; the spline through them overshoots a little
     # next to an IK correction, and the servo samples pass exactly through the knots
     assert across.max() <= problem.planner.error_threshold * 1.2
     assert along[-1] == pytest.approx(problem.seam.length, abs=problem.planner.error_threshold)
     assert np.all(np.diff(along) > -1e-9)  # never backwards along the seam
-    rotations = contract_tool_rotation(solution.servo_q)
-    assert np.abs(rotations - seam.rotation).max() < 1e-9
+    rotations = contract_tool_rotation(solution.servo.q)
+    assert np.abs(rotations - seam.rotation(0.0)).max() < 1e-9
 
 
 def test_ik_correction_is_no_longer_a_position_jump():
     problem, solution = _problem("paper_line"), _optimal("paper_line")
-    assert len(solution.correction_sample) >= 1
-    tcp = contract_points(problem.robot, solution.servo_q)["tcp"]
+    assert len(solution.ik_corrections.sample) >= 1
+    tcp = contract_points(problem.geometry, solution.servo.q)["tcp"]
     speed = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / problem.planner.servo_period
-    weld_speed = solution.metadata["pipeline"]["weld_speed_m_s"]
+    weld_speed = solution.weld.speed_m_s
     # the 5 µm correction is spread over its step: at most a few % above the weld speed
     assert speed.max() <= 1.1 * weld_speed
 
 
 def test_weld_section_runs_at_the_capped_speed():
     solution = _optimal("paper_line")
-    pipeline = solution.metadata["pipeline"]
     speed = np.linalg.norm(np.diff(solution.tcp_position, axis=0), axis=1) / np.diff(solution.t)
     middle = speed[len(speed) // 4 : 3 * len(speed) // 4]
-    np.testing.assert_allclose(middle, pipeline["weld_speed_m_s"], rtol=0.06)
-    assert (
-        pipeline["nlp_duration_s"]
-        < pipeline["retimed_duration_s"]
-        < 1.1 * pipeline["nlp_duration_s"]
-    )
+    np.testing.assert_allclose(middle, solution.weld.speed_m_s, rtol=0.06)
+    nlp_duration = solution.nlp.duration_s
+    assert nlp_duration < solution.retimed.duration_s < 1.1 * nlp_duration
 
 
 def test_redundancy_lets_the_arm_take_over_the_vehicle_share():
@@ -322,7 +316,10 @@ def test_redundancy_lets_the_arm_take_over_the_vehicle_share():
     problem = _with(
         _problem("paper_line"),
         velocity=[0.0, 0.002, 0.0],
-        weights=Weights(effort=1.0, vehicle=100.0, smoothness=0.1, margin=0.0),
+        effort=1.0,
+        vehicle=100.0,
+        smoothness=0.1,
+        margin=0.0,
     )
     solution = plan(problem, "optimal")
     assert solution.complete and solution.stats.max_position_error_m <= 5e-6
@@ -344,9 +341,10 @@ def test_optimal_solution_round_trips_with_servo_arrays(tmp_path: Path):
 
     solution = _optimal("vertical_seam")
     loaded = load_solution(solution.save(tmp_path / "s.npz"))
-    np.testing.assert_array_equal(loaded.servo_q, solution.servo_q)
-    np.testing.assert_array_equal(loaded.step_margin, solution.step_margin)
-    assert loaded.metadata["pipeline"] == solution.metadata["pipeline"]
+    np.testing.assert_array_equal(loaded.servo.q, solution.servo.q)
+    np.testing.assert_array_equal(loaded.nlp.margin, solution.nlp.margin)
+    assert loaded.weld == solution.weld and loaded.retimed == solution.retimed
+    assert loaded.nlp.binding_text == solution.nlp.binding_text
 
 
 @pytest.mark.parametrize(

@@ -109,10 +109,10 @@ def test_error_row_shares_one_scale_showing_the_screw_drift(figure, solutions):
 
 def test_corrections_are_marked_at_their_times(figure, solutions):
     hybrid = solutions[2]
-    assert len(hybrid.correction_sample) >= 1
+    assert len(hybrid.ik_corrections.sample) >= 1
     marker = line(axes_at(figure, "error", 2), "IK correction")
-    np.testing.assert_array_equal(marker.get_xdata(), hybrid.t[hybrid.correction_sample])
-    np.testing.assert_allclose(marker.get_ydata(), hybrid.correction_error_before * 1e6)
+    np.testing.assert_array_equal(marker.get_xdata(), hybrid.t[hybrid.ik_corrections.sample])
+    np.testing.assert_allclose(marker.get_ydata(), hybrid.ik_corrections.error_before * 1e6)
     screw_labels = {ln.get_label() for ln in axes_at(figure, "error", 1).get_lines()}
     assert "IK correction" not in screw_labels
 
@@ -208,24 +208,24 @@ def test_margin_figure_has_a_margin_and_a_speed_panel(margins):
 def test_margin_steps_are_the_step_margins_in_percent_over_the_arc_in_mm(margins, optimal):
     (steps,) = [p for p in margins.axes[0].patches if p.get_label() == "margin"]
     data = steps.get_data()
-    np.testing.assert_allclose(data.values, optimal.step_margin * 100, rtol=1e-12, atol=0)
-    np.testing.assert_allclose(data.edges, optimal.step_arc * 1e3, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(data.values, optimal.nlp.margin * 100, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(data.edges, optimal.nlp.arc * 1e3, rtol=1e-12, atol=0)
 
 
 def test_margin_markers_are_coloured_by_the_binding_limit(margins, optimal):
     names = [
         f"{JOINT_NAMES[j]} {'max' if m else 'min'}"
-        for j, m in zip(optimal.step_binding, optimal.step_binding_max, strict=True)
+        for j, m in zip(optimal.nlp.binding, optimal.nlp.binding_max, strict=True)
     ]
     legend = [text.get_text() for text in margins.axes[0].get_legend().get_texts()]
     assert sorted(legend) == sorted(set(names))  # one entry per binding limit
-    middle = 0.5 * (optimal.step_arc[:-1] + optimal.step_arc[1:]) * 1e3
+    middle = 0.5 * (optimal.nlp.arc[:-1] + optimal.nlp.arc[1:]) * 1e3
     for name in legend:
         chosen = np.array([n == name for n in names])
         markers = line(margins.axes[0], name)
         np.testing.assert_allclose(markers.get_xdata(), middle[chosen], rtol=1e-12)
         np.testing.assert_allclose(
-            markers.get_ydata(), optimal.step_margin[chosen] * 100, rtol=1e-12
+            markers.get_ydata(), optimal.nlp.margin[chosen] * 100, rtol=1e-12
         )
     assert any(name.startswith(("theta3", "theta4")) for name in legend)
 
@@ -234,7 +234,7 @@ def test_speed_panel_shows_the_tcp_speed_and_the_weld_speed_dashed(margins, opti
     bottom = margins.axes[1]
     weld = line(bottom, "weld speed")
     assert weld.get_linestyle() == "--"
-    expected = optimal.metadata["pipeline"]["weld_speed_m_s"] * 1e3
+    expected = optimal.weld.speed_m_s * 1e3
     np.testing.assert_allclose(weld.get_ydata(), [expected, expected], rtol=1e-12)
     assert expected == pytest.approx(1.0)  # the paper's 1 mm/s
     speed = line(bottom, "TCP speed")

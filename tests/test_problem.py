@@ -165,10 +165,10 @@ def test_paper_problem_has_the_values_of_its_file(paper_mapping: dict) -> None:
     robot, limits = paper_mapping["robot"], paper_mapping["limits"]
     assert problem.name == paper_mapping["name"] == "paper_line"
     assert problem.description == paper_mapping["description"]
-    assert (problem.robot.a1, problem.robot.a2, problem.robot.a3, problem.robot.d5) == (
+    assert (problem.geometry.a1, problem.geometry.a2, problem.geometry.a3, problem.geometry.d5) == (
         robot["a1"], robot["a2"], robot["a3"], robot["d5"],
     )  # fmt: skip
-    assert problem.robot.base_offset == tuple(robot["base_offset"])
+    assert problem.geometry.base_offset == tuple(robot["base_offset"])
     np.testing.assert_array_equal(problem.limits.velocity_max, limits["velocity"])
     np.testing.assert_array_equal(problem.limits.velocity_min, -np.array(limits["velocity"]))
     for name in ("acceleration", "jerk", "position_min", "position_max"):
@@ -181,7 +181,7 @@ def test_paper_problem_has_the_values_of_its_file(paper_mapping: dict) -> None:
 
 def test_paper_problem_is_the_paper_simulation() -> None:
     problem = load_problem(PAPER)
-    assert (problem.robot.a1, problem.robot.a2, problem.robot.a3, problem.robot.d5) == (
+    assert (problem.geometry.a1, problem.geometry.a2, problem.geometry.a3, problem.geometry.d5) == (
         0.20, 0.40, 0.35, 0.20,
     )  # fmt: skip
     assert "ASSUMED" in problem.description
@@ -209,7 +209,7 @@ def test_arrays_are_read_only(name: str) -> None:
 
 def test_base_offset_is_a_tuple_of_floats(paper_mapping: dict) -> None:
     data = _replaced(paper_mapping, ("robot", "base_offset"), [1, 0.5, -2])
-    offset = problem_from_mapping(data).robot.base_offset
+    offset = problem_from_mapping(data).geometry.base_offset
     assert offset == (1.0, 0.5, -2.0)
     assert isinstance(offset, tuple) and all(type(value) is float for value in offset)
 
@@ -267,14 +267,14 @@ def test_partial_planner_keeps_other_defaults(paper_mapping: dict) -> None:
 def test_missing_base_offset_defaults_to_zero(paper_mapping: dict) -> None:
     data = copy.deepcopy(paper_mapping)
     del data["robot"]["base_offset"]
-    assert problem_from_mapping(data).robot.base_offset == (0.0, 0.0, 0.0)
+    assert problem_from_mapping(data).geometry.base_offset == (0.0, 0.0, 0.0)
 
 
 def test_integers_are_accepted_as_floats(paper_mapping: dict) -> None:
     data = _replaced(paper_mapping, ("robot", "a2"), 1)
     data["seam"]["duration"] = 20
     problem = problem_from_mapping(data)
-    assert type(problem.robot.a2) is float and problem.robot.a2 == 1.0
+    assert type(problem.geometry.a2) is float and problem.geometry.a2 == 1.0
     assert type(problem.seam.duration) is float and problem.seam.duration == 20.0
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from mwr_opt.check import check_problem
-from mwr_opt.problem import STRATEGIES, Problem, load_problem
+from mwr_opt.problem import STRATEGIES, Problem, load_problem, with_values
 from mwr_opt.robot import robot_model
 from mwr_opt.solution import PHASES, PlanStatus, Solution, load_solution
 from mwr_opt.strategies import plan
@@ -120,9 +120,7 @@ def test_screw_drift_grows_with_step():
     problem = _problem(PROBLEMS_DIR / "paper_line.toml")
     errors = []
     for step in (0.05, 0.1, 0.2):
-        changed = dataclasses.replace(
-            problem, planner=dataclasses.replace(problem.planner, step=step)
-        )
+        changed = with_values(problem, {"planner.step": step})
         solution = plan(changed, "screw")
         assert solution.complete, solution.message
         errors.append(solution.stats.max_position_error_m)
@@ -134,7 +132,7 @@ def test_reloaded_hybrid_solution_matches_pinocchio_fk(path: Path, tmp_path: Pat
     problem = _problem(path)
     saved = _solution(path, "hybrid").save(tmp_path / f"{path.stem}.json")
     solution = load_solution(saved)
-    model = robot_model(problem.robot)
+    model = robot_model(problem.geometry)
     tcp = np.array([model.tcp_position(q) for q in solution.q])
     ideal = model.tcp_position(problem.start_q) + np.outer(solution.t, problem.seam.velocity)
     errors = np.linalg.norm(tcp - ideal, axis=1)[solution.phase == PHASES.index("seam")]

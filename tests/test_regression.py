@@ -22,8 +22,14 @@ from conftest import REPO
 
 from mwr_opt.cli import EXIT_INVALID, main
 from mwr_opt.fingerprint import planner_settings, problem_content, problem_hash
-from mwr_opt.problem import Problem, load_problem
-from mwr_opt.solution import PlanStatus, Solution, load_solution
+from mwr_opt.problem import (
+    Problem,
+    load_problem,
+    problem_from_mapping,
+    problem_to_mapping,
+    with_values,
+)
+from mwr_opt.solution import Corrections, PlanStatus, ServoSamples, Solution, load_solution
 from mwr_opt.strategies import plan
 from mwr_opt.testing import (
     ATOL_Q,
@@ -49,7 +55,7 @@ SAMPLE_ARRAYS = (
 def _problem(name: str) -> Problem:
     """The bundled problem, its source as the repository-relative path (kept in the goldens)."""
     source = f"problems/{name}.toml"
-    return dataclasses.replace(load_problem(REPO / source), source=source)
+    return problem_from_mapping(problem_to_mapping(load_problem(REPO / source)), source)
 
 
 @functools.cache
@@ -70,38 +76,39 @@ def _frozen(values: np.ndarray) -> np.ndarray:
 
 def _with_velocity_limit(problem: Problem, joint: int, factor: float) -> Problem:
     """``problem`` with limits.velocity[joint] (both bounds) scaled by ``factor``."""
-    low, high = problem.limits.velocity_min.copy(), problem.limits.velocity_max.copy()
-    low[joint] *= factor
-    high[joint] *= factor
-    limits = dataclasses.replace(
-        problem.limits, velocity_min=_frozen(low), velocity_max=_frozen(high)
+    limits = problem.limits
+    return with_values(
+        problem,
+        {
+            f"limits.velocity_min[{joint}]": float(limits.velocity_min[joint] * factor),
+            f"limits.velocity_max[{joint}]": float(limits.velocity_max[joint] * factor),
+        },
     )
-    return dataclasses.replace(problem, limits=limits)
 
 
 def _with_seam_speed(problem: Problem, factor: float) -> Problem:
     """``problem`` with the seam welded ``factor`` times faster (same length)."""
-    seam = dataclasses.replace(
-        problem.seam,
-        velocity=_frozen(problem.seam.velocity * factor),
-        duration=problem.seam.duration / factor,
-    )
-    return dataclasses.replace(problem, seam=seam)
+    velocity = (problem.seam.velocity * factor).tolist()
+    return with_values(problem, {"seam.velocity": velocity, "seam.length": problem.seam.length})
 
 
-def _with_arrays(solution: Solution, **arrays: np.ndarray) -> Solution:
+def _with_arrays(solution: Solution, **arrays: object) -> Solution:
     for array in arrays.values():
-        array.setflags(write=False)
+        if isinstance(array, np.ndarray):
+            array.setflags(write=False)
     return dataclasses.replace(solution, **arrays)
 
 
 def _truncated(solution: Solution, count: int) -> Solution:
     """The first ``count`` samples of ``solution`` (corrections after them dropped)."""
-    keep = solution.correction_sample < count
-    arrays = {name: getattr(solution, name)[:count].copy() for name in SAMPLE_ARRAYS}
-    for name in ("correction_sample", "correction_error_before", "correction_jump"):
-        arrays[name] = getattr(solution, name)[keep].copy()
-    arrays["correction_q_jump"] = solution.correction_q_jump[keep].copy()
+    corrections = solution.ik_corrections
+    keep = corrections.sample < count
+    arrays: dict[str, object] = {
+        name: getattr(solution, name)[:count].copy() for name in SAMPLE_ARRAYS
+    }
+    arrays["ik_corrections"] = Corrections(
+        *(getattr(corrections, f.name)[keep].copy() for f in dataclasses.fields(corrections))
+    )
     stats = dataclasses.replace(
         solution.stats, samples=count, duration_s=float(solution.t[count - 1] - solution.t[0])
     )
@@ -123,7 +130,8 @@ def test_every_bundled_problem_has_a_small_golden():
     for path in goldens:
         golden = load_solution(path)
         assert golden.metadata["problem_hash"] == problem_hash(_problem(path.stem))
-        assert golden.strategy == "optimal" and len(golden.servo_t) == 0
+        assert golden.strategy == "optimal"
+        assert golden.servo is None or golden.servo.omitted
 
 
 def test_the_golden_of_runs_into_limit_is_the_partial_plan():
@@ -165,7 +173,7 @@ def test_changed_velocity_limit_names_the_joint_whose_margin_moved():
     changed = plan(_with_velocity_limit(_problem("paper_line"), 3, 0.99))
     text = str(compare_solutions(changed, _golden("paper_line"), check_metadata=False))
     assert "stats.velocity_margin: worst at theta3" in text
-    assert re.search(r"step_margin: \d+ of 100 differ .* NLP segment \d+ \(s = ", text)
+    assert re.search(r"nlp\.margin: \d+ of 100 differ .* NLP segment \d+ \(s = ", text)
 
 
 def test_round_off_level_input_noise_stays_within_the_default_tolerances():
@@ -178,13 +186,16 @@ def test_round_off_level_input_noise_stays_within_the_default_tolerances():
         return _frozen(values * (1 + 4 * eps * rng.uniform(-1, 1, np.shape(values))))
 
     limits = problem.limits
-    noisy = dataclasses.replace(
+    noisy = with_values(
         problem,
-        start_q=jitter(problem.start_q),
-        seam=dataclasses.replace(problem.seam, velocity=jitter(problem.seam.velocity)),
-        limits=dataclasses.replace(
-            limits, **{f.name: jitter(getattr(limits, f.name)) for f in dataclasses.fields(limits)}
-        ),
+        {
+            "start.q": jitter(problem.start_q).tolist(),
+            "seam.velocity": jitter(problem.seam.velocity).tolist(),
+            **{
+                f"limits.{f.name}": jitter(getattr(limits, f.name)).tolist()
+                for f in dataclasses.fields(limits)
+            },
+        },
     )
     assert problem_hash(noisy) != problem_hash(problem)
     assert_solution_close(plan(noisy), _solution("long_seam_y"), check_metadata=False)
@@ -208,9 +219,9 @@ def test_metadata_names_the_problem_the_strategy_and_the_settings():
 def test_problem_hash_ignores_the_source_and_sees_every_limit():
     problem = _problem("paper_line")
     assert "source" not in problem_content(problem)
-    assert problem_hash(dataclasses.replace(problem, source="elsewhere.toml")) == problem_hash(
-        problem
-    )
+    elsewhere = problem_from_mapping(problem_to_mapping(problem), "elsewhere.toml")
+    assert elsewhere.source == "elsewhere.toml" and elsewhere != problem
+    assert problem_hash(elsewhere) == problem_hash(problem)
     assert re.fullmatch(r"[0-9a-f]{64}", problem_hash(problem))
     hashes = {problem_hash(_with_velocity_limit(problem, joint, 0.99)) for joint in range(6)}
     assert len(hashes | {problem_hash(problem)}) == 7
@@ -221,24 +232,25 @@ def test_saving_without_servo_keeps_a_summary_that_is_compared(tmp_path: Path, s
     full = _solution("paper_line")
     path = full.save(tmp_path / f"s{suffix}", servo=False)
     light = load_solution(path)
-    assert len(light.servo_t) == 0 and light.servo_q.shape == (0, 6)
-    assert light.metadata["servo_omitted"] is True
-    assert light.metadata["servo_samples"] == len(full.servo_t)
-    assert light.metadata["servo_duration_s"] == full.servo_t[-1] - full.servo_t[0]
-    assert light.metadata["problem_hash"] == full.metadata["problem_hash"]
+    assert len(light.servo.t) == 0 and light.servo.q.shape == (0, 6)
+    assert light.servo.omitted is True
+    assert light.servo.samples == len(full.servo.t)
+    assert light.servo.duration_s == full.servo.t[-1] - full.servo.t[0]
+    assert light.metadata == full.metadata
     assert compare_solutions(full, light) == []
     assert path.stat().st_size < full.save(tmp_path / f"full{suffix}").stat().st_size / 10
-    shifted = full.servo_q.copy()
+    shifted = full.servo.q.copy()
     shifted[-1, 2] += 1e-4
-    differences = compare_solutions(_with_arrays(full, servo_q=shifted), light)
-    assert [d.quantity for d in differences] == ["servo_q_end"]
+    moved = ServoSamples.of(full.servo.t, shifted, full.servo.qd, full.servo.qdd)
+    differences = compare_solutions(_with_arrays(full, servo=moved), light)
+    assert [d.quantity for d in differences] == ["servo.q_end"]
     assert differences[0].component == "theta2"
 
 
 def test_a_solution_without_servo_is_saved_unchanged(tmp_path: Path):
     hybrid = plan(_problem("paper_line"), "hybrid")
     loaded = load_solution(hybrid.save(tmp_path / "h.npz", servo=False))
-    assert "servo_omitted" not in loaded.metadata
+    assert loaded.servo is None
     assert_solution_close(loaded, hybrid)
 
 
@@ -332,11 +344,10 @@ def test_changed_solver_settings_are_named():
 
 def test_compute_times_and_nlp_iterations_are_not_compared():
     golden = _golden("paper_line")
-    pipeline = {**golden.metadata["pipeline"], "nlp_iterations": 99}
     changed = dataclasses.replace(
         golden,
         stats=dataclasses.replace(golden.stats, compute_time_s=123.0, phase_times_s={}),
-        metadata={**golden.metadata, "pipeline": pipeline},
+        nlp=dataclasses.replace(golden.nlp, iterations=99),
     )
     assert compare_solutions(changed, golden) == []
 
@@ -454,3 +465,26 @@ def test_the_plugin_rejects_names_that_leave_the_golden_folder(pytester: pytest.
         """
     )
     pytester.runpytest().assert_outcomes(passed=1)
+
+
+def test_a_version_1_golden_reads_as_the_version_2_one():
+    """tests/golden/v1/paper_line.npz is the golden as format 1 wrote it (flat servo_* and
+    step_* arrays, the NLP in metadata["pipeline"]); it reads into the same typed parts."""
+    v1_path = GOLDEN / "v1" / "paper_line.npz"
+    with np.load(v1_path, allow_pickle=False) as archive:
+        assert json.loads(str(archive["header"]))["format_version"] == 1
+        assert {"step_margin", "servo_t", "correction_sample"} <= set(archive.files)
+    v1, v2 = load_solution(v1_path), _golden("paper_line")
+    assert (
+        "pipeline" not in v1.metadata and v1.metadata["problem_hash"] == v2.metadata["problem_hash"]
+    )
+    assert v1.weld == v2.weld and v1.retimed == v2.retimed
+    assert v1.nlp.status == v2.nlp.status and v1.servo.samples == v2.servo.samples
+    for name in SAMPLE_ARRAYS:
+        np.testing.assert_allclose(getattr(v1, name), getattr(v2, name), rtol=0, atol=1e-9)
+    for part in ("ik_corrections", "nlp"):
+        for item in dataclasses.fields(getattr(v1, part)):
+            a, b = getattr(getattr(v1, part), item.name), getattr(getattr(v2, part), item.name)
+            if isinstance(a, np.ndarray):
+                np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=item.name)
+    assert_solution_close(v1, v2)

@@ -1,4 +1,4 @@
-"""The three kinematic descriptions agree: DESIGN.md contract, D-H table, Pinocchio."""
+"""The three kinematic descriptions agree: the contract (docs/design.md), D-H table, Pinocchio."""
 
 from __future__ import annotations
 

@@ -40,16 +40,15 @@ def test_short_and_long_seams_complete_within_the_limits(length: float) -> None:
     problem = scaled(length)
     solution = plan(problem, "optimal")
     assert solution.complete, solution.message
-    pipeline = solution.metadata["pipeline"]
     # the tracking has ~ L / (speed · step) steps, the servo ~ duration / period samples
     steps = problem.seam.duration / problem.planner.step
     assert abs(len(solution.t) - steps) <= 0.01 * steps + 2
-    servo_t = solution.servo_t
-    assert pipeline["servo_samples"] == len(servo_t)
+    servo_t = solution.servo.t
+    assert solution.servo.samples == len(servo_t)
     assert len(servo_t) >= problem.seam.duration / problem.planner.servo_period
     np.testing.assert_allclose(np.diff(servo_t), problem.planner.servo_period, rtol=1e-9)
     limits, slack = problem.limits, 1e-6
-    q, qd, qdd = solution.servo_q, solution.servo_qd, solution.servo_qdd
+    q, qd, qdd = solution.servo.q, solution.servo.qd, solution.servo.qdd
     assert np.all(q >= limits.position_min) and np.all(q <= limits.position_max)
     assert np.all(qd <= limits.velocity_max * (1 + slack))
     assert np.all(qd >= limits.velocity_min * (1 + slack))
@@ -58,4 +57,4 @@ def test_short_and_long_seams_complete_within_the_limits(length: float) -> None:
     travel = q[-1, 0] - q[0, 0]
     assert travel == pytest.approx(problem.seam.velocity[1] / problem.seam.speed * length, rel=0.1)
     # the weld runs at the requested speed (track objective)
-    assert pipeline["weld_speed_m_s"] == pytest.approx(problem.seam.speed, rel=1e-9)
+    assert solution.weld.speed_m_s == pytest.approx(problem.seam.speed, rel=1e-9)

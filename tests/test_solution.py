@@ -24,9 +24,9 @@ def hybrid():
 
 ARRAYS = (
     "t", "q", "qd", "qdd", "phase", "ik_used", "tcp_position", "tcp_angles", "ideal_position",
-    "position_error", "orientation_error", "correction_sample", "correction_error_before",
-    "correction_jump", "correction_q_jump",
+    "position_error", "orientation_error",
 )  # fmt: skip
+CORRECTIONS = ("sample", "error_before", "jump", "q_jump")
 
 
 @pytest.mark.parametrize("suffix", [".json", ".npz"])
@@ -35,6 +35,12 @@ def test_round_trip_is_exact(hybrid, tmp_path: Path, suffix):
     loaded = load_solution(path)
     for name in ARRAYS:
         np.testing.assert_array_equal(getattr(loaded, name), getattr(hybrid, name), err_msg=name)
+    for name in CORRECTIONS:
+        actual, expected = (
+            getattr(loaded.ik_corrections, name),
+            getattr(hybrid.ik_corrections, name),
+        )
+        np.testing.assert_array_equal(actual, expected, err_msg=name)
     assert loaded.stats == hybrid.stats
     assert loaded.status is hybrid.status and loaded.strategy == "hybrid"
     assert loaded.corrections == hybrid.corrections
@@ -48,7 +54,7 @@ def test_json_has_the_documented_keys(hybrid, tmp_path: Path):
     assert data["strategy"] == "hybrid"
     for key in ("compute_time_s", "max_position_error_m", "max_orientation_error_rad"):
         assert isinstance(data["stats"][key], float)
-    assert data["stats"]["ik_calls"] == len(hybrid.correction_sample)
+    assert data["stats"]["ik_calls"] == len(hybrid.ik_corrections.sample)
 
 
 def _edited(tmp_path: Path, hybrid, edit) -> Path:
@@ -71,7 +77,7 @@ def _edited(tmp_path: Path, hybrid, edit) -> Path:
         (lambda d: d["stats"].pop("ik_calls"), "missing ['ik_calls']"),
         (lambda d: d["stats"].__setitem__("samples", 3), "stats.samples"),
         (lambda d: d["phase"].__setitem__(0, 7), "phase"),
-        (lambda d: d.__setitem__("correction_sample", [10**6]), "correction"),
+        (lambda d: d["ik_corrections"].__setitem__("sample", [10**6]), "ik_corrections.sample"),
     ],
     ids=["short_row", "time_reversed", "version", "missing", "strings", "status", "stats",
          "count", "phase", "correction_index"],
@@ -88,7 +94,11 @@ def test_edited_files_are_rejected_with_the_key(hybrid, tmp_path: Path, edit, me
         ("phase", 300, "whole numbers from -128 to 127 only, found 300"),
         ("ik_used", 0.5, "ik_used: expected an array of numbers (0 or 1 only, found 0.5)"),
         ("ik_used", 2, "0 or 1 only, found 2"),
-        ("correction_sample", float("nan"), "correction_sample: expected an array of numbers"),
+        (
+            "ik_corrections.sample",
+            float("nan"),
+            "ik_corrections.sample: expected an array of numbers",
+        ),
     ],
 )
 def test_a_flag_or_index_that_a_cast_would_change_is_rejected(
@@ -109,8 +119,11 @@ def test_a_flag_or_index_that_a_cast_would_change_is_rejected(
 
 def test_nan_in_a_file_is_rejected(hybrid, tmp_path: Path):
     path = hybrid.save(tmp_path / "s.json")
-    path.write_text(path.read_text(encoding="utf-8").replace("0.0", "NaN", 1), encoding="utf-8")
-    with pytest.raises(SolutionError, match="finite"):
+    data = json.loads(path.read_text(encoding="utf-8"))
+    data["q"][3][2] = float("nan")
+    path.write_text(json.dumps(data), encoding="utf-8")  # Python writes it as NaN
+    assert "NaN" in path.read_text(encoding="utf-8")
+    with pytest.raises(SolutionError, match="q: expected finite"):
         load_solution(path)
 
 
@@ -131,16 +144,16 @@ def test_truncated_files_are_rejected(hybrid, tmp_path: Path, fraction):
 def test_npz_with_pickled_objects_is_refused(tmp_path: Path):
     path = tmp_path / "evil.npz"
     np.savez(path, header=np.array([{"a": 1}], dtype=object))
-    with pytest.raises(SolutionError, match="not a readable solution file"):
+    with pytest.raises(SolutionError, match="never read"):
         load_solution(path)
 
 
 def test_unknown_suffix_and_unwritable_place(hybrid, tmp_path: Path):
     with pytest.raises(SolutionError, match=r"use \.json or \.npz"):
         hybrid.save(tmp_path / "s.csv")
-    with pytest.raises(SolutionError, match="cannot write here"):
+    with pytest.raises(SolutionError, match="does not exist"):
         hybrid.save(tmp_path / "missing" / "s.json")
-    with pytest.raises(SolutionError, match="not a readable solution file"):
+    with pytest.raises(SolutionError, match="no such solution file"):
         load_solution(tmp_path / "absent.json")
 
 

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 from conftest import REPO
 
 from mwr_opt.errors import ProblemError
-from mwr_opt.problem import load_problem
+from mwr_opt.problem import load_problem, with_values
 from mwr_opt.robot import contract_points
 from mwr_opt.screw import linear_rates
 from mwr_opt.solution import PlanStatus
@@ -27,7 +25,7 @@ def solutions(paper):
 
 
 def _with_planner(problem, **changes):
-    return dataclasses.replace(problem, planner=dataclasses.replace(problem.planner, **changes))
+    return with_values(problem, {f"planner.{key}": value for key, value in changes.items()})
 
 
 def test_all_strategies_cover_the_seam(paper, solutions):
@@ -58,17 +56,17 @@ def test_hybrid_corrects_when_the_threshold_is_passed(paper, solutions):
     hybrid, screw = solutions["hybrid"], solutions["screw"]
     threshold = paper.planner.error_threshold
     assert hybrid.stats.max_position_error_m <= threshold
-    assert hybrid.stats.ik_calls == len(hybrid.correction_sample) >= 1
-    first = hybrid.correction_sample[0]
+    assert hybrid.stats.ik_calls == len(hybrid.ik_corrections.sample) >= 1
+    first = hybrid.ik_corrections.sample[0]
     # identical to the screw strategy, bit for bit, until the first correction
     np.testing.assert_array_equal(hybrid.q[:first], screw.q[:first])
-    np.testing.assert_array_equal(np.flatnonzero(hybrid.ik_used), hybrid.correction_sample)
+    np.testing.assert_array_equal(np.flatnonzero(hybrid.ik_used), hybrid.ik_corrections.sample)
     for correction in hybrid.corrections:
         assert correction.error_before > threshold
         # the correction lands on the ideal point, so it jumps by the error it removes
         assert correction.jump == pytest.approx(correction.error_before, abs=1e-12)
         assert hybrid.position_error[correction.sample] < 1e-12
-    assert hybrid.stats.max_correction_jump_m == pytest.approx(max(hybrid.correction_jump))
+    assert hybrid.stats.max_correction_jump_m == pytest.approx(max(hybrid.ik_corrections.jump))
 
 
 def test_hybrid_at_fine_steps_holds_a_nanometre(paper):
@@ -101,9 +99,7 @@ def test_step_adapts_so_no_theta2_theta3_increment_exceeds_the_maximum(paper):
 
 
 def test_speed_beyond_a_velocity_limit_stops_at_the_first_sample(paper):
-    fast = dataclasses.replace(
-        paper, seam=dataclasses.replace(paper.seam, velocity=np.array([0.3, 0.0, 0.0]))
-    )
+    fast = with_values(paper, {"seam.velocity": [0.3, 0.0, 0.0]})  # the same duration
     for strategy in ("screw", "hybrid"):
         solution = plan(fast, strategy)
         assert solution.status is PlanStatus.VELOCITY_LIMIT
@@ -122,13 +118,13 @@ def test_rates_and_accelerations_are_those_of_the_screw_flow(paper, solutions):
     screw = solutions["screw"]
     h = 1e-2  # [s]: large enough that rounding (1e-16 m / h) stays far below 1e-12 m/s
     for k in (0, 250, 499):
-        tcp_ahead = contract_points(paper.robot, screw.q[k] + h * screw.qd[k])["tcp"]
-        tcp_behind = contract_points(paper.robot, screw.q[k] - h * screw.qd[k])["tcp"]
+        tcp_ahead = contract_points(paper.geometry, screw.q[k] + h * screw.qd[k])["tcp"]
+        tcp_behind = contract_points(paper.geometry, screw.q[k] - h * screw.qd[k])["tcp"]
         velocity = (tcp_ahead - tcp_behind) / (2 * h)
         np.testing.assert_allclose(velocity, paper.seam.velocity, atol=1e-13)
         # q̈ = d/dt q̇(q(t)) along the flow, by central differences of the rates
-        ahead = linear_rates(paper.robot, screw.q[k] + h * screw.qd[k], paper.seam.velocity)
-        behind = linear_rates(paper.robot, screw.q[k] - h * screw.qd[k], paper.seam.velocity)
+        ahead = linear_rates(paper.geometry, screw.q[k] + h * screw.qd[k], paper.seam.velocity)
+        behind = linear_rates(paper.geometry, screw.q[k] - h * screw.qd[k], paper.seam.velocity)
         np.testing.assert_allclose(screw.qdd[k], (ahead - behind) / (2 * h), rtol=1e-6, atol=1e-16)
 
 

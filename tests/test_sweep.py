@@ -163,21 +163,21 @@ def test_random_points_repeat_with_the_seed(paper: Problem) -> None:
 
 
 def test_whole_number_entries_get_whole_numbers(paper: Problem) -> None:
-    steps = make_points(paper, [parse_assignment("planner.nlp_steps=50:200:4")])
-    assert [p.values["planner.nlp_steps"] for p in steps] == [50, 100, 150, 200]
-    assert all(isinstance(p.values["planner.nlp_steps"], int) for p in steps)
+    steps = make_points(paper, [parse_assignment("planner.nlp_segments=50:200:4")])
+    assert [p.values["planner.nlp_segments"] for p in steps] == [50, 100, 150, 200]
+    assert all(isinstance(p.values["planner.nlp_segments"], int) for p in steps)
     with pytest.raises(SweepError, match=r"takes whole numbers, but this range gives 5\.5"):
-        make_points(paper, [parse_assignment("planner.nlp_steps=1:10:3")])
+        make_points(paper, [parse_assignment("planner.nlp_segments=1:10:3")])
 
 
 # --------------------------------------------------------------------------- with_values
 
 
 def _assert_same_problem(a: Problem, b: Problem) -> None:
-    assert (a.name, a.description, a.robot, a.planner) == (
+    assert (a.name, a.description, a.geometry, a.planner) == (
         b.name,
         b.description,
-        b.robot,
+        b.geometry,
         b.planner,
     )
     for name in (
@@ -243,7 +243,7 @@ def test_seam_length_and_degrees_are_other_forms(paper: Problem) -> None:
         ({V3: -0.1}, V3),
         ({V3: "fast"}, V3),
         ({"planner.step": 0.0}, "planner.step"),
-        ({"planner.nlp_steps": 2.5}, "planner.nlp_steps"),
+        ({"planner.nlp_segments": 2.5}, "planner.nlp_segments"),
         ({"planner.weights.margin": -1.0}, "planner.weights.margin"),
         ({"limits.velocity_min[3]": 0.6}, "limits.velocity_min[3]"),
         ({"limits.position_max[3]": 0.5}, "start.q[3]"),  # the start is now out of range
@@ -329,7 +329,7 @@ def test_an_unexpected_exception_is_a_row(paper: Problem, monkeypatch: pytest.Mo
 def _eq4_at_start(problem: Problem) -> float:
     limits = problem.limits
     return speed_interval(
-        problem.robot,
+        problem.geometry,
         problem.start_q,
         problem.seam.direction,
         limits.velocity_min,

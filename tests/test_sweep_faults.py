@@ -318,9 +318,22 @@ def test_full_plans_are_bit_identical_across_executors_and_worker_counts(
 
 def test_plan_twice_gives_bit_identical_arrays(paper: Problem) -> None:
     a, b = plan(paper), plan(paper)
-    arrays = [f.name for f in dataclasses.fields(a) if isinstance(getattr(a, f.name), np.ndarray)]
-    assert len(arrays) >= 20
-    for name in arrays:
-        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+    def arrays(solution):
+        """Every array of the solution and of its typed parts, by dotted name."""
+        found = {}
+        for owner, prefix in [(solution, "")] + [
+            (getattr(solution, p), f"{p}.") for p in ("ik_corrections", "nlp", "servo")
+        ]:
+            for item in dataclasses.fields(owner):
+                value = getattr(owner, item.name)
+                if isinstance(value, np.ndarray):
+                    found[prefix + item.name] = value
+        return found
+
+    arrays_a, arrays_b = arrays(a), arrays(b)
+    assert len(arrays_a) >= 20
+    for name, value in arrays_a.items():
+        assert np.array_equal(value, arrays_b[name]), name
     assert a.stats.velocity_margin == b.stats.velocity_margin
     assert a.stats.max_position_error_m == b.stats.max_position_error_m

@@ -1,19 +1,43 @@
 """Planning strategies: ``optimal`` (the pipeline) and the paper's ``ik``, ``screw``, ``hybrid``.
 
-:func:`plan` is the one entry point; each strategy returns a
-:class:`~mwr_opt.solution.Solution` whose status says whether the whole seam
-was planned.
+:func:`plan` is the one entry point. Every strategy has one signature,
+``strategy(problem, path, options) -> StrategyResult`` (:data:`Strategy`), and
+is found in :data:`STRATEGY_FUNCTIONS` by name; :func:`plan` turns its result into
+the :class:`~mwr_opt.solution.Solution` (the only place one is built), whose
+status says whether the whole seam was planned.
 """
 
 from __future__ import annotations
 
+import importlib
+import time
 from collections.abc import Callable
 
 from mwr_opt.errors import InputError, ProblemError
+from mwr_opt.path import SeamPath, seam_path
 from mwr_opt.problem import OBJECTIVES, STRATEGIES, Problem
-from mwr_opt.solution import Solution
+from mwr_opt.solution import Solution, build_solution
+from mwr_opt.strategies.results import PlanOptions, StrategyResult
 
-__all__ = ["plan"]
+__all__ = ["STRATEGY_FUNCTIONS", "Strategy", "plan"]
+
+Strategy = Callable[[Problem, SeamPath, PlanOptions], StrategyResult]
+"""A planning strategy: the problem, its seam path and the caller's options → its result."""
+
+STRATEGY_FUNCTIONS: dict[str, str] = {
+    "optimal": "mwr_opt.strategies.optimal:plan_optimal",
+    "ik": "mwr_opt.strategies.ik_points:plan_by_ik",
+    "screw": "mwr_opt.strategies.stepping:plan_screw",
+    "hybrid": "mwr_opt.strategies.stepping:plan_hybrid",
+}
+"""Each strategy's function (``module:name``), imported when first used."""
+
+
+def strategy_function(name: str) -> Strategy:
+    """The :data:`Strategy` called ``name`` (one of ``mwr_opt.problem.STRATEGIES``)."""
+    module, _, function = STRATEGY_FUNCTIONS[name].partition(":")
+    strategy: Strategy = getattr(importlib.import_module(module), function)
+    return strategy
 
 
 def plan(
@@ -47,23 +71,33 @@ def plan(
             "progress", progress, "None or a callable taking the planned fraction (0..1)"
         )
     strategy = problem.planner.strategy if strategy is None else strategy
-    name = strategy if isinstance(strategy, str) else None
+    if not (isinstance(strategy, str) and strategy in STRATEGY_FUNCTIONS):
+        raise ProblemError(
+            "<argument>", "strategy", strategy, f"one of {', '.join(map(repr, STRATEGIES))}"
+        )
     if objective is not None and not (isinstance(objective, str) and objective in OBJECTIVES):
         raise ProblemError(
             "<argument>", "objective", objective, f"one of {', '.join(map(repr, OBJECTIVES))}"
         )
-    if name == "optimal":
-        from mwr_opt.strategies.optimal import plan_optimal
-
-        return plan_optimal(problem, progress, objective)
-    if name == "ik":
-        from mwr_opt.strategies.ik_points import plan_by_ik
-
-        return plan_by_ik(problem, progress)
-    if name in ("screw", "hybrid"):
-        from mwr_opt.strategies.stepping import plan_by_steps
-
-        return plan_by_steps(problem, correct=name == "hybrid", progress=progress)
-    raise ProblemError(
-        "<argument>", "strategy", strategy, f"one of {', '.join(map(repr, STRATEGIES))}"
+    started = time.perf_counter()
+    path = seam_path(problem)
+    result = strategy_function(strategy)(problem, path, PlanOptions(progress, objective))
+    samples = result.samples
+    return build_solution(
+        problem,
+        path,
+        strategy,
+        status=samples.status,
+        message=samples.message,
+        t=samples.t,
+        arc=result.arc,
+        q=samples.q,
+        qd=samples.qd,
+        qdd=samples.qdd,
+        ik_used=samples.ik_used,
+        corrections=samples.corrections,
+        started=started,
+        phase_times_s=result.phase_times_s,
+        ik_calls=result.ik_calls,
+        parts=result.parts,
     )

@@ -1,4 +1,4 @@
-"""What every strategy shares: the seam reference, the step schedule, limit checks."""
+"""What every strategy shares: the step schedule and the limit checks along the seam."""
 
 from __future__ import annotations
 
@@ -8,33 +8,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
-from mwr_opt.problem import Problem
-from mwr_opt.robot import contract_points, contract_tool_rotation
+from mwr_opt.path import SeamPath
+from mwr_opt.problem import Limits
 from mwr_opt.singularity import SINGULAR_TOLERANCE
 from mwr_opt.solution import PlanStatus
 
-__all__ = ["SeamReference", "Violation", "finite_or_zero", "first_violation", "step_times"]
-
-
-@dataclass(frozen=True)
-class SeamReference:
-    """The ideal seam: TCP start [m], constant orientation, velocity [m/s], duration [s]."""
-
-    start: np.ndarray
-    rotation: np.ndarray
-    velocity: np.ndarray
-    duration: float
-
-    @classmethod
-    def of(cls, problem: Problem) -> SeamReference:
-        """The seam that starts at the TCP of the problem's start configuration."""
-        start = contract_points(problem.robot, problem.start_q)["tcp"]
-        rotation = contract_tool_rotation(problem.start_q)
-        return cls(start, rotation, problem.seam.velocity, problem.seam.duration)
-
-    def point(self, t: np.ndarray | float) -> np.ndarray:
-        """Ideal TCP position(s) [m] at time(s) t [s]: (3,) or (N, 3)."""
-        return self.start + np.multiply.outer(np.asarray(t, dtype=float), self.velocity)
+__all__ = ["Violation", "finite_or_zero", "first_violation", "step_times"]
 
 
 def step_times(duration: float, step: float) -> np.ndarray:
@@ -58,18 +37,22 @@ class Violation:
 
 
 def first_violation(
-    problem: Problem, t: np.ndarray, q: np.ndarray, qd: np.ndarray | None
+    limits: Limits,
+    path: SeamPath,
+    speed: float,
+    t: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray | None,
 ) -> Violation | None:
     """The earliest sample that is non-finite, singular, or outside a position/velocity limit.
 
-    t: (N,) [s]; q: (N, 6); qd: (N, 6) or None (rates not checked).
+    Samples at times t (N,) [s] along ``path`` welded at ``speed`` [m/s] (s = speed·t);
+    q: (N, 6); qd: (N, 6) or None (rates not checked).
     """
-    limits = problem.limits
-    speed = problem.seam.speed
     candidates: list[Violation] = []
 
     def where(k: int) -> str:
-        return f"at t = {t[k]:.6g} s, s = {speed * t[k]:.6g} m along the seam (sample {k})"
+        return f"at t = {t[k]:.6g} s, {path.where(speed * t[k])} (sample {k})"
 
     with np.errstate(invalid="ignore"):
         cos1, sin3 = np.cos(q[:, 1]), np.sin(q[:, 3])
@@ -97,7 +80,7 @@ def first_violation(
         bad |= ~np.all(np.isfinite(qd), axis=1)
     if bad.any():
         k = int(np.argmax(bad))
-        point = SeamReference.of(problem).point(t[k])
+        point = path.position(speed * t[k])
         what = (
             "no configuration puts the TCP on the seam point"
             if lost[k]

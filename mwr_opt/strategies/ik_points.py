@@ -6,19 +6,21 @@ at the points come from finite differences of the IK solutions (second order),
 as a point-to-point planner without a velocity model would have them; the
 quintic polynomials through (q, q̇, q̈) at the points interpolate between them
 (:meth:`mwr_opt.solution.Solution.interpolate`). No screw model is used.
+The points and the tool orientation at them come from the seam path.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 
 import numpy as np
 
 from mwr_opt.ik import IKStatus, solve_ik
+from mwr_opt.path import SeamPath
 from mwr_opt.problem import Problem
-from mwr_opt.solution import PHASES, PlanStatus, Solution, build_solution
-from mwr_opt.strategies.common import SeamReference, Violation, first_violation, step_times
+from mwr_opt.solution import Corrections, PlanStatus
+from mwr_opt.strategies.common import Violation, first_violation, step_times
+from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
 
 __all__ = ["plan_by_ik"]
 
@@ -32,56 +34,56 @@ _STATUS_OF_IK = {
 _PROGRESS_EVERY = 200
 
 
-def plan_by_ik(problem: Problem, progress: Callable[[float], None] | None = None) -> Solution:
+def plan_by_ik(problem: Problem, path: SeamPath, options: PlanOptions) -> StrategyResult:
     """Plan the seam by IK at every step point; see the module docstring."""
     started = time.perf_counter()
-    seam = SeamReference.of(problem)
-    times = step_times(seam.duration, problem.planner.step)
-    points = seam.point(times)
+    speed = problem.seam.speed
+    duration = path.length / speed
+    times = step_times(duration, problem.planner.step)
+    arc = speed * times
+    points, rotations = path.position(arc), path.rotation(arc)
     q = np.empty((len(times), 6))
     q[0] = problem.start_q
     failure: Violation | None = None
     calls = 0
     for k in range(1, len(times)):
-        result = solve_ik(problem.robot, points[k], seam.rotation, q[k - 1], limits=problem.limits)
+        result = solve_ik(
+            problem.geometry, points[k], rotations[k], q[k - 1], limits=problem.limits
+        )
         calls += 1
         if not result.found:
-            where = (
-                f"at t = {times[k]:.6g} s, s = {problem.seam.speed * times[k]:.6g} m (sample {k})"
-            )
+            where = f"at t = {times[k]:.6g} s, {path.where(arc[k])} (sample {k})"
             failure = Violation(
                 _STATUS_OF_IK[result.status], k, f"IK failed {where}: {result.message}"
             )
             break
         q[k] = result.q
-        if progress is not None and k % _PROGRESS_EVERY == 0:
-            progress(times[k] / seam.duration)
-    ik_time = time.perf_counter() - started
+        if k % _PROGRESS_EVERY == 0:
+            options.report(times[k] / duration)
     count = len(times) if failure is None else failure.sample
     times, q = times[:count], q[:count]
     qd, qdd = _finite_differences(times, q)
-    violation = first_violation(problem, times, q, qd)
+    violation = first_violation(problem.limits, path, speed, times, q, qd)
     if violation is not None:
         failure = violation
         times, q, qd, qdd = (a[: max(1, violation.sample)] for a in (times, q, qd, qdd))
-    if progress is not None:
-        progress(times[-1] / seam.duration)
-    return build_solution(
-        problem,
-        "ik",
-        PlanStatus.COMPLETE if failure is None else failure.status,
-        "" if failure is None else failure.message,
-        times,
-        q,
-        qd,
-        qdd,
-        np.full(len(times), PHASES.index("seam")),
-        np.ones(len(times), dtype=bool),
-        seam.point(times),
-        None,
-        compute_time_s=time.perf_counter() - started,
-        phase_times_s={"ik": ik_time, "evaluation": time.perf_counter() - started - ik_time},
+    options.report(times[-1] / duration)
+    tracked = TrackedPath(
+        t=times,
+        q=q,
+        qd=qd,
+        qdd=qdd,
+        ik_used=np.ones(len(times), dtype=bool),
+        corrections=Corrections.none(),
+        status=PlanStatus.COMPLETE if failure is None else failure.status,
+        message="" if failure is None else failure.message,
+        loop_time_s=time.perf_counter() - started,
+    )
+    return StrategyResult(
+        samples=tracked,
+        arc=speed * times,
         ik_calls=calls,
+        phase_times_s={"ik": tracked.loop_time_s},
     )
 
 

@@ -1,27 +1,29 @@
 """The ``optimal`` strategy: NLP → hybrid tracking with IK fallback → TOPP-RA → Ruckig.
 
-1. The seam's path: the hybrid step loop at the requested speed, velocity
-   limits not yet applied (the path's geometry does not depend on the speed).
-2. Eq. 4 along that path (:mod:`mwr_opt.feasibility`): the feasible speed at
-   every sample and the limits that bind.
-3. The weld NLP (:mod:`mwr_opt.nlp`): velocities per segment with the limits as
+1. The reference path (:mod:`mwr_opt.strategies.reference`): the hybrid step
+   loop at the requested speed, velocity limits not yet applied (the path's
+   geometry does not depend on the speed), and Eq. 4 along it
+   (:mod:`mwr_opt.feasibility`): the feasible speed at every sample and the
+   limits that bind.
+2. The weld NLP (:mod:`mwr_opt.nlp`): velocities per segment with the limits as
    bounds, the redundancy chosen by the objective; ``min_time`` finds the
    fastest constant weld speed. When the requested speed cannot be held,
    :class:`~mwr_opt.feasibility.InfeasibleError` names the limit and the place.
-4. Hybrid tracking at the NLP's speed, following its redundancy choice, with
+3. Hybrid tracking at the NLP's speed, following its redundancy choice, with
    the IK correction as the fallback.
-5. TOPP-RA: the time-optimal motion from rest to rest with the weld speed as a
+4. TOPP-RA: the time-optimal motion from rest to rest with the weld speed as a
    cap on the TCP speed (constant-speed weld, optimal ramps).
-6. Ruckig: the path interpolated at the servo period under velocity,
+5. Ruckig: the path interpolated at the servo period under velocity,
    acceleration and jerk limits, in pieces with their own bounds
    (:mod:`mwr_opt.interpolate`).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -30,17 +32,19 @@ from mwr_opt.feasibility import (
     InfeasibleError,
     SpeedProfile,
     require_speed,
-    speed_profile,
     velocity_use,
 )
-from mwr_opt.ik import ARRAY_OPS, arm_position_ik
 from mwr_opt.interpolate import interpolate_path
+from mwr_opt.kinematics import arm_position_ik
 from mwr_opt.nlp import NLPError, NLPResult, solve_weld_nlp
+from mwr_opt.ops import ARRAY_OPS
+from mwr_opt.path import SeamPath
 from mwr_opt.problem import Problem
 from mwr_opt.retime import require_rest, retime
-from mwr_opt.solution import PHASES, Solution, build_solution
-from mwr_opt.strategies.common import SeamReference
-from mwr_opt.strategies.stepping import plan_by_steps
+from mwr_opt.solution import RetimedSummary, ServoSamples, WeldSummary
+from mwr_opt.strategies.reference import Reference, reference_path
+from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
+from mwr_opt.strategies.stepping import Theta1Rate, track_steps
 
 __all__ = ["plan_optimal"]
 
@@ -53,12 +57,43 @@ RETIME_KNOTS = 11
 REDUNDANCY_RADIANS = 1e-9
 """An NLP segment turning θ1 by more than this [rad] uses the vertical torch's redundancy."""
 
+_SPEED_TRIALS = 4
 
-def plan_optimal(
-    problem: Problem,
-    progress: Callable[[float], None] | None = None,
-    objective: str | None = None,
-) -> Solution:
+T = TypeVar("T")
+
+
+class _Clock:
+    """Compute time by stage [s]: ``clock.run("nlp", f, ...)`` times one stage."""
+
+    def __init__(self) -> None:
+        self.times: dict[str, float] = {}
+
+    def run(self, stage: str, function: Callable[..., T], *args: Any, **keywords: Any) -> T:
+        started = time.perf_counter()
+        try:
+            return function(*args, **keywords)
+        finally:
+            self.times[stage] = self.times.get(stage, 0.0) + time.perf_counter() - started
+
+
+@dataclass(frozen=True)
+class _WeldNLP:
+    """The NLP's answer and whether it is the min_time fallback of a failed track NLP."""
+
+    result: NLPResult
+    fallback: bool
+
+
+@dataclass(frozen=True)
+class _Tracking:
+    """The tracked weld: its samples, the speed [m/s] and whether θ1 follows the NLP."""
+
+    tracked: TrackedPath
+    speed: float
+    theta1_redundancy: bool
+
+
+def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> StrategyResult:
     """Plan the seam with the full pipeline; see the module docstring.
 
     Raises:
@@ -67,146 +102,98 @@ def plan_optimal(
         RetimeError, InterpolationError: a velocity box excludes 0 (no start from rest), or
             TOPP-RA or Ruckig failed.
     """
-    objective = problem.planner.objective if objective is None else objective
-    started = time.perf_counter()
-    times: dict[str, float] = {}
-
-    def lap(name: str, since: float) -> float:
-        now = time.perf_counter()
-        times[name] = now - since
-        return now
-
-    require_rest(problem.limits)  # before the NLP: the weld starts and ends at rest
-    speed = problem.seam.speed
-    reference = plan_by_steps(problem, correct=True, check_velocity=False)
-    clock = lap("reference", started)
-    if not reference.complete:
-        # the valid part: the same loop with the velocity limits checked as well
-        checked = plan_by_steps(problem, correct=True)
-        metadata = {**checked.metadata, "strategy": "optimal"}
-        return dataclasses.replace(checked, strategy="optimal", metadata=metadata)
-    arc = speed * reference.t
-    profile = speed_profile(
-        arc,
-        reference.t,
-        reference.qd / speed,
-        problem.limits.velocity_min,
-        problem.limits.velocity_max,
+    objective = options.objective or problem.planner.objective
+    speed, limits = problem.seam.speed, problem.limits
+    clock = _Clock()
+    require_rest(limits)  # before the NLP: the weld starts and ends at rest
+    reference = clock.run("reference", reference_path, problem, path, speed)
+    if reference.profile is None:  # the valid part, velocity limits checked as well
+        checked = clock.run(
+            "stepping", track_steps, problem, path, speed, problem.planner.step, correct=True
+        )
+        return StrategyResult(checked, speed * checked.t, checked.ik_calls, clock.times)
+    nlp = clock.run("nlp", _weld_nlp, problem, path, speed, reference, objective)
+    options.report(0.3)
+    tracking = clock.run("tracking", _track, problem, path, nlp, reference.profile)
+    weld = WeldSummary(
+        objective=objective,
+        requested_speed_m_s=speed,
+        speed_m_s=tracking.speed,
+        eq4_fastest_speed_m_s=reference.profile.fastest,
+        theta1_redundancy=tracking.theta1_redundancy,
     )
-    fallback = None
+    fallback = "min_time" if nlp.fallback else ""
+    parts: dict[str, Any] = {"weld": weld, "nlp": nlp.result.summary(fallback)}
+    tracked = tracking.tracked
+    if not tracked.complete:  # the valid part, and what the NLP found
+        return StrategyResult(
+            tracked, tracking.speed * tracked.t, tracked.ik_calls, clock.times, parts
+        )
+    options.report(0.6)
+    arc, q, index = _enough_knots(tracking.speed * tracked.t, tracked.q)
+    knots = _onto_seam(problem, path, arc, q)
+    retimed = clock.run("retime", retime, arc, knots, limits, tracking.speed)
+    servo = clock.run(
+        "interpolation",
+        interpolate_path,
+        retimed,
+        limits,
+        problem.planner.servo_period,
+        tracking.speed,
+    )
+    options.report(1.0)
+    parts["retimed"] = RetimedSummary(retimed.duration)
+    parts["servo"] = ServoSamples.of(servo.t, servo.q, servo.qd, servo.qdd)
+    samples = TrackedPath(
+        t=retimed.t,
+        q=retimed.q,
+        qd=retimed.qd,
+        qdd=retimed.qdd,
+        ik_used=np.isin(np.arange(len(retimed.t)), index[tracked.ik_used]),
+        corrections=tracked.corrections.at(index[tracked.corrections.sample]),
+        status=tracked.status,
+        message=tracked.message,
+    )
+    return StrategyResult(samples, arc, tracked.ik_calls, clock.times, parts)
+
+
+def _weld_nlp(
+    problem: Problem, path: SeamPath, speed: float, reference: Reference, objective: str
+) -> _WeldNLP:
+    """The weld NLP from the reference path; a ``track`` NLP that fails is diagnosed."""
+    arc, q = reference.arc, reference.tracked.q
     try:
-        nlp = solve_weld_nlp(problem, arc, reference.q, objective)
+        return _WeldNLP(solve_weld_nlp(problem, path, speed, arc, q, objective), False)
     except NLPError:
-        if objective != "track":
+        if objective != "track" or reference.profile is None:
             raise
         # a speed inside the limits but not inside the NLP's VELOCITY_HEADROOM is feasible:
         # weld it along the min_time NLP's path (the tracking checks the full limits)
-        fallback = _diagnose(problem, arc, reference.q, profile)
+        fallback = _diagnose(problem, path, speed, arc, q, reference.profile)
         if fallback is None:
             raise
-        nlp = fallback
-    clock = lap("nlp", clock)
-    if progress is not None:
-        progress(0.3)
+        return _WeldNLP(fallback, True)
 
-    weld_speed = speed if fallback is not None else _trackable_speed(problem, nlp)
-    weld = _at_speed(problem, weld_speed)
-    theta1_rate = _theta1_rate(weld, nlp)
-    tracked = plan_by_steps(weld, correct=True, theta1_rate=theta1_rate)
+
+def _track(problem: Problem, path: SeamPath, nlp: _WeldNLP, profile: SpeedProfile) -> _Tracking:
+    """The hybrid loop at the weld speed, following the NLP's θ1 where it turns θ1."""
+    requested = problem.seam.speed
+    weld_speed = requested if nlp.fallback else _trackable_speed(problem, path, nlp.result)
+    step = _step_at(problem, weld_speed)
+    theta1_rate = _theta1_rate(weld_speed, nlp.result)
+    tracked = track_steps(problem, path, weld_speed, step, correct=True, theta1_rate=theta1_rate)
     if not tracked.complete and theta1_rate is not None and profile.fastest >= weld_speed:
         # the NLP's use of the J1/J5 redundancy could not be tracked to the end (it can
         # turn θ1 into a corner of the workspace on long seams): keep θ1, the paper's rule
-        fixed = plan_by_steps(weld, correct=True)
+        fixed = track_steps(problem, path, weld_speed, step, correct=True)
         if fixed.complete or len(fixed.t) > len(tracked.t):
             tracked, theta1_rate = fixed, None
-    clock = lap("tracking", clock)
-    if not tracked.complete:  # keep the valid part, and what the NLP found
-        partial = {
-            "objective": objective,
-            "weld_speed_m_s": weld_speed,
-            "nlp_status": nlp.status,
-            "min_speed_margin": nlp.min_margin,
-            "binding": nlp.binding_summary,
-        }
-        metadata = {**tracked.metadata, "strategy": "optimal", "pipeline": partial}
-        return dataclasses.replace(tracked, strategy="optimal", metadata=metadata)
-    if progress is not None:
-        progress(0.6)
+    return _Tracking(tracked, weld_speed, theta1_rate is not None)
 
-    tracked_arc, tracked_q, index = _enough_knots(weld_speed * tracked.t, tracked.q)
-    path = _onto_seam(problem, tracked_arc, tracked_q)
-    retimed = retime(tracked_arc, path, problem.limits, weld_speed)
-    clock = lap("retime", clock)
-    servo = interpolate_path(retimed, problem.limits, problem.planner.servo_period, weld_speed)
-    clock = lap("interpolation", clock)
-    if progress is not None:
-        progress(1.0)
 
-    seam = SeamReference.of(problem)
-    corrections = None
-    if len(tracked.correction_sample):
-        corrections = {
-            "sample": index[tracked.correction_sample],
-            "error_before": tracked.correction_error_before,
-            "jump": tracked.correction_jump,
-            "q_jump": tracked.correction_q_jump,
-        }
-    extra = {
-        "servo_t": servo.t,
-        "servo_q": servo.q,
-        "servo_qd": servo.qd,
-        "servo_qdd": servo.qdd,
-        "step_arc": nlp.arc,
-        "step_margin": nlp.margin,
-        "step_binding": nlp.binding.astype(np.int64),
-        "step_binding_max": nlp.binding_side == "max",
-    }
-    metadata = {
-        "pipeline": {
-            "objective": objective,
-            "weld_speed_m_s": weld_speed,
-            "nlp_speed_m_s": nlp.speed,
-            "requested_speed_m_s": speed,
-            "nlp_status": nlp.status,
-            "nlp_iterations": nlp.iterations,
-            "theta1_redundancy": theta1_rate is not None,
-            "nlp_segments": len(nlp.qd),
-            "nlp_duration_s": float(problem.seam.length / nlp.speed),
-            "weld_duration_s": float(problem.seam.length / weld_speed),
-            "retimed_duration_s": retimed.duration,
-            "servo_duration_s": float(servo.t[-1]),
-            "servo_samples": len(servo.t),
-            "min_speed_margin": nlp.min_margin,
-            "binding": nlp.binding_summary,
-            "eq4_fastest_speed_m_s": profile.fastest,
-            # only when used: the track NLP failed inside its headroom (see _diagnose)
-            **({"nlp_fallback": "min_time"} if fallback is not None else {}),
-        }
-    }
-    solution = build_solution(
-        problem,
-        "optimal",
-        tracked.status,
-        tracked.message,
-        retimed.t,
-        retimed.q,
-        retimed.qd,
-        retimed.qdd,
-        np.full(len(retimed.t), PHASES.index("seam")),
-        np.isin(np.arange(len(retimed.t)), index[tracked.ik_used]),
-        seam.start + np.multiply.outer(tracked_arc, problem.seam.direction),
-        corrections,
-        compute_time_s=0.0,
-        phase_times_s={},
-        ik_calls=tracked.stats.ik_calls,
-        extra=extra,
-        metadata=metadata,
-    )
-    lap("evaluation", clock)
-    stats = dataclasses.replace(
-        solution.stats, compute_time_s=time.perf_counter() - started, phase_times_s=times
-    )
-    return dataclasses.replace(solution, stats=stats)
+def _step_at(problem: Problem, speed: float) -> float:
+    """The step time [s] at ``speed`` [m/s] that keeps the planner's step length along the seam."""
+    return problem.planner.step * (problem.seam.speed / speed)
 
 
 def _enough_knots(arc: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -223,7 +210,7 @@ def _enough_knots(arc: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return dense, dense_q, np.searchsorted(dense, arc)
 
 
-def _onto_seam(problem: Problem, arc: np.ndarray, q: np.ndarray) -> np.ndarray:
+def _onto_seam(problem: Problem, path: SeamPath, arc: np.ndarray, q: np.ndarray) -> np.ndarray:
     """The tracked knots moved exactly onto the seam by the closed-form IK, all at once.
 
     The hybrid's knots lie within the error threshold, and each IK correction
@@ -232,18 +219,23 @@ def _onto_seam(problem: Problem, arc: np.ndarray, q: np.ndarray) -> np.ndarray:
     redundancy choice, the torch orientation) and the elbow of each knot, the
     same closed form as the correction puts every knot on the seam.
     """
-    points = SeamReference.of(problem).start + np.multiply.outer(arc, problem.seam.direction)
+    points = path.position(arc)
     phi = q[:, 2] + q[:, 3] + q[:, 4]
     exact = arm_position_ik(
-        ARRAY_OPS, problem.robot, q[:, 1], phi, q[:, 5], points.T, np.sign(q[:, 3])
+        ARRAY_OPS, problem.geometry, q[:, 1], phi, q[:, 5], points.T, np.sign(q[:, 3])
     )
     return np.column_stack(exact)
 
 
 def _diagnose(
-    problem: Problem, arc: np.ndarray, q: np.ndarray, profile: SpeedProfile
+    problem: Problem,
+    path: SeamPath,
+    speed: float,
+    arc: np.ndarray,
+    q: np.ndarray,
+    profile: SpeedProfile,
 ) -> NLPResult | None:
-    """Raise :class:`InfeasibleError` if the requested speed is beyond what the limits allow.
+    """Raise :class:`InfeasibleError` if the requested ``speed`` is beyond what the limits allow.
 
     The fastest feasible weld comes from the ``min_time`` NLP, which may use
     the vertical torch's redundancy and beat the θ1-fixed Eq. 4 bound; the
@@ -253,9 +245,8 @@ def _diagnose(
     Returns the ``min_time`` result when the requested speed is feasible
     (within the full limits), None when that NLP failed and Eq. 4 allows the speed.
     """
-    speed = problem.seam.speed
     try:
-        fastest = solve_weld_nlp(problem, arc, q, "min_time")
+        fastest = solve_weld_nlp(problem, path, speed, arc, q, "min_time")
     except NLPError:
         require_speed(profile, speed)
         return None
@@ -279,7 +270,7 @@ def _diagnose(
     )
 
 
-def _trackable_speed(problem: Problem, nlp: NLPResult) -> float:
+def _trackable_speed(problem: Problem, path: SeamPath, nlp: NLPResult) -> float:
     """The NLP's speed, lowered where the tracker's instantaneous rates would pass a limit.
 
     The NLP bounds each segment's mean rates; the step loop uses the screw
@@ -291,12 +282,14 @@ def _trackable_speed(problem: Problem, nlp: NLPResult) -> float:
     limits = problem.limits
     speed = nlp.speed
     for _ in range(_SPEED_TRIALS):
-        trial_problem = _at_speed(problem, speed)
-        trial = plan_by_steps(
-            trial_problem,
+        trial = track_steps(
+            problem,
+            path,
+            speed,
+            _step_at(problem, speed),
             correct=True,
             check_velocity=False,
-            theta1_rate=_theta1_rate(trial_problem, nlp),
+            theta1_rate=_theta1_rate(speed, nlp),
         )
         use = velocity_use(trial.qd, limits.velocity_min, limits.velocity_max)
         excess = float(np.max(np.where(np.isfinite(use), use, 0.0)))
@@ -308,39 +301,24 @@ def _trackable_speed(problem: Problem, nlp: NLPResult) -> float:
     return speed
 
 
-_SPEED_TRIALS = 4
-
-
-def _at_speed(problem: Problem, speed: float) -> Problem:
-    """The same seam welded at ``speed`` [m/s] (same length, same step length along the seam)."""
-    seam = problem.seam
-    ratio = seam.speed / speed
-    return dataclasses.replace(
-        problem,
-        seam=dataclasses.replace(
-            seam, velocity=seam.direction * speed, duration=seam.length / speed
-        ),
-        planner=dataclasses.replace(problem.planner, step=problem.planner.step * ratio),
-    )
-
-
-def _theta1_rate(weld: Problem, nlp: NLPResult) -> Callable[[np.ndarray, float], np.ndarray] | None:
-    """The NLP's θ1 profile as a rate for the step loop, or None where θ1 stays fixed.
+def _theta1_rate(speed: float, nlp: NLPResult) -> Theta1Rate | None:
+    """The NLP's θ1 profile as a rate for the step loop at ``speed`` [m/s], or None.
 
     Only a vertical torch leaves this redundancy (J1 and J5 counter-rotating,
     the vehicle and the arm making up the rest of the TCP velocity, see
-    :func:`mwr_opt.screw.linear_rates_expr`). θ1(σ) is the shape-preserving
-    C¹ cubic (PCHIP) through the NLP's knots, the rate its slope times the
-    weld speed: θ1 passes through the knots, moves monotonically between them
-    where they are monotone, and its rate has no kink at a knot. (The
-    per-segment secant Δθ1/Δσ had one at every knot, whose curvature terms
-    made the servo weld of long_seam_y at min_time 1.31× TOPP-RA's.)
+    :func:`mwr_opt.screw.linear_rates_expr`); None where θ1 stays fixed.
+    θ1(σ) is the shape-preserving C¹ cubic (PCHIP) through the NLP's knots,
+    the rate its slope times the weld speed: θ1 passes through the knots,
+    moves monotonically between them where they are monotone, and its rate has
+    no kink at a knot. (The per-segment secant Δθ1/Δσ had one at every knot,
+    whose curvature terms made the servo weld of long_seam_y at min_time 1.31×
+    TOPP-RA's.)
     """
     if np.abs(np.diff(nlp.q[:, 1])).max(initial=0.0) <= REDUNDANCY_RADIANS:
         return None  # θ1 does not turn: the screw model's rates as they are
     theta1 = PchipInterpolator(nlp.arc, nlp.q[:, 1])  # [rad] over σ [m]
     slope = theta1.derivative()
-    speed, first, last = weld.seam.speed, nlp.arc[0], nlp.arc[-1]
+    first, last = nlp.arc[0], nlp.arc[-1]
 
     def rate(t: np.ndarray, h: float) -> np.ndarray:
         start = np.clip(speed * np.asarray(t), first, last)

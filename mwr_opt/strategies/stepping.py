@@ -1,14 +1,16 @@
 """The paper's step procedure (Sect. 3.3, steps 2–5) as one compiled CasADi loop.
 
-One step from (q, t) with step time h, seam velocity v and seam start p0:
+One step from (q, t) with step time h along a seam path p(s) welded at speed v
+(s = v·t), with the TCP velocity u = p'(s)·v at the step's start and the
+target point p⁺ = p(v·(t + h)) after it (both from the path, per step):
 
-    q̇ = linear_rates(q, v)                  (3) rates from the screw model
+    q̇ = linear_rates(q, u)                  (3) rates from the screw model
     q_e = q + h·q̇                          (3) angles after the step
-    e = |tcp(q_e) − (p0 + v·(t + h))|       (5) FK tracking error
-    q' = IK(p0 + v·(t + h)) if e > threshold else q_e   (5) D-H correction
+    e = |tcp(q_e) − p⁺|                     (5) FK tracking error
+    q' = IK(p⁺) if e > threshold else q_e   (5) D-H correction
 
 The IK keeps θ1, φ = θ2+θ3+θ4 and θ5 (the torch orientation) and solves the
-vehicle and the planar arm in closed form (:func:`mwr_opt.ik.arm_position_ik`).
+vehicle and the planar arm in closed form (:func:`mwr_opt.kinematics.arm_position_ik`).
 ``screw`` is the same loop with the correction switched off. The step is a
 CasADi ``Function`` built once per geometry and unrolled over chunks of steps
 with ``mapaccum``, so Python runs once per chunk, not once per step.
@@ -25,15 +27,21 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from mwr_opt.ik import SYMBOLIC_OPS, arm_position_ik
-from mwr_opt.problem import Geometry, Problem
+from mwr_opt.kinematics import arm_position_ik
+from mwr_opt.ops import SYMBOLIC_OPS
+from mwr_opt.path import SeamPath
+from mwr_opt.problem import Geometry, Limits, Problem
 from mwr_opt.robot import contract_points
 from mwr_opt.screw import linear_rates_expr, tcp_position_expr
 from mwr_opt.singularity import SINGULAR_TOLERANCE
-from mwr_opt.solution import PHASES, PlanStatus, Solution, build_solution
-from mwr_opt.strategies.common import SeamReference, finite_or_zero, first_violation
+from mwr_opt.solution import Corrections, PlanStatus
+from mwr_opt.strategies.common import finite_or_zero, first_violation
+from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
 
-__all__ = ["plan_by_steps"]
+__all__ = ["plan_hybrid", "plan_screw", "track_steps"]
+
+Theta1Rate = Callable[[np.ndarray, float], np.ndarray]
+"""Maps step start times (M,) [s] and the step h [s] to θ1 rates (M,) [rad/s]."""
 
 CHUNK = 1024
 """Steps per compiled call; progress is reported once per chunk."""
@@ -41,8 +49,9 @@ CHUNK = 1024
 
 @functools.lru_cache(maxsize=32)
 def step_function(geometry: Geometry) -> ca.Function:
-    """``step(x=[q; t], h, v, p0, threshold, correct, omega1) -> (x', [q̇; q̈; error; used_ik])``.
+    """``step(x=[q; t], h, v, target, threshold, correct, omega1) -> (x', [q̇; q̈; error; used_ik])``.
 
+    v: the TCP velocity [m/s]; target: the seam point after the step [m].
     q̇ = linear_rates(q, v, omega1) (omega1 carries the NLP's use of the
     vertical torch's J1/J5 redundancy, zero for the paper's strategies) and q̈ = (∂q̇/∂q)·q̇, the
     exact acceleration along that flow, are those of the state x before the
@@ -53,14 +62,13 @@ def step_function(geometry: Geometry) -> ca.Function:
     q, t = state[:6], state[6]
     h = ca.SX.sym("h")
     v = ca.SX.sym("v", 3)
-    p0 = ca.SX.sym("p0", 3)
+    target = ca.SX.sym("target", 3)
     threshold = ca.SX.sym("threshold")
     correct = ca.SX.sym("correct")
     omega1 = ca.SX.sym("omega1")
     rates = linear_rates_expr(geometry, q, v, omega1)
     acceleration = ca.mtimes(ca.jacobian(rates, q), rates)
     q_euler = q + h * rates
-    target = p0 + v * (t + h)
     error = ca.norm_2(tcp_position_expr(geometry, q_euler) - target)
     corrected = arm_position_ik(
         SYMBOLIC_OPS,
@@ -75,13 +83,13 @@ def step_function(geometry: Geometry) -> ca.Function:
     q_next = ca.if_else(use_ik, ca.vertcat(*corrected), q_euler)
     return ca.Function(
         "mwr_step",
-        [state, h, v, p0, threshold, correct, omega1],
+        [state, h, v, target, threshold, correct, omega1],
         # dense outputs: the buffer interface sees nonzeros only, and ω1 = ω5 = 0 are structural
         [
             ca.densify(ca.vertcat(q_next, t + h)),
             ca.densify(ca.vertcat(rates, acceleration, error, use_ik)),
         ],
-        ["x", "h", "v", "p0", "threshold", "correct", "omega1"],
+        ["x", "h", "v", "target", "threshold", "correct", "omega1"],
         ["x_next", "info"],
         {"cse": True},
     )
@@ -100,7 +108,7 @@ class _ChunkRunner:
         self.x = np.zeros(7)
         self.h = np.zeros(steps)
         self.v = np.zeros((steps, 3))
-        self.p0 = np.zeros((steps, 3))
+        self.target = np.zeros((steps, 3))
         self.threshold = np.zeros(steps)
         self.correct = np.zeros(steps)
         self.omega1 = np.zeros(steps)
@@ -110,7 +118,7 @@ class _ChunkRunner:
         self._buffer, self._evaluate = function.buffer()
         # CasADi's stubs do not know the one-argument (memoryview) overloads
         buffer: Any = self._buffer
-        inputs = (self.x, self.h, self.v, self.p0, self.threshold, self.correct, self.omega1)
+        inputs = (self.x, self.h, self.v, self.target, self.threshold, self.correct, self.omega1)
         for i, array in enumerate(inputs):
             buffer.set_arg(i, memoryview(array))  # type: ignore[arg-type]
         buffer.set_res(0, memoryview(self.states))  # type: ignore[arg-type]
@@ -120,22 +128,25 @@ class _ChunkRunner:
         self,
         x: np.ndarray,
         h: float,
-        seam: SeamReference,
+        path: SeamPath,
+        speed: float,
         threshold: float,
         correct: bool,
-        theta1_rate: Callable[[np.ndarray, float], np.ndarray] | None = None,
+        theta1_rate: Theta1Rate | None = None,
     ) -> dict[str, np.ndarray]:
-        """Steps from state x = [q; t]; per-step arrays (copies), one row per step.
+        """Steps from state x = [q; t] along ``path`` at ``speed`` [m/s]; per-step arrays.
 
-        theta1_rate: maps the steps' start times (M,) [s] and the step h [s] to θ1
-            rates (M,) [rad/s], the mean over each step (h = 0: at the time).
+        The arrays are copies, one row per step. theta1_rate: the mean θ1 rate over
+        each step (h = 0: at the time), see :data:`Theta1Rate`.
         """
         self.x[:] = x
         times = x[6] + h * np.arange(self.steps)
         self.omega1[:] = 0.0 if theta1_rate is None else theta1_rate(times, h)
         self.h[:] = h
-        self.v[:] = seam.velocity
-        self.p0[:] = seam.start
+        # the step's start and end times as the loop accumulates them, t ← t + h
+        clock = np.add.accumulate(np.concatenate([[x[6]], np.full(self.steps, h)]))
+        self.v[:] = path.tangent(speed * clock[:-1]) * speed
+        self.target[:] = path.position(speed * clock[1:])
         self.threshold[:] = threshold
         self.correct[:] = float(correct)
         self._evaluate()
@@ -156,7 +167,7 @@ def _runner(geometry: Geometry, steps: int) -> _ChunkRunner:
 
 
 def _chunk_within_limits(
-    problem: Problem, chunk: dict[str, np.ndarray], check_velocity: bool
+    limits: Limits, chunk: dict[str, np.ndarray], check_velocity: bool
 ) -> bool:
     """Fast check that a chunk stays finite, regular and inside the position (and velocity) limits.
 
@@ -164,7 +175,7 @@ def _chunk_within_limits(
     check a loop that does not check the velocities would crawl on towards a
     singularity in ever smaller steps.
     """
-    q, qd, limits = chunk["x_next"][:, :6], chunk["qd"], problem.limits
+    q, qd = chunk["x_next"][:, :6], chunk["qd"]
     with np.errstate(invalid="ignore"):
         inside = np.all((q >= limits.position_min) & (q <= limits.position_max))
         inside &= np.all(np.abs(np.cos(q[:, 1])) >= SINGULAR_TOLERANCE)
@@ -182,33 +193,64 @@ def _chunk_plan(remaining: float, step: float) -> tuple[int, float]:
     return (min(CHUNK, full), step) if full else (1, remaining)
 
 
-def plan_by_steps(
-    problem: Problem,
-    correct: bool,
-    progress: Callable[[float], None] | None = None,
-    *,
-    check_velocity: bool = True,
-    theta1_rate: Callable[[np.ndarray, float], np.ndarray] | None = None,
-) -> Solution:
-    """Plan the seam with screw steps, with (``hybrid``) or without (``screw``) IK correction.
+def plan_screw(problem: Problem, path: SeamPath, options: PlanOptions) -> StrategyResult:
+    """The paper's ``screw`` strategy: screw steps, no correction (it drifts by design)."""
+    return _stepping_result(problem, path, options, correct=False)
 
-    progress: called with the planned fraction of the seam after each chunk.
+
+def plan_hybrid(problem: Problem, path: SeamPath, options: PlanOptions) -> StrategyResult:
+    """The paper's ``hybrid`` strategy: screw steps, the IK correction at the threshold."""
+    return _stepping_result(problem, path, options, correct=True)
+
+
+def _stepping_result(
+    problem: Problem, path: SeamPath, options: PlanOptions, correct: bool
+) -> StrategyResult:
+    speed = problem.seam.speed
+    tracked = track_steps(
+        problem, path, speed, problem.planner.step, correct=correct, progress=options.progress
+    )
+    return StrategyResult(
+        samples=tracked,
+        arc=speed * tracked.t,
+        ik_calls=tracked.ik_calls,
+        phase_times_s={"stepping": tracked.loop_time_s},
+    )
+
+
+def track_steps(
+    problem: Problem,
+    path: SeamPath,
+    speed: float,
+    step: float,
+    *,
+    correct: bool,
+    check_velocity: bool = True,
+    theta1_rate: Theta1Rate | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> TrackedPath:
+    """Screw steps along ``path`` at ``speed`` [m/s] every ``step`` [s], corrected if ``correct``.
+
     Stops at the first sample that is unreachable, singular or outside a
     position limit, or (with ``check_velocity``) a velocity limit; the samples
-    before it are kept and the Solution's status says what happened.
-    theta1_rate: maps step start times (M,) [s] and the step [s] to θ1 rates (M,)
-    [rad/s], the mean over each step: the optimal
-    pipeline's use of the vertical torch's redundancy (see :func:`step_function`).
+    before it are kept and the status says what happened. theta1_rate: the
+    optimal pipeline's use of the vertical torch's redundancy (see
+    :func:`step_function`); progress: called with the planned fraction of the
+    seam after each chunk.
     """
     started = time.perf_counter()
-    geometry, settings = problem.robot, problem.planner
-    seam = SeamReference.of(problem)
+    geometry, settings, limits = problem.geometry, problem.planner, problem.limits
+    duration = path.length / speed
     threshold = settings.error_threshold if correct else math.inf
     x = np.append(problem.start_q, 0.0)
     chunks: list[dict[str, np.ndarray]] = []
-    while seam.duration - x[6] > 1e-9 * settings.step:
-        steps, h = _chunk_plan(seam.duration - x[6], settings.step)
-        chunk = _runner(geometry, steps).run(x, h, seam, threshold, correct, theta1_rate)
+
+    def run(runner: _ChunkRunner, state: np.ndarray, h: float) -> dict[str, np.ndarray]:
+        return runner.run(state, h, path, speed, threshold, correct, theta1_rate)
+
+    while duration - x[6] > 1e-9 * step:
+        steps, h = _chunk_plan(duration - x[6], step)
+        chunk = run(_runner(geometry, steps), x, h)
         # step (2): no θ2/θ3 increment may exceed max_step_angle. Steps before the
         # first one that would are kept; from there, one nominal step is split.
         with np.errstate(invalid="ignore"):
@@ -222,20 +264,18 @@ def plan_by_steps(
                 # near a singularity one step may need very many pieces: run at most
                 # CHUNK of them per pass (the rest of the step is planned next pass)
                 pieces = math.ceil(angles[0] / settings.max_step_angle)
-                runner = _runner(geometry, min(pieces, CHUNK))
-                chunk = runner.run(x, h / pieces, seam, threshold, correct, theta1_rate)
+                chunk = run(_runner(geometry, min(pieces, CHUNK)), x, h / pieces)
             else:  # infinite rates (an exactly singular state): keep the step, stop below
                 chunk = {name: value[:1] for name, value in chunk.items()}
         chunks.append(chunk)
         x = chunk["x_next"][-1]
         if progress is not None:
-            progress(min(1.0, x[6] / seam.duration))
-        if not _chunk_within_limits(problem, chunk, check_velocity):
+            progress(min(1.0, x[6] / duration))
+        if not _chunk_within_limits(limits, chunk, check_velocity):
             break
-    stepping_time = time.perf_counter() - started
 
     states = np.vstack([np.append(problem.start_q, 0.0)[None, :], *(c["x_next"] for c in chunks)])
-    final = _runner(geometry, 1).run(x, 0.0, seam, math.inf, False, theta1_rate)
+    final = _runner(geometry, 1).run(x, 0.0, path, speed, math.inf, False, theta1_rate)
     qd = np.vstack([*(c["qd"] for c in chunks), final["qd"]])
     qdd = np.vstack([*(c["qdd"] for c in chunks), final["qdd"]])
     used = np.concatenate([[False], *(c["used_ik"] for c in chunks)])
@@ -243,53 +283,40 @@ def plan_by_steps(
     step_sizes = np.concatenate([[0.0], *(c["h"] for c in chunks)])
     t, q = states[:, 6], states[:, :6]
 
-    violation = first_violation(problem, t, q, qd if check_velocity else None)
+    violation = first_violation(limits, path, speed, t, q, qd if check_velocity else None)
     count = len(t) if violation is None else max(1, violation.sample)
-    status = PlanStatus.COMPLETE if violation is None else violation.status
-    message = "" if violation is None else violation.message
-    corrections = _corrections(problem, q[:count], qd, step_sizes, used[:count], error_before)
-    phase = np.full(count, PHASES.index("seam"))
-    return build_solution(
-        problem,
-        "hybrid" if correct else "screw",
-        status,
-        message,
-        t[:count],
-        q[:count],
-        finite_or_zero(qd[:count]),
-        finite_or_zero(qdd[:count]),
-        phase,
-        used[:count],
-        seam.point(t[:count]),
-        corrections,
-        compute_time_s=time.perf_counter() - started,
-        phase_times_s={
-            "stepping": stepping_time,
-            "evaluation": time.perf_counter() - started - stepping_time,
-        },
-        ik_calls=int(used[:count].sum()),
+    return TrackedPath(
+        t=t[:count],
+        q=q[:count],
+        qd=finite_or_zero(qd[:count]),
+        qdd=finite_or_zero(qdd[:count]),
+        ik_used=used[:count],
+        corrections=_corrections(geometry, q[:count], qd, step_sizes, used[:count], error_before),
+        status=PlanStatus.COMPLETE if violation is None else violation.status,
+        message="" if violation is None else violation.message,
+        loop_time_s=time.perf_counter() - started,
     )
 
 
 def _corrections(
-    problem: Problem,
+    geometry: Geometry,
     q: np.ndarray,
     qd: np.ndarray,
     step_sizes: np.ndarray,
     used: np.ndarray,
     error_before: np.ndarray,
-) -> dict[str, np.ndarray] | None:
+) -> Corrections:
     """The samples where the IK replaced the screw step, their errors and jumps."""
     samples = np.flatnonzero(used)
     if samples.size == 0:
-        return None
+        return Corrections.none()
     # the screw step the correction replaced, recomputed with the loop's own arithmetic
     q_euler = q[samples - 1] + step_sizes[samples, None] * qd[samples - 1]
-    corrected = contract_points(problem.robot, q[samples])["tcp"]
-    drifted = contract_points(problem.robot, q_euler)["tcp"]
-    return {
-        "sample": samples,
-        "error_before": error_before[samples],
-        "jump": np.linalg.norm(corrected - drifted, axis=1),
-        "q_jump": q[samples] - q_euler,
-    }
+    corrected = contract_points(geometry, q[samples])["tcp"]
+    drifted = contract_points(geometry, q_euler)["tcp"]
+    return Corrections(
+        sample=samples.astype(np.int64),
+        error_before=error_before[samples],
+        jump=np.linalg.norm(corrected - drifted, axis=1),
+        q_jump=q[samples] - q_euler,
+    )

@@ -91,29 +91,28 @@ def _failed_row(point: Point, error: BaseException) -> dict[str, Any]:
 
 def _feasibility(problem: Problem) -> dict[str, Any]:
     """Eq. 4 along the reference path (the hybrid loop, velocity limits off); no NLP."""
-    from mwr_opt.feasibility import InfeasibleError, require_speed, speed_profile
-    from mwr_opt.strategies.stepping import plan_by_steps
+    from mwr_opt.feasibility import InfeasibleError, require_speed
+    from mwr_opt.path import seam_path
+    from mwr_opt.robot import contract_points
+    from mwr_opt.strategies.reference import reference_path
 
-    reference = plan_by_steps(problem, True, check_velocity=False)
+    path = seam_path(problem)
+    speed = problem.seam.speed
+    reference = reference_path(problem, path, speed)
+    tracked = reference.tracked
+    error = contract_points(problem.geometry, tracked.q)["tcp"] - path.position(reference.arc)
     row: dict[str, Any] = {
-        "max_error_m": reference.stats.max_position_error_m,
-        "ik_calls": reference.stats.ik_calls,
+        "max_error_m": float(np.linalg.norm(error, axis=1).max()),
+        "ik_calls": tracked.ik_calls,
     }
-    if not reference.complete:
+    profile = reference.profile
+    if profile is None:
         return {
             **row,
             "feasible": False,
-            "status": reference.status.value,
-            "message": reference.message,
+            "status": tracked.status.value,
+            "message": tracked.message,
         }
-    speed = problem.seam.speed
-    profile = speed_profile(
-        speed * reference.t,
-        reference.t,
-        reference.qd / speed,
-        problem.limits.velocity_min,
-        problem.limits.velocity_max,
-    )
     row.update(_profile_binding(profile))
     try:
         require_speed(profile, speed)
@@ -166,20 +165,15 @@ def _plan_speeds(problem: Problem, solution: Solution) -> dict[str, Any]:
     from mwr_opt.coordinates import JOINT_NAMES
     from mwr_opt.feasibility import speed_profile
 
-    pipeline = solution.metadata.get("pipeline")
-    if isinstance(pipeline, dict):  # the optimal strategy
-        weld = float(pipeline["weld_speed_m_s"])
-        if pipeline["objective"] == "min_time":
-            fastest = weld
-        else:
-            fastest = float(pipeline.get("eq4_fastest_speed_m_s", math.nan))
-        row: dict[str, Any] = {"weld_speed_m_s": weld, "fastest_speed_m_s": fastest}
-        margin = np.asarray(solution.step_margin)
-        if margin.size:
-            k = int(np.argmin(margin))
-            row["binding_joint"] = JOINT_NAMES[int(solution.step_binding[k])]
-            row["binding_side"] = "max" if solution.step_binding_max[k] else "min"
-            row["binding_s_m"] = float(0.5 * (solution.step_arc[k] + solution.step_arc[k + 1]))
+    weld, nlp = solution.weld, solution.nlp
+    if weld is not None:  # the optimal strategy
+        fastest = weld.speed_m_s if weld.objective == "min_time" else weld.eq4_fastest_speed_m_s
+        row: dict[str, Any] = {"weld_speed_m_s": weld.speed_m_s, "fastest_speed_m_s": fastest}
+        if nlp is not None:
+            k = int(np.argmin(nlp.margin))
+            row["binding_joint"] = JOINT_NAMES[int(nlp.binding[k])]
+            row["binding_side"] = "max" if nlp.binding_max[k] else "min"
+            row["binding_s_m"] = float(0.5 * (nlp.arc[k] + nlp.arc[k + 1]))
         return row
     speed = problem.seam.speed
     row = {"weld_speed_m_s": speed}

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from mwr_opt.problem import Problem, problem_to_mapping
+from mwr_opt.problem import PATH_ALIASES, Problem, problem_to_mapping
 from mwr_opt.sweeps.columns import RESULT_COLUMNS
 from mwr_opt.sweeps.errors import SweepError, _check_choice
 
@@ -295,7 +295,7 @@ def make_points(
 ) -> list[Point]:
     """The sweep's points: the grid in order (the last parameter fastest), or ``samples`` draws.
 
-    Entries that hold whole numbers (``planner.nlp_steps``) get whole numbers.
+    Entries that hold whole numbers (``planner.nlp_segments``) get whole numbers.
     The same arguments give the same points and ids.
 
     Raises:
@@ -340,6 +340,7 @@ def _point_id(index: int, values: Mapping[str, Any]) -> str:
 
 def _holds_integer(mapping: Mapping[str, Any], path: str) -> bool:
     """Whether the entry at ``path`` of a problem mapping holds a whole number (not a bool)."""
+    path = PATH_ALIASES.get(path, path)
     match = re.fullmatch(r"(.+?)(?:\[(\d+)\])?", path)
     assert match is not None
     value: Any = mapping

@@ -1,0 +1,122 @@
+"""The contract kinematics, written once over a math namespace (:mod:`mwr_opt.ops`).
+
+docs/design.md's robot model: with ``u(φ) = (sin φ cos θ1, sin φ sin θ1, cos φ)``
+the arm base sits at world ``(0, y, 0) + base_offset``, J2 at
+``p2 = base + (0, 0, a1)``, J3 at ``p3 = p2 + a2·u(θ2)``, the wrist at
+``p4 = p3 + a3·u(θ2+θ3)``, the torch axis is ``t = −u(θ2+θ3+θ4)`` and the TCP
+``p4 + d5·t``. The same source gives the numpy FK of many configurations
+(:func:`mwr_opt.robot.contract_points`) and the CasADi expressions of the
+screw model, the step loop and the NLP (:mod:`mwr_opt.screw`).
+
+The closed-form position IK (:func:`arm_position_ik`) inverts the same
+geometry for a given θ1, φ = θ2+θ3+θ4 and θ5; it is used on floats by
+:func:`mwr_opt.ik.solve_ik`, on arrays by the optimal pipeline and
+symbolically by the compiled step loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from mwr_opt.problem import Geometry
+
+__all__ = ["arm_position_ik", "contract_points", "tool_rotation", "wrist_in_arm_plane"]
+
+
+def contract_points(ops: Any, geometry: Geometry, q: Sequence[Any]) -> dict[str, Any]:
+    """Joint points and axes of the contract from the components ``q = (y, θ1, .., θ5)``.
+
+    ops: :data:`~mwr_opt.ops.ARRAY_OPS` (components (N,) arrays: (N, 3) results) or
+    :data:`~mwr_opt.ops.SYMBOLIC_OPS` (CasADi scalars: 3×1 columns). Returns
+    ``base``, ``p2``, ``p3``, ``p4`` (the wrist), ``tcp`` [m] and the unit axes ``n``
+    (J2–J4) and ``t`` (the torch axis, J5).
+    """
+    y, t1, t2, t3, t4 = q[0], q[1], q[2], q[3], q[4]
+    c1, s1 = ops.cos(t1), ops.sin(t1)
+
+    def u(phi: Any) -> Any:
+        sin_phi = ops.sin(phi)
+        return ops.vector(sin_phi * c1, sin_phi * s1, ops.cos(phi))
+
+    zero = ops.zeros_like(y)
+    bx, by, bz = geometry.base_offset
+    base = ops.vector(zero + bx, y + by, zero + bz)
+    p2 = ops.vector(zero + bx, y + by, zero + bz + geometry.a1)
+    p3 = p2 + geometry.a2 * u(t2)
+    p4 = p3 + geometry.a3 * u(t2 + t3)
+    t = -u(t2 + t3 + t4)
+    n = ops.vector(-s1, c1, zero)
+    return {"base": base, "p2": p2, "p3": p3, "p4": p4, "tcp": p4 + geometry.d5 * t, "n": n, "t": t}
+
+
+def tool_rotation(q: np.ndarray) -> np.ndarray:
+    """The tool orientation ``Rz(θ1)·Ry(θ2+θ3+θ4)·Ry(π)·Rz(θ5)``: (3, 3) or (N, 3, 3) at q."""
+    q = np.asarray(q, dtype=float)
+    t1, phi, t5 = q[..., 1], q[..., 2] + q[..., 3] + q[..., 4], q[..., 5]
+    c1, s1, cp, sp, c5, s5 = (
+        np.cos(t1),
+        np.sin(t1),
+        np.cos(phi),
+        np.sin(phi),
+        np.cos(t5),
+        np.sin(t5),
+    )
+    # Rz(θ1)·Ry(φ)·Ry(π) = Rz(θ1)·[[−cφ, 0, −sφ], [0, 1, 0], [sφ, 0, −cφ]], then ·Rz(θ5)
+    columns_x = np.stack([-c1 * cp, -s1 * cp, sp], axis=-1)
+    columns_y = np.stack([-s1, c1, np.zeros_like(t1)], axis=-1)
+    columns_z = np.stack([-c1 * sp, -s1 * sp, -cp], axis=-1)
+    x = c5[..., None] * columns_x + s5[..., None] * columns_y
+    y = -s5[..., None] * columns_x + c5[..., None] * columns_y
+    return np.stack([x, y, columns_z], axis=-1)
+
+
+def wrist_in_arm_plane(
+    ops: Any, geometry: Geometry, theta1: Any, phi: Any, tcp: Any
+) -> tuple[Any, Any, Any, Any]:
+    """(y, R, Z, D): vehicle, wrist radius and height in the arm plane, D = cos θ3 needed.
+
+    The wrist p4 = TCP − d5·t with t = −u(φ); the vehicle coordinate follows
+    from θ1 because the arm plane must contain the wrist. |D| > 1 means the
+    wrist is out of the arm's reach. tcp: indexable by 0, 1, 2 (a (3,) or (3, N)
+    array, or a CasADi column).
+    """
+    bx, by, bz = geometry.base_offset
+    c1, s1 = ops.cos(theta1), ops.sin(theta1)
+    sin_phi = ops.sin(phi)
+    wx = tcp[0] + geometry.d5 * sin_phi * c1
+    wy = tcp[1] + geometry.d5 * sin_phi * s1
+    wz = tcp[2] + geometry.d5 * ops.cos(phi)
+    y = wy - by - ops.tan(theta1) * (wx - bx)
+    radial = c1 * (wx - bx) + s1 * (wy - y - by)
+    vertical = wz - bz - geometry.a1
+    a2, a3 = geometry.a2, geometry.a3
+    cos_t3 = (radial * radial + vertical * vertical - a2 * a2 - a3 * a3) / (2 * a2 * a3)
+    return y, radial, vertical, cos_t3
+
+
+def arm_position_ik(
+    ops: Any,
+    geometry: Geometry,
+    theta1: Any,
+    phi: Any,
+    theta5: Any,
+    tcp: Any,
+    elbow: Any,
+) -> list[Any]:
+    """Closed-form (y, θ1..θ5) placing the TCP at ``tcp`` with θ1, φ = θ2+θ3+θ4, θ5 given.
+
+    ``elbow`` (±1) picks the sign of θ3. Works on floats (``FLOAT_OPS``, which
+    clips cos θ3 into [−1, 1]: check reach with :func:`wrist_in_arm_plane`
+    first), arrays (``ARRAY_OPS``) and CasADi expressions (``SYMBOLIC_OPS``:
+    out of reach gives NaN).
+    """
+    y, radial, vertical, cos_t3 = wrist_in_arm_plane(ops, geometry, theta1, phi, tcp)
+    a2, a3 = geometry.a2, geometry.a3
+    theta3 = elbow * ops.acos(cos_t3)
+    theta2 = ops.atan2(radial, vertical) - ops.atan2(
+        a3 * ops.sin(theta3), a2 + a3 * ops.cos(theta3)
+    )
+    return [y, theta1, theta2, theta3, phi - theta2 - theta3, theta5]

@@ -1,0 +1,723 @@
+"""Solution files: JSON (``.json``) and NumPy archives (``.npz``), written atomically, read safely.
+
+Format version 2 (:data:`~mwr_opt.solution.FORMAT_VERSION`): the Solution's
+header fields, ``stats`` and ``metadata``, the per-sample arrays, and its typed
+parts ``ik_corrections``, ``weld``, ``nlp``, ``retimed`` and ``servo`` as
+nested objects. An ``.npz`` holds the same: a JSON ``header`` member with
+everything but the arrays, and one member per array, named by its path
+(``t``, ``servo.q``, ``ik_corrections.sample``, …). Version-1 files (flat
+``servo_*``, ``step_*`` and ``correction_*`` arrays, the NLP and durations in
+``metadata["pipeline"]``, the servo summary of a file saved without servo
+samples in the metadata) are read and converted to the same parts.
+
+Reading trusts nothing: only regular files of at most ``MAX_FILE_BYTES``
+(FIFOs, devices, folders refused before opening), pickles never, JSON nested
+too deeply refused, an archive member's declared shape and type checked
+against the header's counts before its data is read, every field type-,
+shape- and range-checked, unknown fields refused in both formats alike.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import tokenize
+import zipfile
+from collections.abc import Callable
+from dataclasses import fields
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from mwr_opt.files import FileProblem, atomic_write, regular_file_size
+from mwr_opt.solution import (
+    FORMAT_VERSION,
+    PARTS,
+    PHASES,
+    SAMPLE_ARRAYS,
+    Corrections,
+    NLPSummary,
+    PlanStatus,
+    RetimedSummary,
+    ServoSamples,
+    Solution,
+    SolutionError,
+    SolutionStats,
+    WeldSummary,
+)
+
+__all__ = ["MAX_FILE_BYTES", "MAX_SAMPLES", "read_solution", "save_solution", "solution_to_dict"]
+
+MAX_FILE_BYTES = 4 * 2**30
+"""Largest solution file read [bytes] (refused before reading)."""
+
+MAX_SAMPLES = 50_000_000
+"""Most rows any array of a solution file may declare (a 20 m seam has 2.5 M servo samples)."""
+
+SUFFIXES = (".json", ".npz")
+
+_TOP_FIELDS = (
+    "format_version",
+    "problem_name",
+    "strategy",
+    "status",
+    "message",
+    "stats",
+    "metadata",
+    *SAMPLE_ARRAYS,
+    "ik_corrections",
+    *PARTS,
+)
+
+# name → (count, shape after the first axis, dtype); counts name a row count of the file
+_ArraySpec = tuple[str, tuple[int, ...], type]
+_PART_ARRAYS: dict[str, dict[str, _ArraySpec]] = {
+    "ik_corrections": {
+        "sample": ("corrections", (), np.int64),
+        "error_before": ("corrections", (), float),
+        "jump": ("corrections", (), float),
+        "q_jump": ("corrections", (6,), float),
+    },
+    "nlp": {
+        "arc": ("segment ends", (), float),
+        "margin": ("segments", (), float),
+        "binding": ("segments", (), np.int64),
+        "binding_max": ("segments", (), bool),
+    },
+    "servo": {
+        "t": ("servo samples", (), float),
+        "q": ("servo samples", (6,), float),
+        "qd": ("servo samples", (6,), float),
+        "qdd": ("servo samples", (6,), float),
+        "q_end": ("six", (), float),
+        "qd_max_abs": ("six", (), float),
+    },
+    "weld": {},
+    "retimed": {},
+}
+_PART_TYPES: dict[str, type] = {"ik_corrections": Corrections, **PARTS}
+
+_HEX = re.compile(r"[0-9a-f]{64}")
+
+
+def _fail(source: str, key: str, expected: str) -> SolutionError:
+    return SolutionError(f"{source}: {key}: expected {expected}")
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def solution_to_dict(solution: Solution) -> dict[str, Any]:
+    """The file format's plain JSON-ready data of ``solution`` (lists, numbers, text)."""
+    data: dict[str, Any] = {
+        "format_version": FORMAT_VERSION,
+        "problem_name": solution.problem_name,
+        "strategy": solution.strategy,
+        "status": solution.status.value,
+        "message": solution.message,
+        "stats": {
+            **vars(solution.stats),
+            "position_margin": list(solution.stats.position_margin),
+            "velocity_margin": list(solution.stats.velocity_margin),
+        },
+        "metadata": solution.metadata,
+    }
+    for name in SAMPLE_ARRAYS:
+        data[name] = getattr(solution, name).tolist()
+    for name in _PART_TYPES:
+        part = getattr(solution, name)
+        if part is not None:
+            data[name] = {item.name: _plain(getattr(part, item.name)) for item in fields(part)}
+    return data
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def save_solution(solution: Solution, path: str | Path) -> Path:
+    """Write ``solution`` to ``path`` (``.json`` or ``.npz``) atomically; return the path.
+
+    Raises:
+        SolutionError: the suffix is neither ``.json`` nor ``.npz``, the folder is
+            missing, or writing failed (nothing is left behind).
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise SolutionError(f"{path}: unknown solution file type {suffix!r}; use .json or .npz")
+    if not path.parent.is_dir():
+        raise SolutionError(f"{path}: folder {str(path.parent)!r} does not exist")
+
+    def write(handle: IO[bytes]) -> None:
+        if suffix == ".json":
+            text = json.dumps(solution_to_dict(solution), allow_nan=False)
+            handle.write(text.encode("utf-8"))
+        else:
+            _write_npz(handle, solution)
+
+    try:
+        return atomic_write(path, write)
+    except OSError as error:
+        raise SolutionError(f"{path}: writing failed ({error.strerror or error})") from error
+
+
+def _write_npz(handle: IO[bytes], solution: Solution) -> None:
+    header = solution_to_dict(solution)
+    arrays: dict[str, Any] = {}
+    for name in SAMPLE_ARRAYS:
+        header.pop(name)
+        arrays[name] = getattr(solution, name)
+    for part_name, specs in _PART_ARRAYS.items():
+        part = getattr(solution, part_name)
+        if part is None:
+            continue
+        for name in specs:
+            header[part_name].pop(name)
+            arrays[f"{part_name}.{name}"] = getattr(part, name)
+    np.savez(handle, header=np.array(json.dumps(header, allow_nan=False)), **arrays)
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def read_solution(path: str | Path) -> Solution:
+    """Read and validate a solution file (format 1 or 2); see the module docstring.
+
+    Raises:
+        SolutionError: what is wrong, and where in the file.
+    """
+    if not isinstance(path, str | Path):
+        raise SolutionError(
+            f"{path!r}: expected a solution file path (str or pathlib.Path), "
+            f"got {type(path).__name__}"
+        )
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise SolutionError(f"{path}: unknown solution file type {suffix!r}; use .json or .npz")
+    try:
+        regular_file_size(path, MAX_FILE_BYTES)
+    except FileNotFoundError:
+        raise SolutionError(f"{path}: no such solution file") from None
+    except FileProblem as problem:
+        raise SolutionError(f"{path}: not a readable solution file ({problem})") from None
+    try:
+        data = _read_npz(path) if suffix == ".npz" else _read_json(path)
+    except SolutionError:
+        raise
+    # a damaged .npy header fails in numpy's header parser (SyntaxError, TokenError)
+    except (
+        OSError,
+        ValueError,
+        KeyError,
+        EOFError,
+        TypeError,
+        SyntaxError,
+        MemoryError,
+        tokenize.TokenError,
+        zipfile.BadZipFile,
+    ) as error:
+        reason = " ".join(str(error).split())[:200]
+        raise SolutionError(f"{path}: not a readable solution file ({reason})") from None
+    return solution_from_dict(data, source=str(path))
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_bytes().decode("utf-8"))
+    except RecursionError:
+        raise SolutionError(f"{path}: JSON nested too deeply for a solution file") from None
+
+
+def _read_npz(path: Path) -> dict[str, Any]:
+    with zipfile.ZipFile(path) as archive:
+        members = {name.removesuffix(".npy"): name for name in archive.namelist()}
+        if "header" not in members:
+            raise SolutionError(f"{path}: header: expected a JSON header member (missing)")
+        header_array = _member(archive, members["header"], path, "header", None)
+        try:
+            data = json.loads(str(header_array))
+        except RecursionError:
+            raise SolutionError(f"{path}: header: JSON nested too deeply") from None
+        if not isinstance(data, dict):
+            raise _fail(str(path), "header", "a JSON object")
+        limits = _declared_rows(data)
+        for name, member in members.items():
+            if name == "header":
+                continue
+            target, key = _array_slot(data, name, path)
+            target[key] = _member(archive, member, path, name, limits.get(name, MAX_SAMPLES))
+    return data
+
+
+def _array_slot(data: dict[str, Any], name: str, path: Path) -> tuple[dict[str, Any], str]:
+    """Where archive member ``name`` goes in the header data (``servo.q`` → data["servo"]["q"])."""
+    version = data.get("format_version")
+    if version == 1:
+        return data, name
+    part, _, key = name.partition(".")
+    if not key and part in SAMPLE_ARRAYS:
+        return data, part
+    if key and part in _PART_ARRAYS and key in _PART_ARRAYS[part]:
+        if not isinstance(data.get(part), dict):
+            raise _fail(str(path), part, f"an object in the header (the archive holds {name})")
+        return data[part], key
+    known = [*SAMPLE_ARRAYS, *(f"{p}.{k}" for p, keys in _PART_ARRAYS.items() for k in keys)]
+    raise SolutionError(
+        f"{path}: {name}: not an array of a solution file (expected one of {', '.join(known)})"
+    )
+
+
+def _declared_rows(header: dict[str, Any]) -> dict[str, int]:
+    """The most rows each archive member may declare, from the header's counts."""
+    stats = header.get("stats")
+    samples = stats.get("samples") if isinstance(stats, dict) else None
+    count = samples if isinstance(samples, int) and 0 <= samples <= MAX_SAMPLES else MAX_SAMPLES
+    rows = {name: count for name in SAMPLE_ARRAYS}
+    servo = header.get("servo")
+    servo_count = servo.get("samples") if isinstance(servo, dict) else None
+    if isinstance(servo_count, int) and 0 <= servo_count <= MAX_SAMPLES:
+        rows.update({f"servo.{name}": servo_count for name in ("t", "q", "qd", "qdd")})
+    rows.update({f"ik_corrections.{name}": count for name in _PART_ARRAYS["ik_corrections"]})
+    return rows
+
+
+def _member(
+    archive: zipfile.ZipFile, member: str, path: Path, name: str, most_rows: int | None
+) -> np.ndarray:
+    """One .npy member: its declared shape and type checked before its data is read."""
+    with archive.open(member) as stream:
+        version = np.lib.format.read_magic(stream)
+        reader = {
+            (1, 0): np.lib.format.read_array_header_1_0,
+            (2, 0): np.lib.format.read_array_header_2_0,
+        }.get(version)
+        if reader is None:
+            raise _fail(str(path), name, f"a .npy member of version 1.0 or 2.0, got {version}")
+        shape, fortran, dtype = reader(stream)
+        if dtype.hasobject:
+            raise _fail(str(path), name, "numbers, not Python objects (pickles are never read)")
+        if most_rows is not None:
+            rows = shape[0] if shape else 0
+            if len(shape) > 2 or rows > most_rows or math.prod(shape[1:]) > 6:
+                raise _fail(
+                    str(path),
+                    name,
+                    f"at most {most_rows} rows of at most 6 columns (the header's count), "
+                    f"got shape {shape}",
+                )
+        count = math.prod(shape)
+        data = stream.read(count * dtype.itemsize)
+        if len(data) != count * dtype.itemsize:
+            raise _fail(str(path), name, f"{count} values of {dtype} (the member is truncated)")
+    array = np.frombuffer(data, dtype=dtype)
+    return array.reshape(shape, order="F" if fortran else "C")
+
+
+def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
+    """Validate the data of a solution file (format 1 or 2) and build a :class:`Solution`.
+
+    Raises:
+        SolutionError: the first field that is missing, unknown, or of the wrong type,
+            shape or range; the message names it.
+    """
+
+    def fail(key: str, expected: str) -> SolutionError:
+        return _fail(source, key, expected)
+
+    if not isinstance(data, dict):
+        raise fail("<top>", "a JSON object")
+    version = data.get("format_version")
+    if not isinstance(version, int) or isinstance(version, bool) or version not in (1, 2):
+        raise fail("format_version", f"1 or {FORMAT_VERSION}, got {_short(version)}")
+    if version == 1:
+        data = _upgrade_v1(data, fail)
+    unknown = [key for key in data if key not in _TOP_FIELDS]
+    if unknown:
+        raise fail(_short(unknown[0]), f"a field of a solution file ({', '.join(_TOP_FIELDS)})")
+    samples = _read_arrays(data, {n: ("samples", *spec) for n, spec in SAMPLE_ARRAYS.items()}, fail)
+    count = len(samples["t"])
+    if count < 1:
+        raise fail("t", "at least one sample")
+    if np.any(np.diff(samples["t"]) <= 0):
+        raise fail("t", "strictly increasing time stamps")
+    if np.any((samples["phase"] < 0) | (samples["phase"] >= len(PHASES))):
+        raise fail("phase", f"values 0..{len(PHASES) - 1}")
+    try:
+        status = PlanStatus(data["status"])
+    except (KeyError, TypeError, ValueError):
+        raise fail("status", f"one of {[s.value for s in PlanStatus]}") from None
+    texts = {}
+    for key in ("strategy", "problem_name", "message"):
+        if not isinstance(data.get(key), str):
+            raise fail(key, f"a string, got {_short(data.get(key))}")
+        texts[key] = data[key]
+    stats = _read_stats(data.get("stats"), fail)
+    if stats.samples != count:
+        raise fail("stats.samples", f"{count} (the number of samples), got {stats.samples}")
+    metadata = _read_metadata(data.get("metadata", {}), fail)
+    corrections = _read_corrections(data.get("ik_corrections"), count, stats, fail)
+    parts = {
+        name: _read_part(name, data[name], fail)
+        for name in PARTS
+        if name in data and data[name] is not None
+    }
+    return Solution(
+        problem_name=texts["problem_name"],
+        strategy=texts["strategy"],
+        status=status,
+        message=texts["message"],
+        **samples,
+        ik_corrections=corrections,
+        stats=stats,
+        metadata=metadata,
+        **parts,
+    )
+
+
+def _read_corrections(
+    value: Any, count: int, stats: SolutionStats, fail: Callable[[str, str], SolutionError]
+) -> Corrections:
+    if not isinstance(value, dict):
+        raise fail("ik_corrections", "an object with sample, error_before, jump, q_jump")
+    _no_unknown(value, _PART_ARRAYS["ik_corrections"], "ik_corrections", fail)
+    arrays = _read_arrays(value, _PART_ARRAYS["ik_corrections"], fail, "ik_corrections.")
+    corrections = Corrections(**arrays)
+    if np.any((corrections.sample < 0) | (corrections.sample >= count)):
+        raise fail("ik_corrections.sample", f"sample indices in 0..{count - 1}")
+    if len(corrections) and stats.ik_calls < len(corrections):
+        raise fail("stats.ik_calls", f"at least {len(corrections)} (one per correction)")
+    return corrections
+
+
+_SCALARS: dict[str, dict[str, tuple[type, str]]] = {
+    # field → (type, rule): rule "text", "count" (int >= 0), "positive", "nonnegative", "flag"
+    "weld": {
+        "objective": (str, "objective"),
+        "requested_speed_m_s": (float, "positive"),
+        "speed_m_s": (float, "positive"),
+        "eq4_fastest_speed_m_s": (float, "nonnegative"),
+        "theta1_redundancy": (bool, "flag"),
+    },
+    "nlp": {
+        "objective": (str, "objective"),
+        "status": (str, "text"),
+        "iterations": (int, "count"),
+        "speed_m_s": (float, "positive"),
+        "fallback": (str, "fallback"),
+    },
+    "retimed": {"duration_s": (float, "nonnegative")},
+    "servo": {"samples": (int, "count"), "duration_s": (float, "nonnegative")},
+}
+
+
+def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError]) -> Any:
+    """One typed part (weld, nlp, retimed, servo): every field present, typed and in range."""
+    kind = PARTS[name]
+    names = [item.name for item in fields(kind)]
+    if not isinstance(value, dict):
+        raise fail(name, f"an object with {', '.join(names)}")
+    _no_unknown(value, names, name, fail)
+    values: dict[str, Any] = {}
+    for key, (wanted, rule) in _SCALARS[name].items():
+        if key not in value:
+            if key == "fallback":
+                continue
+            raise fail(f"{name}.{key}", "a value (missing)")
+        values[key] = _scalar(value[key], wanted, rule, f"{name}.{key}", fail)
+    if name == "servo":
+        arrays = _read_arrays(value, _PART_ARRAYS["servo"], fail, "servo.", fixed={"six": 6})
+        return _checked_servo(ServoSamples(**values, **arrays), fail)
+    if name == "nlp":
+        arrays = _read_arrays(value, _PART_ARRAYS["nlp"], fail, "nlp.")
+        nlp = NLPSummary(**values, **arrays)
+        if nlp.segments < 1 or len(nlp.arc) != nlp.segments + 1:
+            raise fail("nlp.arc", f"{nlp.segments + 1} segment ends for {nlp.segments} segments")
+        if np.any(np.diff(nlp.arc) <= 0):
+            raise fail("nlp.arc", "strictly increasing arc lengths")
+        if np.any((nlp.binding < 0) | (nlp.binding > 5)):
+            raise fail("nlp.binding", "joint indices 0..5")
+        return nlp
+    return WeldSummary(**values) if name == "weld" else RetimedSummary(**values)
+
+
+def _checked_servo(servo: ServoSamples, fail: Callable[[str, str], SolutionError]) -> ServoSamples:
+    """The servo summary must describe its samples (when they are kept)."""
+    if np.any(servo.qd_max_abs < 0):
+        raise fail("servo.qd_max_abs", "magnitudes >= 0")
+    if servo.omitted:
+        return servo
+    if servo.samples != len(servo.t):
+        raise fail("servo.samples", f"{len(servo.t)} (the number of servo samples)")
+    if np.any(np.diff(servo.t) <= 0):
+        raise fail("servo.t", "strictly increasing time stamps")
+    expected = ServoSamples.of(servo.t, servo.q, servo.qd, servo.qdd)
+    for key in ("duration_s", "q_end", "qd_max_abs"):
+        if not np.array_equal(getattr(servo, key), getattr(expected, key)):
+            raise fail(f"servo.{key}", f"the value of the servo samples, {getattr(expected, key)}")
+    return servo
+
+
+def _scalar(
+    value: Any, wanted: type, rule: str, key: str, fail: Callable[[str, str], SolutionError]
+) -> Any:
+    if wanted is str:
+        choices = {"objective": ("track", "min_time"), "fallback": ("", "min_time")}.get(rule)
+        if not isinstance(value, str) or (choices is not None and value not in choices):
+            raise fail(
+                key, f"{'one of ' + repr(choices) if choices else 'a string'}, got {_short(value)}"
+            )
+        return value
+    if wanted is bool:
+        if not isinstance(value, bool):
+            raise fail(key, f"true or false, got {_short(value)}")
+        return value
+    if wanted is int:
+        if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= MAX_SAMPLES:
+            raise fail(key, f"a whole number from 0 to {MAX_SAMPLES}, got {_short(value)}")
+        return value
+    if not _finite_number(value):
+        raise fail(key, f"a finite number, got {_short(value)}")
+    number = float(value)
+    if (rule == "positive" and not number > 0) or (rule == "nonnegative" and number < 0):
+        raise fail(key, f"a number {'>' if rule == 'positive' else '>='} 0, got {_short(value)}")
+    return number
+
+
+def _no_unknown(
+    value: dict[str, Any], names: Any, where: str, fail: Callable[[str, str], SolutionError]
+) -> None:
+    unknown = [key for key in value if key not in names]
+    if unknown:
+        raise fail(f"{where}.{_short(unknown[0])}", f"a field of {where} ({', '.join(names)})")
+
+
+def _read_metadata(value: Any, fail: Callable[[str, str], SolutionError]) -> dict[str, Any]:
+    """Provenance: a JSON object; its known keys typed (strings, a 64-hex hash, settings)."""
+    if not isinstance(value, dict):
+        raise fail("metadata", "a JSON object")
+    for key in ("package_version", "source", "strategy"):
+        if key in value and not isinstance(value[key], str):
+            raise fail(f"metadata.{key}", f"a string, got {_short(value[key])}")
+    digest = value.get("problem_hash")
+    if digest is not None and not (isinstance(digest, str) and _HEX.fullmatch(digest)):
+        raise fail("metadata.problem_hash", f"64 hex digits, got {_short(digest)}")
+    settings = value.get("solver_settings")
+    if settings is not None and not _plain_settings(settings):
+        raise fail("metadata.solver_settings", "an object of strings, finite numbers and objects")
+    return value
+
+
+def _plain_settings(value: Any, depth: int = 0) -> bool:
+    if isinstance(value, dict):
+        return depth < 4 and all(
+            isinstance(k, str) and _plain_settings(v, depth + 1) for k, v in value.items()
+        )
+    return isinstance(value, str | bool) or _finite_number(value)
+
+
+def _short(value: object) -> str:
+    if isinstance(value, np.ndarray):
+        return f"an array {value.shape}"
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _finite_number(value: object) -> bool:
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:  # an int beyond the float range
+        return False
+
+
+def _read_stats(value: object, fail: Callable[[str, str], SolutionError]) -> SolutionStats:
+    """The ``stats`` object: every field present, numbers finite, margins of 6 numbers."""
+    if not isinstance(value, dict):
+        raise fail("stats", "a JSON object")
+    names = [item.name for item in fields(SolutionStats)]
+    missing = [n for n in names if n not in value]
+    unknown = [n for n in value if n not in names]
+    if missing or unknown:
+        raise fail("stats", f"the fields {names} (missing {missing}, unknown {unknown[:3]})")
+    values: dict[str, Any] = {}
+    for key in names:
+        item = value[key]
+        where = f"stats.{key}"
+        if key in ("ik_calls", "samples"):
+            if not isinstance(item, int) or isinstance(item, bool) or not 0 <= item <= MAX_SAMPLES:
+                raise fail(where, f"a whole number from 0 to {MAX_SAMPLES}, got {_short(item)}")
+            values[key] = item
+        elif key in ("position_margin", "velocity_margin"):
+            if not isinstance(item, list | tuple) or len(item) != 6:
+                raise fail(where, f"6 numbers, got {_short(item)}")
+            if not all(_finite_number(v) for v in item):
+                raise fail(where, f"6 finite numbers, got {_short(item)}")
+            values[key] = tuple(float(v) for v in item)
+        elif key == "phase_times_s":
+            if not isinstance(item, dict) or not all(
+                isinstance(k, str) and _finite_number(v) for k, v in item.items()
+            ):
+                raise fail(where, "an object of phase names to seconds")
+            values[key] = {k: float(v) for k, v in item.items()}
+        else:
+            if not _finite_number(item):
+                raise fail(where, f"a finite number, got {_short(item)}")
+            values[key] = float(item)
+    return SolutionStats(**values)
+
+
+def _read_arrays(
+    data: dict[str, Any],
+    specs: dict[str, _ArraySpec],
+    fail: Callable[[str, str], SolutionError],
+    prefix: str = "",
+    fixed: dict[str, int] | None = None,
+) -> dict[str, Any]:
+    """Arrays typed, shaped, finite and read-only; arrays of one count share their first axis.
+
+    specs: name → (count name, tail shape, dtype); ``fixed`` gives
+    counts known in advance (e.g. ``{"six": 6}``).
+    """
+    counts: dict[str, int] = dict(fixed or {})
+    arrays: dict[str, np.ndarray] = {}
+    for name, (count_name, tail, dtype) in specs.items():
+        key = f"{prefix}{name}"
+        if name not in data:
+            raise fail(key, "an array (missing)")
+        try:
+            raw = np.asarray(data[name])
+            if raw.dtype.kind not in "biuf":  # complex, text, objects: refuse, don't cast
+                raise TypeError(f"numbers of kind bool/int/float, got dtype {raw.dtype}")
+            array = _exact_cast(raw, dtype)
+        except (TypeError, ValueError, OverflowError) as error:
+            raise fail(key, f"an array of numbers ({' '.join(str(error).split())[:120]})") from None
+        if array.size == 0 and array.ndim == 1:
+            array = array.reshape(0, *tail)  # JSON writes an empty (0, 6) array as []
+        if count_name == "six":
+            expected: tuple[int, ...] = (6, *tail)
+        else:
+            rows = len(array) if array.ndim else -1
+            counts.setdefault(count_name, rows)
+            expected = (counts[count_name], *tail)
+        if count_name == "segment ends" and "segments" in counts:
+            expected = (counts["segments"] + 1, *tail)
+        if array.shape != expected:
+            raise fail(key, f"shape {expected}, got {array.shape}")
+        if array.dtype == float and not np.all(np.isfinite(array)):
+            raise fail(key, "finite numbers only (found NaN or inf)")
+        array.setflags(write=False)
+        arrays[name] = array
+    return arrays
+
+
+def _exact_cast(raw: np.ndarray, dtype: type) -> np.ndarray:
+    """``raw`` as ``dtype``, refusing a cast that would change a value.
+
+    Float to int or bool would truncate 1.5, wrap 300 into int8 and turn NaN
+    into an arbitrary integer (numpy only warns); such values are a ValueError.
+    """
+    if dtype is float or raw.dtype == np.dtype(dtype):
+        return np.array(raw, dtype=dtype)
+    low, high = (0, 1) if dtype is bool else (np.iinfo(dtype).min, np.iinfo(dtype).max)
+    with np.errstate(invalid="ignore"):
+        exact = np.isfinite(raw) & (raw == np.round(raw)) & (raw >= low) & (raw <= high)
+    if not np.all(exact):
+        bad = raw[~exact].flat[0].item()
+        kind = "0 or 1" if dtype is bool else f"whole numbers from {low} to {high}"
+        raise ValueError(f"{kind} only, found {bad!r}")
+    return np.array(raw, dtype=dtype)
+
+
+# --------------------------------------------------------------------------- version 1
+
+_V1_CORRECTIONS = ("sample", "error_before", "jump", "q_jump")
+_V1_SERVO = ("t", "q", "qd", "qdd")
+_V1_SERVO_SUMMARY = ("servo_omitted", "servo_samples", "servo_duration_s", "servo_q_end")
+
+
+def _upgrade_v1(data: dict[str, Any], fail: Callable[[str, str], SolutionError]) -> dict[str, Any]:
+    """A version-1 file's data in the version-2 layout (see the module docstring)."""
+    data = dict(data)
+    data["format_version"] = FORMAT_VERSION
+    corrections = {}
+    for name in _V1_CORRECTIONS:
+        key = f"correction_{name}"
+        if key not in data:
+            raise fail(key, "an array (missing)")
+        corrections[name] = data.pop(key)
+    data["ik_corrections"] = corrections
+    metadata = data.get("metadata", {})
+    if not isinstance(metadata, dict):
+        raise fail("metadata", "a JSON object")
+    metadata = dict(metadata)
+    data["metadata"] = metadata
+    servo = {name: data.pop(f"servo_{name}") for name in _V1_SERVO if f"servo_{name}" in data}
+    steps = {
+        name: data.pop(f"step_{name}")
+        for name in ("arc", "margin", "binding", "binding_max")
+        if f"step_{name}" in data
+    }
+    pipeline = metadata.pop("pipeline", None)
+    summary = {
+        key: metadata.pop(key)
+        for key in (*_V1_SERVO_SUMMARY, "servo_qd_max_abs")
+        if key in metadata
+    }
+    if servo and len(servo) != len(_V1_SERVO):
+        raise fail(
+            "servo_t", "the four servo arrays servo_t, servo_q, servo_qd, servo_qdd together"
+        )
+    if servo and np.size(servo["t"]):
+        arrays = {name: np.asarray(servo[name], dtype=float) for name in _V1_SERVO}
+        if arrays["q"].ndim != 2 or arrays["qd"].ndim != 2 or len(arrays["q"]) != len(arrays["t"]):
+            raise fail("servo_q", f"shape ({len(arrays['t'])}, 6)")
+        data["servo"] = _plain_part(ServoSamples.of(**arrays))
+    elif summary.get("servo_omitted"):
+        data["servo"] = {
+            "t": [], "q": [], "qd": [], "qdd": [],
+            "samples": summary.get("servo_samples"),
+            "duration_s": summary.get("servo_duration_s"),
+            "q_end": summary.get("servo_q_end"),
+            "qd_max_abs": summary.get("servo_qd_max_abs"),
+        }  # fmt: skip
+    if pipeline is None:
+        return data
+    if not isinstance(pipeline, dict):
+        raise fail("metadata.pipeline", "a JSON object")
+    if not (steps and np.size(steps.get("margin", []))):
+        metadata["v1_pipeline"] = pipeline  # a stopped plan's partial summary: kept as it was
+        return data
+    data["nlp"] = {
+        "objective": pipeline.get("objective"),
+        "status": pipeline.get("nlp_status"),
+        "iterations": pipeline.get("nlp_iterations"),
+        "speed_m_s": pipeline.get("nlp_speed_m_s"),
+        **steps,
+        "fallback": pipeline.get("nlp_fallback", ""),
+    }
+    data["weld"] = {
+        "objective": pipeline.get("objective"),
+        "requested_speed_m_s": pipeline.get("requested_speed_m_s"),
+        "speed_m_s": pipeline.get("weld_speed_m_s"),
+        "eq4_fastest_speed_m_s": pipeline.get("eq4_fastest_speed_m_s"),
+        "theta1_redundancy": pipeline.get("theta1_redundancy", False),
+    }
+    if "retimed_duration_s" in pipeline:
+        data["retimed"] = {"duration_s": pipeline["retimed_duration_s"]}
+    return data
+
+
+def _plain_part(part: Any) -> dict[str, Any]:
+    return {item.name: getattr(part, item.name) for item in fields(part)}
