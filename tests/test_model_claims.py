@@ -405,6 +405,8 @@ if __name__ == "__main__":
     print(
         f"paper rates: worst relative residual in Eq. 2 {residual2:.1e}, in Eq. 3 {residual3:.2g}"
     )
+    negative = sum(np.cos(q[1]) * np.sin(q[3]) < 0 for q in qs)
+    print(f"Eq. 4: c1·s3 < 0 (printed rows empty) at {negative} of {len(qs)} q")
     robot = robot_model(G)
     twist = robot.tcp_jacobian(PAPER_START) @ paper_linear_rates(PAPER_START, [1e-3, 0, 0])
     print(f"paper rates at the start, v = (1, 0, 0) mm/s: TCP twist {np.round(twist * 1e3, 15)}")
@@ -414,3 +416,19 @@ if __name__ == "__main__":
             robot.tcp_jacobian(PAPER_START), np.array(d), -PAPER_LIMITS, PAPER_LIMITS
         )
         print(f"paper start along {name}: speed_interval {ours.upper:.4f}, LP {lp[1]:.4f} m/s")
+    rng = np.random.default_rng(7)  # the cases of the vertical-torch test
+    vertical = regular_configurations(rng, 100, margin=0.1)
+    vertical[:, 4] = -vertical[:, 2] - vertical[:, 3]
+    widths = []
+    for q in vertical:
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        lower, upper = -rng.uniform(0.01, 1.0, 6), rng.uniform(0.01, 1.0, 6)
+        ours = speed_interval(G, q, direction, lower, upper)
+        lp = lp_speed_range(robot.tcp_jacobian(q), direction, lower, upper)
+        widths.append((lp[1] - lp[0]) / (ours.upper - ours.lower))
+    widths = np.array(widths)
+    print(
+        f"vertical torch: LP wider in {(widths > 1 + 1e-6).sum()} of {len(widths)} cases, "
+        f"median width ratio {np.median(widths):.2f}"
+    )
