@@ -5,5 +5,10 @@ Each module defines ``add_parser(commands)``, which adds its subparser and sets
 parser's default; heavy imports stay inside ``run``.
 """
 
-MODULES = ("mwr_opt.commands.sweep", "mwr_opt.commands.compare", "mwr_opt.commands.animate")
+MODULES = (
+    "mwr_opt.commands.sweep",
+    "mwr_opt.commands.compare",
+    "mwr_opt.commands.animate",
+    "mwr_opt.commands.urdf",
+)
 """The subcommand modules, in the order they appear in ``mwr-opt --help``."""
