@@ -12,6 +12,7 @@ problem changed" instead of only "the numbers moved".
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 from typing import Any
@@ -45,7 +46,13 @@ def problem_hash(problem: Problem) -> str:
 
     Canonical: keys sorted, no whitespace, floats as Python's shortest
     round-trip repr (the same double gives the same text on every platform).
+    Problems are immutable and hash by value, so the digest is kept per problem.
     """
+    return _problem_hash(problem)
+
+
+@functools.lru_cache(maxsize=64)
+def _problem_hash(problem: Problem) -> str:
     text = json.dumps(
         {"scheme": HASH_SCHEME, "problem": problem_content(problem)},
         sort_keys=True,

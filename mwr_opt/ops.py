@@ -31,7 +31,7 @@ def _array_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _array_vector(x: Any, y: Any, z: Any) -> np.ndarray:
-    return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
+    return np.stack((x, y, z), axis=-1)
 
 
 FLOAT_OPS = SimpleNamespace(
@@ -56,7 +56,8 @@ ARRAY_OPS = SimpleNamespace(
     dot=_array_dot,
     zeros_like=np.zeros_like,
 )
-"""numpy arrays of any shape (many configurations at once); ``vector`` stacks on a last axis."""
+"""numpy arrays of any shape (many configurations at once); ``vector`` stacks three
+components of one shape on a new last axis."""
 
 SYMBOLIC_OPS = SimpleNamespace(
     sin=ca.sin,

@@ -2,7 +2,7 @@
 
 The URDF reproduces the joint placements and axes of
 :func:`mwr_opt.robot.build_pinocchio_model` (itself tested against the
-DESIGN.md contract, :func:`~mwr_opt.robot.contract_points`):
+contract of docs/design.md, :func:`~mwr_opt.robot.contract_points`):
 
 =========== ========== =========== ============================ ==========================
 joint       type       parent      origin in the parent [m]     axis (the contract's)
@@ -58,19 +58,20 @@ panda_moveit_config). As a ros2_control node parameter file it goes under
 
 from __future__ import annotations
 
+import functools
 import math
-import os
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 import yaml
 
+from mwr_opt.arguments import check_geometry
 from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
 from mwr_opt.errors import InputError, MwrError
+from mwr_opt.files import atomic_write
 from mwr_opt.problem import Geometry, Limits, Problem
-from mwr_opt.robot import check_geometry
 
 __all__ = [
     "EFFORT_PLACEHOLDER",
@@ -317,6 +318,10 @@ def joint_limits_path(path: str | Path) -> Path:
 # --------------------------------------------------------------------------- files
 
 
+def _write_text(text: str, handle: IO[bytes]) -> None:
+    handle.write(text.encode("utf-8"))
+
+
 def check_urdf_path(path: str | Path) -> Path:
     """``path`` as a Path if a URDF can be written there; check before other work.
 
@@ -336,8 +341,8 @@ def write_urdf(problem: Problem, path: str | Path, *, limits_yaml: bool = False)
 
     limits_yaml: also write the ros2_control / MoveIt joint limits file
     :func:`joint_limits_path` beside it. Every file is written to a temporary file
-    in the same folder first and then renamed over ``path``, so an error leaves no
-    half-written file (and the old files in place).
+    in the same folder first and then renamed over its target
+    (:func:`mwr_opt.files.atomic_write`), so an error leaves no half-written file.
 
     Raises:
         InputError: problem is not a :class:`~mwr_opt.problem.Problem`.
@@ -346,47 +351,12 @@ def write_urdf(problem: Problem, path: str | Path, *, limits_yaml: bool = False)
     if not isinstance(problem, Problem):
         raise InputError("problem", problem, "a mwr_opt.problem.Problem", type(problem).__name__)
     path = check_urdf_path(path)
-    texts = {path: urdf_text(problem.robot, problem.limits)}
+    texts = {path: urdf_text(problem.geometry, problem.limits)}
     if limits_yaml:
         texts[joint_limits_path(path)] = joint_limits_yaml(problem.limits)
-    temporaries: dict[Path, Path] = {}
-    try:
-        for target, text in texts.items():
-            temporaries[target] = _write_temporary(target, text)
-        for target, temporary in temporaries.items():
-            try:
-                os.replace(temporary, target)
-            except OSError as error:
-                raise URDFError(f"{target}: writing failed ({error.strerror})") from error
-    finally:
-        for temporary in temporaries.values():
-            temporary.unlink(missing_ok=True)
+    for target, text in texts.items():
+        try:
+            atomic_write(target, functools.partial(_write_text, text))
+        except OSError as error:
+            raise URDFError(f"{target}: writing failed ({error.strerror or error})") from error
     return list(texts)
-
-
-def _write_temporary(target: Path, text: str) -> Path:
-    """A temporary file beside ``target`` holding ``text`` (UTF-8), readable like a new file."""
-    try:
-        descriptor, name = tempfile.mkstemp(
-            dir=target.parent, prefix=f".{target.name}.", suffix=".tmp"
-        )
-    except OSError as error:
-        raise URDFError(f"{target}: cannot write here ({error.strerror})") from error
-    temporary = Path(name)
-    try:
-        with os.fdopen(descriptor, "wb") as handle:
-            os.chmod(temporary, 0o666 & ~_umask())  # mkstemp's file is private (0600)
-            handle.write(text.encode("utf-8"))
-    except BaseException as error:
-        temporary.unlink(missing_ok=True)
-        if isinstance(error, OSError):
-            raise URDFError(f"{target}: writing failed ({error.strerror})") from error
-        raise
-    return temporary
-
-
-def _umask() -> int:
-    """The process's file creation mask (reading it means setting it for a moment)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask

@@ -2,7 +2,7 @@
 
 The paper's printed formulas are transcribed below as printed, with the
 equation they come from; the references they are checked against are the
-contract's points (written out here from DESIGN.md's table, base at the world
+contract's points (written out here from the table of docs/design.md, base at the world
 origin, y = 0) and Pinocchio's TCP Jacobian, which is built from the contract
 independently of the screw model. Run ``python tests/test_model_claims.py``
 for the numbers docs/model.md quotes.
@@ -43,7 +43,7 @@ def _configurations(rng: np.random.Generator, count: int = 200) -> np.ndarray:
 
 
 def contract_points(q: np.ndarray) -> dict[str, np.ndarray]:
-    """p2, p3, p4 and the J2–J4 axis n from DESIGN.md's table (base at the origin)."""
+    """p2, p3, p4 and the J2–J4 axis n from the table of docs/design.md (base at the origin)."""
     k = _trig(q)
     t1, t2, t3 = q[1], q[2], q[3]
 

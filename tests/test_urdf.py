@@ -1,6 +1,6 @@
 """The URDF of the MWR: Pinocchio and yourdfpy read it back as the contract robot.
 
-References, independent of the URDF: the DESIGN.md contract (``contract_points``,
+References, independent of the URDF: the contract of docs/design.md (``contract_points``,
 ``contract_tool_rotation``) for FK, and the programmatic Pinocchio model
 (``RobotModel.tcp_jacobian``) for the TCP Jacobian.
 """
@@ -66,7 +66,7 @@ def problem(request: pytest.FixtureRequest) -> Problem:
 
 
 def test_offset_case_has_a_base_offset():
-    assert any(_problem("paper_line_base_offset").robot.base_offset)
+    assert any(_problem("paper_line_base_offset").geometry.base_offset)
 
 
 # --------------------------------------------------------------------------- Pinocchio
@@ -95,8 +95,8 @@ def _worst_deviations(geometry: Geometry, text: str, q_rows: np.ndarray) -> tupl
 
 def test_pinocchio_from_urdf_is_the_contract_robot(problem):
     rng = np.random.default_rng(7)
-    text = urdf_text(problem.robot, problem.limits)
-    fk, jacobian = _worst_deviations(problem.robot, text, random_configurations(rng, 200))
+    text = urdf_text(problem.geometry, problem.limits)
+    fk, jacobian = _worst_deviations(problem.geometry, text, random_configurations(rng, 200))
     assert fk < TOLERANCE
     assert jacobian < TOLERANCE
 
@@ -126,7 +126,7 @@ def test_pinocchio_from_urdf_is_the_contract_robot_for_any_geometry(a1, a2, a3, 
 
 
 def test_pinocchio_reads_joint_names_and_limits(problem):
-    model = pin.buildModelFromXML(urdf_text(problem.robot, problem.limits))
+    model = pin.buildModelFromXML(urdf_text(problem.geometry, problem.limits))
     limits = problem.limits
     assert tuple(model.names) == ("universe", *JOINT_NAMES)
     assert model.nq == model.nv == 6
@@ -172,14 +172,14 @@ def test_yourdfpy_loads_joints_links_and_limits(problem, tmp_path: Path):
 
 def test_yourdfpy_forward_kinematics_is_the_contract(problem):
     rng = np.random.default_rng(7)
-    robot = yourdfpy.URDF.load(io.StringIO(urdf_text(problem.robot, problem.limits)))
+    robot = yourdfpy.URDF.load(io.StringIO(urdf_text(problem.geometry, problem.limits)))
     worst = 0.0
     for q in random_configurations(rng, 200):
         robot.update_cfg(q)
         pose = robot.get_transform(TCP_LINK, "world")
         worst = max(
             worst,
-            np.abs(pose[:3, 3] - contract_points(problem.robot, q)["tcp"]).max(),
+            np.abs(pose[:3, 3] - contract_points(problem.geometry, q)["tcp"]).max(),
             np.abs(pose[:3, :3] - contract_tool_rotation(q)).max(),
         )
     assert worst < TOLERANCE
@@ -187,7 +187,7 @@ def test_yourdfpy_forward_kinematics_is_the_contract(problem):
 
 def test_visuals_have_shapes_and_colours():
     problem = load_problem(PAPER)
-    robot = yourdfpy.URDF.load(io.StringIO(urdf_text(problem.robot, problem.limits)))
+    robot = yourdfpy.URDF.load(io.StringIO(urdf_text(problem.geometry, problem.limits)))
     colours = {material.name: material.color.rgba for material in robot.robot.materials}
     assert len(colours) == 4
     assert all(len(rgba) == 4 and 0 <= min(rgba) <= max(rgba) <= 1 for rgba in colours.values())
@@ -205,7 +205,7 @@ def test_visuals_have_shapes_and_colours():
         "link4": "sphere",
         "link5": "cylinder",
     }
-    g = problem.robot
+    g = problem.geometry
     lengths = [robot.link_map[f"link{i}"].visuals[0].geometry.cylinder.length for i in (1, 2, 3, 5)]
     assert lengths == [g.a1, g.a2, g.a3, g.d5]
 
@@ -224,7 +224,7 @@ def test_velocity_limit_is_the_smaller_bound_of_an_asymmetric_problem():
     limits = problem.limits
     assert limits.velocity_min[0] == -0.01 and limits.velocity_max[0] == 0.05
     assert limits.velocity_min[3] == -0.5 and limits.velocity_max[3] == 0.2
-    robot = yourdfpy.URDF.load(io.StringIO(urdf_text(problem.robot, limits)))
+    robot = yourdfpy.URDF.load(io.StringIO(urdf_text(problem.geometry, limits)))
     written = [robot.joint_map[name].limit.velocity for name in JOINT_NAMES]
     assert written == [0.01, 0.5, 0.5, 0.2, 0.5, 0.5]
     data = yaml.safe_load(joint_limits_yaml(limits))["joint_limits"]
@@ -232,7 +232,7 @@ def test_velocity_limit_is_the_smaller_bound_of_an_asymmetric_problem():
 
 
 def test_velocity_comments_and_header_say_how_limits_were_made():
-    text = urdf_text(_asymmetric().robot, _asymmetric().limits)
+    text = urdf_text(_asymmetric().geometry, _asymmetric().limits)
     root = ET.fromstring(text, parser=ET.XMLParser(target=ET.TreeBuilder(insert_comments=True)))
     comments = [node.text or "" for node in root if node.tag is ET.Comment]
     assert "min(|velocity_min|, velocity_max)" in comments[0]
@@ -245,7 +245,7 @@ def test_velocity_comments_and_header_say_how_limits_were_made():
 def test_velocity_bounds_excluding_zero_give_zero(low, high):
     changes = {"limits.velocity_min[0]": low, "limits.velocity_max[0]": high}
     problem = with_values(load_problem(PAPER), changes)
-    model = pin.buildModelFromXML(urdf_text(problem.robot, problem.limits))
+    model = pin.buildModelFromXML(urdf_text(problem.geometry, problem.limits))
     assert model.velocityLimit[0] == 0.0
     assert model.velocityLimit[1] == 0.5
 
@@ -284,17 +284,17 @@ def test_urdf_text_rejects_bad_arguments():
     with pytest.raises(InputError, match="geometry"):
         urdf_text("robot", problem.limits)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="limits"):
-        urdf_text(problem.robot, None)  # type: ignore[arg-type]
+        urdf_text(problem.geometry, None)  # type: ignore[arg-type]
     for name in ("", " ", "a\nb", 3):
         with pytest.raises(InputError, match="name"):
-            urdf_text(problem.robot, problem.limits, name=name)  # type: ignore[arg-type]
+            urdf_text(problem.geometry, problem.limits, name=name)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="problem"):
-        write_urdf(problem.robot, "mwr.urdf")  # type: ignore[arg-type]
+        write_urdf(problem.geometry, "mwr.urdf")  # type: ignore[arg-type]
 
 
 def test_robot_name_is_escaped():
     problem = load_problem(PAPER)
-    text = urdf_text(problem.robot, problem.limits, name='a<b & "c"')
+    text = urdf_text(problem.geometry, problem.limits, name='a<b & "c"')
     assert ET.fromstring(text).get("name") == 'a<b & "c"'
 
 
@@ -317,7 +317,7 @@ def test_failed_write_leaves_old_files_and_no_temporary(tmp_path: Path, monkeypa
     def full_disk(source, target):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr("mwr_opt.urdf.os.replace", full_disk)
+    monkeypatch.setattr("mwr_opt.files.os.replace", full_disk)
     with pytest.raises(URDFError, match="No space left on device"):
         write_urdf(load_problem(PAPER), path, limits_yaml=True)
     assert path.read_text(encoding="utf-8") == "old"
@@ -329,7 +329,7 @@ def test_error_while_writing_leaves_no_temporary(tmp_path: Path, monkeypatch):
         os.close(descriptor)
         raise OSError(5, "Input/output error")
 
-    monkeypatch.setattr("mwr_opt.urdf.os.fdopen", failing_fdopen)
+    monkeypatch.setattr("mwr_opt.files.os.fdopen", failing_fdopen)
     with pytest.raises(URDFError, match="writing failed"):
         write_urdf(load_problem(PAPER), tmp_path / "mwr.urdf", limits_yaml=True)
     assert list(tmp_path.iterdir()) == []
@@ -350,7 +350,7 @@ def test_cli_writes_the_urdf(tmp_path: Path, capsys):
     assert main(["urdf", PAPER, "--out", str(out)]) == EXIT_OK
     assert f"saved     URDF: {out}" in capsys.readouterr().out
     assert out.read_text(encoding="utf-8") == urdf_text(
-        load_problem(PAPER).robot, load_problem(PAPER).limits
+        load_problem(PAPER).geometry, load_problem(PAPER).limits
     )
     assert [p.name for p in tmp_path.iterdir()] == ["mwr.urdf"]
 
