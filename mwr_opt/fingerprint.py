@@ -21,7 +21,14 @@ import numpy as np
 
 from mwr_opt.problem import PlannerSettings, Problem
 
-__all__ = ["HASH_SCHEME", "planner_settings", "problem_content", "problem_hash"]
+__all__ = [
+    "HASH_SCHEME",
+    "LATER_FIELDS",
+    "default_settings",
+    "planner_settings",
+    "problem_content",
+    "problem_hash",
+]
 
 HASH_SCHEME = "mwr_opt.problem/1"
 """Hashed together with the content; bumped when the canonical form changes."""
@@ -34,11 +41,35 @@ The canonical form does not follow renames in the code, so a problem hashes
 the same across versions and old golden files keep matching."""
 
 
+LATER_FIELDS = ("planner.theta1_redundancy", "planner.weights.theta1")
+"""Fields added after the canonical form of HASH_SCHEME was fixed, by their path in it.
+
+Each is hashed only where it differs from its default, so a problem that does not
+use it keeps the hash it always had (and golden files keep matching); the
+comparison of ``solver_settings`` likewise takes a missing one as its default."""
+
+
 def problem_content(problem: Problem) -> dict[str, Any]:
-    """All fields of ``problem`` except ``source`` as JSON-ready data (arrays as lists)."""
+    """All fields of ``problem`` except ``source`` as JSON-ready data (arrays as lists).
+
+    A field of :data:`LATER_FIELDS` at its default value is left out.
+    """
     content = _fields(problem)
     del content["source"]
+    defaults = {"planner": planner_settings(PlannerSettings())}
+    for path in LATER_FIELDS:
+        *tables, name = path.split(".")
+        table, default = content, defaults
+        for key in tables:
+            table, default = table[key], default[key]
+        if table.get(name) == default[name]:
+            del table[name]
     return content
+
+
+def default_settings() -> dict[str, Any]:
+    """:func:`planner_settings` of the default planner settings."""
+    return planner_settings(PlannerSettings())
 
 
 def problem_hash(problem: Problem) -> str:
@@ -67,8 +98,8 @@ def planner_settings(settings: PlannerSettings) -> dict[str, Any]:
     """The planner settings as a plain dict (the ``solver_settings`` of a solution's metadata).
 
     Keys: strategy, step [s], error_threshold [m], max_step_angle [rad],
-    servo_period [s], objective, nlp_steps (the NLP's segments, under the name
-    solution files always had), weights (a dict of the four weights).
+    servo_period [s], objective, theta1_redundancy, nlp_steps (the NLP's segments,
+    under the name solution files always had), weights (a dict of the weights).
     """
     return _fields(settings)
 

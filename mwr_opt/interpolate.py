@@ -36,7 +36,13 @@ from mwr_opt.feasibility import speed_profile, velocity_use
 from mwr_opt.problem import Limits
 from mwr_opt.retime import Retimed
 
-__all__ = ["MOST_PIECES", "InterpolationError", "ServoTrajectory", "interpolate_path"]
+__all__ = [
+    "MAX_SERVO_SAMPLES",
+    "MOST_PIECES",
+    "InterpolationError",
+    "ServoTrajectory",
+    "interpolate_path",
+]
 
 SAFETY = 0.9
 """Fraction of the joint limits mapped onto σ; the rest covers the curvature terms q''·σ̇²."""
@@ -46,6 +52,9 @@ CRUISE = 0.999
 
 CURVATURE_SHARE = 0.9
 """Most of a joint limit the curvature terms keep where the tightening lowers σ̈ or σ⃛ bounds."""
+
+MAX_SERVO_SAMPLES = 10_000_000
+"""Most servo samples of one trajectory (a 20 m seam at 8 mm/s has 2.5 M; ~150 bytes each)."""
 
 MOST_PIECES = 50
 """Most pieces with their own σ bounds; each is at least 1/MOST_PIECES of the path long."""
@@ -542,6 +551,12 @@ def _sample(
     trajectories, speeds = planner.plan(piece_arc, bounds)
     piece_t = np.concatenate([[0.0], np.cumsum([t.duration for t in trajectories])])
     duration = float(piece_t[-1])
+    if duration / period > MAX_SERVO_SAMPLES:
+        raise InterpolationError(
+            f"the jerk-limited weld takes {duration:.6g} s: {duration / period:.3g} servo "
+            f"samples at the servo period {period:g} s, more than {MAX_SERVO_SAMPLES} (raise "
+            "planner.servo_period, or the acceleration and jerk limits)"
+        )
     count = int(np.floor(duration / period)) + 2
     times = np.arange(count) * period
     s = np.empty(count)

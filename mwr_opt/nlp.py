@@ -164,10 +164,16 @@ def _branch_bounds(start_q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.minimum(lower, start_q), np.maximum(upper, start_q)
 
 
-def _orientation_rows(start_q: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """(A, b, vertical): the start orientation as A·q = b (see the module docstring)."""
+def _orientation_rows(
+    start_q: np.ndarray, theta1_redundancy: str = "use"
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(A, b, vertical): the start orientation as A·q = b (see the module docstring).
+
+    vertical: whether the rows leave θ1 free (a vertical torch whose redundancy is
+    used); with ``theta1_redundancy = "fixed"`` θ1 is held as for a tilted torch.
+    """
     phi = start_q[2] + start_q[3] + start_q[4]
-    vertical = abs(math.sin(phi)) < VERTICAL_TOLERANCE
+    vertical = abs(math.sin(phi)) < VERTICAL_TOLERANCE and theta1_redundancy == "use"
     if vertical:
         rows = np.array([[0, 0, 1, 1, 1, 0], [0, -math.cos(phi), 0, 0, 0, 1]], dtype=float)
     else:
@@ -246,7 +252,7 @@ def parameter_layout(segments: int, orientation_rows: int) -> Layout:
             ("velocity_scale", (6, 1)),  # max(|velocity_min|, velocity_max)
             ("margin_lo", (6, 1)),  # velocity_min where it is < 0, else 0
             ("margin_hi", (6, 1)),  # velocity_max where it is > 0, else 0
-            ("weights", (5, 1)),  # effort, vehicle, smoothness, margin, time
+            ("weights", (6, 1)),  # effort, vehicle, smoothness, margin, time, theta1
         ]
     )
 
@@ -332,6 +338,7 @@ def build_weld_nlp(
         + weights[2] * (ca.sumsqr(smooth) / max(K - 1, 1))
         + weights[3] * mu[0]
         - weights[4] * speed[0]
+        + weights[5] * ca.sumsqr(normalised[1, :]) / K
     )
     nlp: dict[str, Any] = {
         "x": x,
@@ -409,7 +416,7 @@ def nlp_inputs(
     """
     limits = problem.limits
     segments, track = built.segments, not built.free_speed
-    rows, targets, _ = _orientation_rows(problem.start_q)
+    rows, targets, _ = _orientation_rows(problem.start_q, problem.planner.theta1_redundancy)
     delta = np.diff(arc)
     guess_rates = speed * np.diff(knots, axis=0) / delta[:, None]
     lo, hi = limits.velocity_min, limits.velocity_max
@@ -419,9 +426,9 @@ def nlp_inputs(
     limits_speed_up = (lo < 0) | (hi > 0)
     w = problem.planner.weights
     weights = (
-        [w.effort, w.vehicle, w.smoothness, w.margin, 0.0]
+        [w.effort, w.vehicle, w.smoothness, w.margin, 0.0, w.theta1]
         if track
-        else [1e-6 * w.effort, 1e-6 * w.vehicle, 1e-6 * w.smoothness, 0.0, 1.0]
+        else [1e-6 * w.effort, 1e-6 * w.vehicle, 1e-6 * w.smoothness, 0.0, 1.0, 1e-6 * w.theta1]
     )
     parameters = built.parameters.pack(
         points=path.position(arc).T,
@@ -504,7 +511,7 @@ def solve_weld_nlp(
     index = np.unique(np.round(np.linspace(0, samples - 1, segments + 1)).astype(int))
     segments = len(index) - 1
     arc, knots = guess_arc[index], guess_q[index]
-    rows, _, _ = _orientation_rows(problem.start_q)
+    rows, _, _ = _orientation_rows(problem.start_q, problem.planner.theta1_redundancy)
     built = build_weld_nlp(
         problem.geometry, segments, len(rows), objective == "min_time", MAX_ITERATIONS
     )
@@ -516,6 +523,8 @@ def solve_weld_nlp(
     solve_time = time.perf_counter() - started
     stats = built.solver.stats()
     status = str(stats["return_status"])
+    if status == "User_Requested_Stop":  # IPOPT took the Ctrl-C: it is the user's interrupt
+        raise KeyboardInterrupt
     if not stats["success"]:
         hint = ""
         if status == "Maximum_Iterations_Exceeded":

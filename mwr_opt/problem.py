@@ -23,11 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from mwr_opt.errors import ProblemError, SingularityError
+from mwr_opt.errors import InputError, ProblemError, SingularityError
 from mwr_opt.singularity import check_not_singular
 
 __all__ = [
     "PATH_ALIASES",
+    "VALID_RANGES",
     "Geometry",
     "Limits",
     "PlannerSettings",
@@ -42,6 +43,7 @@ __all__ = [
 
 STRATEGIES = ("optimal", "ik", "screw", "hybrid")
 OBJECTIVES = ("track", "min_time")
+REDUNDANCY_CHOICES = ("use", "fixed")
 
 
 def _frozen_array(values: object, shape: tuple[int, ...]) -> np.ndarray:
@@ -146,15 +148,19 @@ class Weights:
     """Weights of the ``track`` objective (dimensionless, each >= 0).
 
     effort: joint and vehicle rates, normalised by their limits; vehicle: the
-    vehicle rate once more (prefer the arm); smoothness: rate changes between
-    steps, normalised by the acceleration limits; margin: the largest
-    normalised rate over the seam (its inverse is the speed margin).
+    vehicle rate once more (prefer the arm); theta1: θ1's rate once more (prefer
+    the vehicle: with a vertical torch θ1 and the vehicle can each carry the weld
+    across the arm plane); smoothness: rate changes between segments,
+    normalised by the acceleration limits; margin: the largest normalised rate
+    over the seam (its inverse is the speed margin). The optimum of a term never
+    gets worse as its weight grows.
     """
 
     effort: float = 1.0
     vehicle: float = 1.0
     smoothness: float = 0.1
     margin: float = 1.0
+    theta1: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -167,9 +173,12 @@ class PlannerSettings:
     max_step_angle: largest θ2/θ3 change in one step [rad], smaller steps are
     taken where it would be exceeded; servo_period: servo sample time [s];
     objective: "track" (hold the seam speed) or "min_time" (the fastest
-    constant weld speed); nlp_segments: segments of the seam in the NLP of the
-    ``optimal`` strategy (TOML ``planner.nlp_segments``, or its older name
-    ``planner.nlp_steps``); weights: of the ``track`` objective. A *step* is
+    constant weld speed); theta1_redundancy: "use" (with a vertical torch the NLP
+    may turn θ1, J1 and J5 counter-rotating, where its objective gains) or "fixed"
+    (θ1 keeps its start value, the paper's rule: the vehicle does the rest);
+    nlp_segments: segments of the seam in the NLP of the ``optimal`` strategy
+    (TOML ``planner.nlp_segments``, or its older name ``planner.nlp_steps``);
+    weights: of the ``track`` objective. A *step* is
     always one step of the step loops (``step``), a *segment* one piece of the NLP.
     """
 
@@ -179,6 +188,7 @@ class PlannerSettings:
     max_step_angle: float = 0.01
     servo_period: float = 1e-3
     objective: str = "track"
+    theta1_redundancy: str = "use"
     nlp_segments: int = 100
     weights: Weights = field(default_factory=Weights)
 
@@ -260,10 +270,24 @@ _PLANNER_UNITS = {
     "max_step_angle": "[rad]",
     "servo_period": "[s]",
 }
-_PLANNER_CHOICES = {"strategy": STRATEGIES, "objective": OBJECTIVES}
-_PLANNER_KEYS = ("strategy", *_PLANNER_UNITS, "objective", "nlp_segments", "nlp_steps", "weights")
-_WEIGHT_KEYS = ("effort", "vehicle", "smoothness", "margin")
+_PLANNER_CHOICES = {
+    "strategy": STRATEGIES,
+    "objective": OBJECTIVES,
+    "theta1_redundancy": REDUNDANCY_CHOICES,
+}
+_PLANNER_KEYS = (
+    "strategy",
+    *_PLANNER_UNITS,
+    "objective",
+    "theta1_redundancy",
+    "nlp_segments",
+    "nlp_steps",
+    "weights",
+)
+_WEIGHT_KEYS = ("effort", "vehicle", "theta1", "smoothness", "margin")
 MAX_NLP_STEPS = 100_000
+SEAM_SPEED_MIN = 1e-6
+"""Slowest weld speed |seam.velocity| [m/s] accepted."""
 
 _VELOCITY_UNIT = "[m/s, rad/s]"
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
@@ -386,6 +410,7 @@ def problem_to_mapping(problem: Problem) -> dict[str, Any]:
             "max_step_angle": _plain(planner.max_step_angle),
             "servo_period": _plain(planner.servo_period),
             "objective": planner.objective,
+            "theta1_redundancy": planner.theta1_redundancy,
             "nlp_segments": planner.nlp_segments,
             "weights": {name: _plain(getattr(planner.weights, name)) for name in _WEIGHT_KEYS},
         },
@@ -421,6 +446,15 @@ def with_values(problem: Problem, assignments: Mapping[str, object]) -> Problem:
             value, with the closest path as a suggestion), or the new problem is
             invalid (the key of the bad entry, as :func:`problem_from_mapping`).
     """
+    if not isinstance(problem, Problem):
+        raise InputError("problem", problem, "a mwr_opt.problem.Problem", type(problem).__name__)
+    if not isinstance(assignments, Mapping):
+        raise InputError(
+            "assignments",
+            assignments,
+            'a mapping of key paths to values, e.g. {"limits.velocity[3]": 0.2}',
+            type(assignments).__name__,
+        )
     data = problem_to_mapping(problem)
     for path, value in assignments.items():
         _assign(data, path, value, problem.source)
@@ -744,16 +778,26 @@ def _seam(table: Mapping[str, Any], source: str) -> Seam:
         unit="[m/s]",
     )
     array = _frozen_array(velocity, (3,))
-    with np.errstate(all="ignore"):
-        speed = float(np.linalg.norm(array))
-    if not (math.isfinite(speed) and speed > 0):
+    speed = float(np.linalg.norm(array))
+    if not speed >= SEAM_SPEED_MIN:
         raise _fail(
             source,
             "seam.velocity",
             list(velocity),
-            "a TCP velocity [m/s] with a finite, non-zero norm",
+            f"a TCP velocity [m/s] of at least {SEAM_SPEED_MIN:g} m/s (a weld speed)",
         )
-    return Seam(velocity=array, duration=_seam_duration(table, speed, source))
+    duration = _seam_duration(table, speed, source)
+    length = VALID_RANGES["seam.length"]
+    if not length.holds(speed * duration):
+        key = "seam.length" if "length" in table else "seam.duration"
+        raise _fail(
+            source,
+            key,
+            table.get("length", duration),
+            f"a seam {length.text('[m]')} long; at {speed:g} m/s this one is "
+            f"{speed * duration:g} m",
+        )
+    return Seam(velocity=array, duration=duration)
 
 
 def _seam_duration(table: Mapping[str, Any], speed: float, source: str) -> float:
@@ -767,15 +811,7 @@ def _seam_duration(table: Mapping[str, Any], speed: float, source: str) -> float
         )
     if "length" in table:
         length = _number(table["length"], "seam.length", source, positive=True, unit="[m]")
-        duration = length / speed
-        if not (math.isfinite(duration) and duration > 0):
-            raise _fail(
-                source,
-                "seam.length",
-                length,
-                f"a length giving a finite, positive duration at {speed!r} m/s",
-            )
-        return duration
+        return length / speed
     value = _required(
         table, "duration", "seam", source, "a positive number [s], or seam.length [m]"
     )
@@ -880,8 +916,64 @@ def _joint_array(
     return _vector(value, f"limits.{name}", source, _N_COORDS, positive=positive, unit=unit)
 
 
+@dataclass(frozen=True)
+class ValidRange:
+    """The values a problem entry may take [its unit]: ``low <= value <= high`` and, with
+    ``tiny``, |value| either 0 or at least ``tiny``; ``why`` says where the range comes from."""
+
+    low: float
+    high: float
+    why: str
+    tiny: float | None = None
+
+    def holds(self, value: float) -> bool:
+        """Whether ``value`` lies in the range."""
+        if not self.low <= value <= self.high:
+            return False
+        return self.tiny is None or value == 0 or abs(value) >= self.tiny
+
+    def text(self, unit: str) -> str:
+        """The range in words, e.g. ``"from 0.001 to 10 [m]"``."""
+        words = f"from {self.low:g} to {self.high:g} {unit}"
+        if self.tiny is not None:
+            words += f", either 0 or at least {self.tiny:g} away from it"
+        return f"{words} ({self.why})"
+
+
+_ARM = "an arm of 1 mm to 10 m links"
+VALID_RANGES: dict[str, ValidRange] = {
+    **{f"robot.{name}": ValidRange(1e-3, 10.0, _ARM) for name in _LINK_KEYS},
+    "robot.base_offset": ValidRange(-100.0, 100.0, "a base within 100 m of the vehicle", 1e-9),
+    "limits.velocity": ValidRange(1e-6, 100.0, "joint speeds of 1 µm/s (µrad/s) to 100 m/s"),
+    "limits.velocity_min": ValidRange(-100.0, 100.0, "joint speeds up to 100 m/s", 1e-6),
+    "limits.velocity_max": ValidRange(-100.0, 100.0, "joint speeds up to 100 m/s", 1e-6),
+    "limits.acceleration": ValidRange(1e-4, 1e4, "what drives reach, 0.1 mm/s² to 10 km/s²"),
+    "limits.jerk": ValidRange(1e-3, 1e6, "what drives reach"),
+    "limits.position_min": ValidRange(-1e4, 1e4, "travel within 10 km, angles any turns", 1e-12),
+    "limits.position_max": ValidRange(-1e4, 1e4, "travel within 10 km, angles any turns", 1e-12),
+    "start.q": ValidRange(-1e4, 1e4, "travel within 10 km", 1e-12),
+    "seam.velocity": ValidRange(-10.0, 10.0, "weld and travel speeds up to 10 m/s", 1e-12),
+    "seam.duration": ValidRange(1e-6, 1e7, "a seam welded in 1 µs to 4 months"),
+    "seam.length": ValidRange(1e-6, 1e3, "seams of a micrometre to a kilometre"),
+    "planner.step": ValidRange(1e-6, 1e4, "steps of a microsecond to hours"),
+    "planner.error_threshold": ValidRange(1e-12, 1e-2, "a picometre to a centimetre"),
+    "planner.max_step_angle": ValidRange(1e-6, 3.2, "a microradian to half a turn"),
+    "planner.servo_period": ValidRange(1e-5, 0.1, "servo rates of 10 Hz to 100 kHz"),
+    **{
+        f"planner.weights.{name}": ValidRange(0.0, 1e6, "relative weights", 1e-12)
+        for name in _WEIGHT_KEYS
+    },
+}
+"""The valid range of every number of a problem file, by key path (array elements share
+their array's range). A mobile welding robot, a seam of micrometres to hundreds of metres:
+the solvers work inside these ranges, and values outside them are refused at loading."""
+
+_INDEX = re.compile(r"\[\d+\]$")
+
+
 def _number(value: object, key: str, source: str, *, positive: bool = False, unit: str) -> float:
-    """A finite real number (not a bool, not a string) as float; > 0 if ``positive``."""
+    """A finite real number (not a bool, not a string) as float; > 0 if ``positive``; inside
+    the key's :data:`VALID_RANGES` entry."""
     expected = f"{'a positive' if positive else 'a'} finite number {unit}"
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise _fail(source, key, value, f"{expected} (got {type(value).__name__})")
@@ -891,6 +983,9 @@ def _number(value: object, key: str, source: str, *, positive: bool = False, uni
         raise _fail(source, key, value, f"{expected} (too large for a float)") from None
     if not math.isfinite(number) or (positive and not number > 0):
         raise _fail(source, key, value, expected)
+    valid = VALID_RANGES.get(_INDEX.sub("", key))
+    if valid is not None and not valid.holds(number):
+        raise _fail(source, key, value, f"a number {valid.text(unit)}")
     return number
 
 

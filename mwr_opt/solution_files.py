@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import tokenize
 import zipfile
@@ -31,6 +32,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from mwr_opt.errors import InputError
 from mwr_opt.files import FileProblem, atomic_write, regular_file_size
 from mwr_opt.solution import (
     FORMAT_VERSION,
@@ -148,7 +150,7 @@ def save_solution(solution: Solution, path: str | Path) -> Path:
         SolutionError: the suffix is neither ``.json`` nor ``.npz``, the folder is
             missing, or writing failed (nothing is left behind).
     """
-    path = Path(path)
+    path = _path(path)
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
         raise SolutionError(f"{path}: unknown solution file type {suffix!r}; use .json or .npz")
@@ -166,6 +168,18 @@ def save_solution(solution: Solution, path: str | Path) -> Path:
         return atomic_write(path, write)
     except OSError as error:
         raise SolutionError(f"{path}: writing failed ({error.strerror or error})") from error
+
+
+def _path(value: object) -> Path:
+    """``value`` as a Path, or InputError when it is not a path (str or os.PathLike)."""
+    if isinstance(value, str | os.PathLike):
+        try:
+            return Path(value)
+        except TypeError:
+            pass
+    raise InputError(
+        "path", value, "a solution file path (str or pathlib.Path)", type(value).__name__
+    )
 
 
 def _write_npz(handle: IO[bytes], solution: Solution) -> None:
@@ -193,12 +207,7 @@ def read_solution(path: str | Path) -> Solution:
     Raises:
         SolutionError: what is wrong, and where in the file.
     """
-    if not isinstance(path, str | Path):
-        raise SolutionError(
-            f"{path!r}: expected a solution file path (str or pathlib.Path), "
-            f"got {type(path).__name__}"
-        )
-    path = Path(path)
+    path = _path(path)
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
         raise SolutionError(f"{path}: unknown solution file type {suffix!r}; use .json or .npz")

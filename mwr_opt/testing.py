@@ -260,7 +260,13 @@ def _metadata_differences(a: Solution, g: Solution) -> list[Difference]:
     actual_settings = a.metadata.get("solver_settings")
     golden_settings = g.metadata.get("solver_settings")
     if isinstance(actual_settings, dict) and isinstance(golden_settings, dict):
+        from mwr_opt.fingerprint import LATER_FIELDS, default_settings
+
         flat_a, flat_g = _flatten(actual_settings), _flatten(golden_settings)
+        defaults = _flatten(default_settings())
+        for key in (path.removeprefix("planner.") for path in LATER_FIELDS):
+            for flat in (flat_a, flat_g):  # a file from before the field: its default
+                flat.setdefault(key, defaults[key])
         for key in sorted(flat_a.keys() | flat_g.keys()):
             if flat_a.get(key) != flat_g.get(key):
                 found.append(_value_difference(f"solver_settings.{key}", flat_a, flat_g, key))

@@ -212,7 +212,7 @@ def test_metadata_names_the_problem_the_strategy_and_the_settings():
     assert solution.metadata["solver_settings"] == planner_settings(problem.planner)
     assert set(solution.metadata["solver_settings"]) == {
         "strategy", "step", "error_threshold", "max_step_angle", "servo_period", "objective",
-        "nlp_steps", "weights",
+        "theta1_redundancy", "nlp_steps", "weights",
     }  # fmt: skip
 
 
@@ -488,3 +488,19 @@ def test_a_version_1_golden_reads_as_the_version_2_one():
             if isinstance(a, np.ndarray):
                 np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=item.name)
     assert_solution_close(v1, v2)
+
+
+def test_a_field_added_later_changes_the_hash_only_when_it_is_used():
+    """The goldens' problem_hash was computed before planner.theta1_redundancy and
+    planner.weights.theta1 existed (test above: they still match); using them changes it."""
+    problem = _problem("paper_line")
+    assert problem_hash(problem) == _golden("paper_line").metadata["problem_hash"]
+    for change in ({"planner.weights.theta1": 1.0}, {"planner.theta1_redundancy": "fixed"}):
+        assert problem_hash(problem.with_values(change)) != problem_hash(problem)
+    settings = {**_golden("paper_line").metadata["solver_settings"]}
+    settings.pop("theta1_redundancy", None)  # as a file from before the field has it
+    old = dataclasses.replace(_golden("paper_line"), metadata={"solver_settings": settings})
+    assert compare_solutions(_golden("paper_line"), old) == []
+    fixed = plan(problem.with_values({"planner.theta1_redundancy": "fixed"}), "hybrid")
+    text = str(compare_solutions(fixed, old, check_metadata=True))
+    assert "solver_settings.theta1_redundancy: actual 'fixed' vs golden 'use'" in text

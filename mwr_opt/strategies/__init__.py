@@ -79,6 +79,14 @@ def plan(
         raise ProblemError(
             "<argument>", "objective", objective, f"one of {', '.join(map(repr, OBJECTIVES))}"
         )
+    if objective is not None and strategy != "optimal":
+        raise ProblemError(
+            "<argument>",
+            "objective",
+            objective,
+            f"no objective with strategy {strategy!r}: only 'optimal' optimises (track or "
+            "min_time); leave the objective out, or plan with strategy 'optimal'",
+        )
     started = time.perf_counter()
     path = seam_path(problem)
     result = strategy_function(strategy)(problem, path, PlanOptions(progress, objective))

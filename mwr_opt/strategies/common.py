@@ -1,4 +1,4 @@
-"""What every strategy shares: the step schedule and the limit checks along the seam."""
+"""What every strategy shares: the step schedule, the bounds on work, the limit checks."""
 
 from __future__ import annotations
 
@@ -8,12 +8,49 @@ from dataclasses import dataclass
 import numpy as np
 
 from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
+from mwr_opt.errors import ProblemError
 from mwr_opt.path import SeamPath
-from mwr_opt.problem import Limits
+from mwr_opt.problem import Limits, Problem
 from mwr_opt.singularity import SINGULAR_TOLERANCE
 from mwr_opt.solution import PlanStatus
 
-__all__ = ["Violation", "finite_or_zero", "first_violation", "step_times"]
+__all__ = [
+    "MAX_STEPS",
+    "Violation",
+    "check_step_count",
+    "finite_or_zero",
+    "first_violation",
+    "step_times",
+    "too_much_work",
+]
+
+MAX_STEPS = 2_000_000
+"""Most steps a step loop takes along one seam (its split steps included)."""
+
+
+def too_much_work(problem: Problem, key: str, count: float, most: int, what: str) -> ProblemError:
+    """The ProblemError of a plan that would need ``count`` of ``what`` (more than ``most``).
+
+    key: the entry to change first (e.g. ``"planner.step"``); the message names the
+    count, the bound and the other entries that set it.
+    """
+    value: object = problem.planner
+    for name in key.split(".")[1:]:
+        value = getattr(value, name, None)
+    return ProblemError(
+        problem.source,
+        key,
+        value,
+        f"a value giving at most {most} {what}; this plan would need {count:.3g} (raise "
+        f"{key}, or shorten the seam, or weld it faster)",
+    )
+
+
+def check_step_count(problem: Problem, path: SeamPath, speed: float, step: float) -> None:
+    """Raise ProblemError when the seam at ``speed`` [m/s] takes more than MAX_STEPS of ``step``."""
+    steps = path.length / speed / step
+    if steps > MAX_STEPS:
+        raise too_much_work(problem, "planner.step", steps, MAX_STEPS, "steps along the seam")
 
 
 def step_times(duration: float, step: float) -> np.ndarray:

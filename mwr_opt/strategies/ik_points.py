@@ -19,7 +19,7 @@ from mwr_opt.ik import IKStatus, solve_ik
 from mwr_opt.path import SeamPath
 from mwr_opt.problem import Problem
 from mwr_opt.solution import Corrections, PlanStatus
-from mwr_opt.strategies.common import Violation, first_violation, step_times
+from mwr_opt.strategies.common import Violation, check_step_count, first_violation, step_times
 from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
 
 __all__ = ["plan_by_ik"]
@@ -38,6 +38,7 @@ def plan_by_ik(problem: Problem, path: SeamPath, options: PlanOptions) -> Strate
     """Plan the seam by IK at every step point; see the module docstring."""
     started = time.perf_counter()
     speed = problem.seam.speed
+    check_step_count(problem, path, speed, problem.planner.step)
     duration = path.length / speed
     times = step_times(duration, problem.planner.step)
     arc = speed * times

@@ -34,7 +34,7 @@ from mwr_opt.feasibility import (
     require_speed,
     velocity_use,
 )
-from mwr_opt.interpolate import interpolate_path
+from mwr_opt.interpolate import MAX_SERVO_SAMPLES, interpolate_path
 from mwr_opt.kinematics import arm_position_ik
 from mwr_opt.nlp import NLPError, NLPResult, solve_weld_nlp
 from mwr_opt.ops import ARRAY_OPS
@@ -42,6 +42,7 @@ from mwr_opt.path import SeamPath
 from mwr_opt.problem import Problem
 from mwr_opt.retime import require_rest, retime
 from mwr_opt.solution import RetimedSummary, ServoSamples, WeldSummary
+from mwr_opt.strategies.common import too_much_work
 from mwr_opt.strategies.reference import Reference, reference_path
 from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
 from mwr_opt.strategies.stepping import Theta1Rate, track_steps
@@ -112,6 +113,9 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
             "stepping", track_steps, problem, path, speed, problem.planner.step, correct=True
         )
         return StrategyResult(checked, speed * checked.t, checked.ik_calls, clock.times)
+    _check_servo_samples(
+        problem, reference, reference.profile, speed if objective == "track" else None
+    )
     nlp = clock.run("nlp", _weld_nlp, problem, path, speed, reference, objective)
     options.report(0.3)
     tracking = clock.run("tracking", _track, problem, path, nlp, reference.profile)
@@ -155,6 +159,32 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
         message=tracked.message,
     )
     return StrategyResult(samples, arc, tracked.ik_calls, clock.times, parts)
+
+
+def _check_servo_samples(
+    problem: Problem, reference: Reference, profile: SpeedProfile, speed: float | None
+) -> None:
+    """Refuse a plan whose servo trajectory would exceed MAX_SERVO_SAMPLES, before the NLP.
+
+    The weld at ``speed`` [m/s] (None: the fastest Eq. 4 allows along the reference,
+    the min_time estimate) takes L/speed, each jerk-limited ramp at most
+    speed/a + a/j with the path's acceleration and jerk bounds a, j (the joint limits
+    over the largest |q'(σ)| of the reference path).
+    """
+    fastest = profile.fastest
+    weld = min(speed, fastest) if speed is not None else fastest
+    rates = np.abs(reference.tracked.qd) / problem.seam.speed  # q'(σ) along the path
+    largest = np.maximum(rates.max(axis=0), 1e-300)
+    limits = problem.limits
+    acceleration = float((limits.acceleration / largest).min())
+    jerk = float((limits.jerk / largest).min())
+    length = reference.arc[-1] - reference.arc[0]
+    duration = length / weld + 2.0 * (weld / acceleration + acceleration / jerk)
+    samples = duration / problem.planner.servo_period
+    if samples > MAX_SERVO_SAMPLES:
+        raise too_much_work(
+            problem, "planner.servo_period", samples, MAX_SERVO_SAMPLES, "servo samples"
+        )
 
 
 def _weld_nlp(

@@ -35,7 +35,13 @@ from mwr_opt.robot import contract_points
 from mwr_opt.screw import linear_rates_expr, tcp_position_expr
 from mwr_opt.singularity import SINGULAR_TOLERANCE
 from mwr_opt.solution import Corrections, PlanStatus
-from mwr_opt.strategies.common import finite_or_zero, first_violation
+from mwr_opt.strategies.common import (
+    MAX_STEPS,
+    check_step_count,
+    finite_or_zero,
+    first_violation,
+    too_much_work,
+)
 from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
 
 __all__ = ["plan_hybrid", "plan_screw", "track_steps"]
@@ -240,10 +246,12 @@ def track_steps(
     """
     started = time.perf_counter()
     geometry, settings, limits = problem.geometry, problem.planner, problem.limits
+    check_step_count(problem, path, speed, step)
     duration = path.length / speed
     threshold = settings.error_threshold if correct else math.inf
     x = np.append(problem.start_q, 0.0)
     chunks: list[dict[str, np.ndarray]] = []
+    taken = 0
 
     def run(runner: _ChunkRunner, state: np.ndarray, h: float) -> dict[str, np.ndarray]:
         return runner.run(state, h, path, speed, threshold, correct, theta1_rate)
@@ -268,6 +276,16 @@ def track_steps(
             else:  # infinite rates (an exactly singular state): keep the step, stop below
                 chunk = {name: value[:1] for name, value in chunk.items()}
         chunks.append(chunk)
+        taken += len(chunk["h"])
+        if taken > MAX_STEPS:  # split steps near a singular set, or a tiny max_step_angle
+            raise too_much_work(
+                problem,
+                "planner.max_step_angle",
+                taken,
+                MAX_STEPS,
+                f"steps (each θ2/θ3 change at most planner.max_step_angle; reached at "
+                f"{path.where(speed * float(chunk['x_next'][-1, 6]))})",
+            )
         x = chunk["x_next"][-1]
         if progress is not None:
             progress(min(1.0, x[6] / duration))
