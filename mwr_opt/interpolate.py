@@ -79,7 +79,8 @@ class InterpolationError(MwrError):
 
 @dataclass(frozen=True)
 class ServoTrajectory:
-    """Servo samples every ``period`` [s]: t (S,); arc (S,) σ [m]; q, qd, qdd (S, 6).
+    """Servo samples every ``period`` [s]: t (S,); arc (S,) σ [m]; path_speed (S,) σ̇
+    [m/s] (the speed along the seam); q, qd, qdd (S, 6).
 
     duration: Ruckig's duration of the weld [s] (the last sample holds the end);
     compute_time_s: time spent in Ruckig and sampling. The K pieces Ruckig
@@ -92,6 +93,7 @@ class ServoTrajectory:
     period: float
     t: np.ndarray
     arc: np.ndarray
+    path_speed: np.ndarray
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
@@ -560,6 +562,7 @@ def _sample(
     count = int(np.floor(duration / period)) + 2
     times = np.arange(count) * period
     s = np.empty(count)
+    path_speed = np.empty(count)
     q, qd, qdd = (np.empty((count, 6)) for _ in range(3))
     for block in _blocks(count):  # the spline's temporaries stay small
         path, speed, path_acceleration, _ = _evaluate(
@@ -569,6 +572,7 @@ def _sample(
         speed = np.maximum(speed, 0.0)  # σ̇ ≥ 0 is Ruckig's bound; below it is round-off (1e-18)
         first = retimed.path(path, 1)[:, :6]
         s[block] = path
+        path_speed[block] = speed
         q[block] = retimed.path(path)[:, :6]
         qd[block] = first * speed[:, None]
         qdd[block] = (
@@ -578,6 +582,7 @@ def _sample(
         period=period,
         t=times,
         arc=s,
+        path_speed=path_speed,
         q=q,
         qd=qd,
         qdd=qdd,

@@ -36,7 +36,7 @@ from mwr_opt.robot import contract_points, contract_tool_rotation, fixed_xyz_ang
 
 if TYPE_CHECKING:
     from mwr_opt.path import SeamPath
-    from mwr_opt.problem import Problem
+    from mwr_opt.problem import Geometry, Problem
 
 __all__ = [
     "FORMAT_VERSION",
@@ -54,6 +54,7 @@ __all__ = [
     "build_solution",
     "load_solution",
     "orientation_errors",
+    "servo_samples",
 ]
 
 FORMAT_VERSION = 2
@@ -224,7 +225,12 @@ class ServoSamples:
     t: (S,) [s]; q, qd, qdd: (S, 6) [m, rad, /s, /s²]. The summary stays when the
     samples are left out of a file (:meth:`without_samples`): samples (the count
     S), duration_s [s], q_end (6,) [m, rad] the last sample, qd_max_abs (6,)
-    [m/s, rad/s] the largest |q̇| of each joint.
+    [m/s, rad/s] the largest |q̇| of each joint; and what the executed trajectory
+    does along the seam (None in a file of format 1, which did not record it):
+    peak_speed_m_s, its fastest speed along the seam [m/s]; max_position_error_m,
+    the largest distance of its TCP from the seam point of its path coordinate
+    [m]; max_orientation_error_rad, the largest angle of its tool orientation
+    from the seam's there [rad].
     """
 
     t: np.ndarray = field(metadata=compared("time"))
@@ -235,13 +241,18 @@ class ServoSamples:
     duration_s: float = field(metadata=compared("time"))
     q_end: np.ndarray = field(metadata=compared("q", joint_vector=True))
     qd_max_abs: np.ndarray = field(metadata=compared("qd", joint_vector=True))
+    peak_speed_m_s: float | None = field(default=None, metadata=compared("speed"))
+    max_position_error_m: float | None = field(default=None, metadata=compared("position"))
+    max_orientation_error_rad: float | None = field(default=None, metadata=compared("q"))
 
     def __post_init__(self) -> None:
         _frozen(self.t, self.q, self.qd, self.qdd, self.q_end, self.qd_max_abs)
 
     @classmethod
-    def of(cls, t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> ServoSamples:
-        """The samples with their summary computed."""
+    def of(
+        cls, t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, **along: float | None
+    ) -> ServoSamples:
+        """The samples with their summary computed (``along``: the along-the-seam numbers)."""
         return cls(
             t=t,
             q=q,
@@ -251,6 +262,7 @@ class ServoSamples:
             duration_s=float(t[-1] - t[0]),
             q_end=np.array(q[-1], dtype=float),
             qd_max_abs=np.abs(qd).max(axis=0),
+            **along,
         )
 
     @property
@@ -263,6 +275,48 @@ class ServoSamples:
         return dataclasses.replace(
             self, t=np.zeros(0), q=np.zeros((0, 6)), qd=np.zeros((0, 6)), qdd=np.zeros((0, 6))
         )
+
+
+_BLOCK = 65536
+"""Servo samples evaluated at once (their temporaries stay a few MB)."""
+
+
+def servo_samples(
+    geometry: Geometry,
+    path: SeamPath,
+    t: np.ndarray,
+    arc: np.ndarray,
+    path_speed: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+) -> ServoSamples:
+    """The servo part of a Solution, with what the executed trajectory does along the seam.
+
+    t: (S,) [s]; arc: (S,) the path coordinate σ of each sample [m]; path_speed: (S,)
+    σ̇ [m/s]; q, qd, qdd: (S, 6). The TCP of each sample (contract FK) is measured
+    against ``path.position(arc)`` and the tool orientation against ``path.rotation(arc)``,
+    in blocks.
+    """
+    position, orientation = 0.0, 0.0
+    for start in range(0, len(t), _BLOCK):
+        block = slice(start, start + _BLOCK)
+        tcp = contract_points(geometry, q[block])["tcp"]
+        position = max(
+            position, float(np.linalg.norm(tcp - path.position(arc[block]), axis=1).max())
+        )
+        rotations = contract_tool_rotation(q[block])
+        angle = orientation_errors(rotations, path.rotation(arc[block]))
+        orientation = max(orientation, float(angle.max()))
+    return ServoSamples.of(
+        t,
+        q,
+        qd,
+        qdd,
+        peak_speed_m_s=float(path_speed.max()),
+        max_position_error_m=position,
+        max_orientation_error_rad=orientation,
+    )
 
 
 @dataclass(frozen=True)

@@ -423,7 +423,13 @@ _SCALARS: dict[str, dict[str, tuple[type, str]]] = {
         "fallback": (str, "fallback"),
     },
     "retimed": {"duration_s": (float, "nonnegative")},
-    "servo": {"samples": (int, "count"), "duration_s": (float, "nonnegative")},
+    "servo": {
+        "samples": (int, "count"),
+        "duration_s": (float, "nonnegative"),
+        "peak_speed_m_s": (float, "optional"),
+        "max_position_error_m": (float, "optional"),
+        "max_orientation_error_rad": (float, "optional"),
+    },
 }
 
 
@@ -434,18 +440,23 @@ def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError])
     if not isinstance(value, dict):
         raise fail(name, f"an object with {', '.join(names)}")
     _no_unknown(value, names, name, fail)
+    arrays = (
+        _read_arrays(value, _PART_ARRAYS[name], fail, f"{name}.", fixed={"six": 6})
+        if _PART_ARRAYS[name]
+        else {}
+    )
     values: dict[str, Any] = {}
     for key, (wanted, rule) in _SCALARS[name].items():
         if key not in value:
-            if key == "fallback":
+            if key == "fallback" or rule == "optional":
                 continue
             raise fail(f"{name}.{key}", "a value (missing)")
+        if rule == "optional" and value[key] is None:
+            continue  # not recorded (a file of format 1)
         values[key] = _scalar(value[key], wanted, rule, f"{name}.{key}", fail)
     if name == "servo":
-        arrays = _read_arrays(value, _PART_ARRAYS["servo"], fail, "servo.", fixed={"six": 6})
         return _checked_servo(ServoSamples(**values, **arrays), fail)
     if name == "nlp":
-        arrays = _read_arrays(value, _PART_ARRAYS["nlp"], fail, "nlp.")
         nlp = NLPSummary(**values, **arrays)
         if nlp.segments < 1 or len(nlp.arc) != nlp.segments + 1:
             raise fail("nlp.arc", f"{nlp.segments + 1} segment ends for {nlp.segments} segments")
@@ -468,7 +479,7 @@ def _checked_servo(servo: ServoSamples, fail: Callable[[str, str], SolutionError
     if np.any(np.diff(servo.t) <= 0):
         raise fail("servo.t", "strictly increasing time stamps")
     expected = ServoSamples.of(servo.t, servo.q, servo.qd, servo.qdd)
-    for key in ("duration_s", "q_end", "qd_max_abs"):
+    for key in ("samples", "duration_s", "q_end", "qd_max_abs"):
         if not np.array_equal(getattr(servo, key), getattr(expected, key)):
             raise fail(f"servo.{key}", f"the value of the servo samples, {getattr(expected, key)}")
     return servo
@@ -495,7 +506,9 @@ def _scalar(
     if not _finite_number(value):
         raise fail(key, f"a finite number, got {_short(value)}")
     number = float(value)
-    if (rule == "positive" and not number > 0) or (rule == "nonnegative" and number < 0):
+    if (rule == "positive" and not number > 0) or (
+        rule in ("nonnegative", "optional") and number < 0
+    ):
         raise fail(key, f"a number {'>' if rule == 'positive' else '>='} 0, got {_short(value)}")
     return number
 
@@ -689,10 +702,7 @@ def _upgrade_v1(data: dict[str, Any], fail: Callable[[str, str], SolutionError])
             "servo_t", "the four servo arrays servo_t, servo_q, servo_qd, servo_qdd together"
         )
     if servo and np.size(servo["t"]):
-        arrays = {name: np.asarray(servo[name], dtype=float) for name in _V1_SERVO}
-        if arrays["q"].ndim != 2 or arrays["qd"].ndim != 2 or len(arrays["q"]) != len(arrays["t"]):
-            raise fail("servo_q", f"shape ({len(arrays['t'])}, 6)")
-        data["servo"] = _plain_part(ServoSamples.of(**arrays))
+        data["servo"] = {**servo, **_v1_servo_summary(servo)}
     elif summary.get("servo_omitted"):
         data["servo"] = {
             "t": [], "q": [], "qd": [], "qdd": [],
@@ -728,5 +738,17 @@ def _upgrade_v1(data: dict[str, Any], fail: Callable[[str, str], SolutionError])
     return data
 
 
-def _plain_part(part: Any) -> dict[str, Any]:
-    return {item.name: getattr(part, item.name) for item in fields(part)}
+def _v1_servo_summary(servo: dict[str, Any]) -> dict[str, Any]:
+    """The servo summary of format-1 servo arrays; {} when they are not arrays of numbers
+    (the validation of the arrays then says what is wrong)."""
+    try:
+        with np.errstate(all="ignore"):
+            t, q, qd = (np.asarray(servo[name], dtype=float) for name in ("t", "q", "qd"))
+            return {
+                "samples": len(t),
+                "duration_s": float(t[-1] - t[0]),
+                "q_end": q[-1].tolist(),
+                "qd_max_abs": np.abs(qd).max(axis=0).tolist(),
+            }
+    except (ValueError, TypeError, IndexError):
+        return {}

@@ -563,8 +563,8 @@ def _fields_differences(
         va, vg = getattr(actual, item.name), getattr(golden, item.name)
         quantity = f"{name}.{item.name}"
         joint_vector = bool(item.metadata.get("joint_vector"))
-        if kind == "ignore":
-            continue
+        if kind == "ignore" or va is None or vg is None:
+            continue  # None: a quantity one of the files does not record (format 1)
         if isinstance(va, np.ndarray) and joint_vector:
             attribute, _ = _KIND_RULES[kind]
             atol = getattr(tol, attribute)

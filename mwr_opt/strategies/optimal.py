@@ -41,7 +41,7 @@ from mwr_opt.ops import ARRAY_OPS
 from mwr_opt.path import SeamPath
 from mwr_opt.problem import Problem
 from mwr_opt.retime import require_rest, retime
-from mwr_opt.solution import RetimedSummary, ServoSamples, WeldSummary
+from mwr_opt.solution import RetimedSummary, WeldSummary, servo_samples
 from mwr_opt.strategies.common import too_much_work
 from mwr_opt.strategies.reference import Reference, reference_path
 from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
@@ -147,7 +147,16 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
     )
     options.report(1.0)
     parts["retimed"] = RetimedSummary(retimed.duration)
-    parts["servo"] = ServoSamples.of(servo.t, servo.q, servo.qd, servo.qdd)
+    parts["servo"] = servo_samples(
+        problem.geometry,
+        path,
+        servo.t,
+        servo.arc,
+        servo.path_speed,
+        servo.q,
+        servo.qd,
+        servo.qdd,
+    )
     samples = TrackedPath(
         t=retimed.t,
         q=retimed.q,
