@@ -15,10 +15,38 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
+from mwr_opt import text
+from mwr_opt.coordinates import JOINT_UNITS
 from mwr_opt.errors import MwrError
 
-__all__ = ["InfeasibleError", "SpeedProfile", "require_speed", "speed_profile", "velocity_use"]
+__all__ = [
+    "TIE",
+    "InfeasibleError",
+    "SpeedProfile",
+    "first_minimum",
+    "require_speed",
+    "speed_profile",
+    "velocity_use",
+]
+
+TIE = 1e-9
+"""Relative difference within which two bounds tie; a tie names the first (lowest index)."""
+
+
+def _with_tie(least: np.ndarray) -> np.ndarray:
+    """The largest values (same shape) that tie with ``least``: within TIE of it, relative."""
+    finite = np.isfinite(least)
+    return np.where(finite, np.where(finite, least, 0.0) * (1 + TIE * np.sign(least)), least)
+
+
+def first_minimum(values: np.ndarray) -> int:
+    """The index of the first of ``values`` (1-D) within :data:`TIE` (relative) of their minimum.
+
+    Where several limits or segments bind alike (θ3 and θ4 at the paper's start,
+    ω3 = −ω4), every report names the same one.
+    """
+    values = np.asarray(values, dtype=float)
+    return int(np.argmax(values <= _with_tie(np.asarray(values.min()))))
 
 
 class InfeasibleError(MwrError):
@@ -47,12 +75,13 @@ class InfeasibleError(MwrError):
         self.s, self.t = float(s), float(t)
         self.fastest, self.requested = float(fastest), float(requested)
         self.fastest_overall = float(fastest_overall)
-        name, unit = JOINT_NAMES[joint], JOINT_UNITS[joint]
+        unit = JOINT_UNITS[joint]
         super().__init__(
-            f"infeasible weld speed {requested:.6g} m/s: {name} velocity_{side} = {limit:.6g} "
-            f"{unit}/s binds at s = {s:.6g} m along the seam (t = {t:.6g} s), where at most "
-            f"{fastest:.6g} m/s is possible; the fastest constant speed for the whole seam is "
-            f"{fastest_overall:.6g} m/s (lower the speed or raise that limit)"
+            f"infeasible weld speed {text.speed(requested)}: {text.limit_name(joint, side)} = "
+            f"{limit:.6g} {unit}/s binds at s = {text.length(s)} along the seam (t = "
+            f"{text.duration(t)}), where at most {text.speed(fastest)} is possible; the fastest "
+            f"constant speed for the whole seam is {text.speed(fastest_overall)} (lower the "
+            "speed or raise that limit)"
         )
 
 
@@ -67,7 +96,8 @@ class SpeedProfile:
     the lower end. Where an end is infinite no limit sets it (its joint index is
     then 0 and means nothing). Where a joint must stay at rest but its box
     excludes 0, no speed is feasible: that joint sets both ends (lower = +inf,
-    upper = −inf). Ties go to the lowest joint index.
+    upper = −inf). Ties (bounds within :data:`TIE` of each other, relative) go to the
+    lowest joint index, everywhere a binding limit is named.
     """
 
     arc: np.ndarray
@@ -120,10 +150,10 @@ def speed_profile(
     up_side_max = np.where(blocked, lo <= 0, r > 0)
     down_side_max = np.where(blocked, lo <= 0, r < 0)
     rows = np.arange(len(r))
-    upper_joint = np.argmin(upper_each, axis=1)
-    lower_joint = np.argmax(lower_each, axis=1)
-    upper = upper_each[rows, upper_joint]
-    lower = lower_each[rows, lower_joint]
+    upper = upper_each.min(axis=1)
+    lower = lower_each.max(axis=1)
+    upper_joint = np.argmax(upper_each <= _with_tie(upper)[:, None], axis=1)
+    lower_joint = np.argmax(lower_each >= -_with_tie(-lower)[:, None], axis=1)
     up_max = up_side_max[rows, upper_joint]
     down_max = down_side_max[rows, lower_joint]
     return SpeedProfile(

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mwr_opt import text
 from mwr_opt.problem import Problem
 from mwr_opt.robot import contract_points, contract_tool_rotation
 
@@ -64,8 +65,8 @@ class SeamPath(abc.ABC):
         """
 
     def where(self, s: float) -> str:
-        """The place ``s`` [m] in words, e.g. ``"s = 0.0125 m along the seam"``."""
-        return f"s = {s:.6g} m along the seam"
+        """The place ``s`` [m] in words, e.g. ``"s = 12.5 mm along the seam"``."""
+        return f"s = {text.length(s)} along the seam"
 
 
 @dataclass(frozen=True, eq=False)

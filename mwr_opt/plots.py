@@ -324,7 +324,7 @@ def _margin_panel(ax: Axes, nlp: NLPSummary, weld: WeldSummary) -> None:
             label=f"{JOINT_NAMES[joint]} {'max' if is_max else 'min'}",
             zorder=3,
         )
-    k = int(np.argmin(margin))
+    k = nlp.binding_segment
     ax.plot(
         [middle[k]],
         [margin[k]],

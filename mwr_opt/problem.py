@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from mwr_opt.errors import InputError, ProblemError, SingularityError
+from mwr_opt.files import FileProblem, regular_file_size
 from mwr_opt.singularity import check_not_singular
 
 __all__ = [
@@ -566,16 +567,23 @@ def _path_text(path: object) -> str:
 
 
 def _read_text(source: str) -> str:
-    """The file's text, read as at most ``MAX_FILE_BYTES`` bytes of UTF-8."""
+    """The file's text: a regular file of at most ``MAX_FILE_BYTES`` bytes of UTF-8.
+
+    FIFOs, devices and folders are refused before the file is opened (a FIFO
+    would block the read, ``/dev/zero`` never end it).
+    """
     try:
+        regular_file_size(source, MAX_FILE_BYTES)
         with open(source, "rb") as stream:
             raw = stream.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise _fail(source, _FILE_KEY, source, "an existing problem file (not found)") from None
+    except FileProblem as problem:
+        raise _fail(source, _FILE_KEY, source, f"a problem file ({problem})") from None
     except (OSError, ValueError) as error:
         reason = getattr(error, "strerror", None) or str(error)
         raise _fail(source, _FILE_KEY, source, f"a readable UTF-8 TOML file ({reason})") from None
-    if len(raw) > MAX_FILE_BYTES:
+    if len(raw) > MAX_FILE_BYTES:  # it grew while being read
         raise _fail(
             source,
             _FILE_KEY,

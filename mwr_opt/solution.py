@@ -28,9 +28,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mwr_opt import text
 from mwr_opt.arguments import check_array
-from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import MwrError
+from mwr_opt.feasibility import first_minimum
 from mwr_opt.fingerprint import planner_settings, problem_hash
 from mwr_opt.robot import contract_points, contract_tool_rotation, fixed_xyz_angles
 
@@ -186,11 +187,17 @@ class NLPSummary:
         return float((self.arc[-1] - self.arc[0]) / self.speed_m_s)
 
     @property
+    def binding_segment(self) -> int:
+        """The segment whose margin is the smallest (the first of a tie)."""
+        return first_minimum(self.margin)
+
+    @property
     def binding_text(self) -> str:
-        """Which limit stops a faster weld and where, e.g. ``theta3 velocity_max at s = 0.02 m``."""
-        k = int(np.argmin(self.margin))
-        joint, side = JOINT_NAMES[int(self.binding[k])], "max" if self.binding_max[k] else "min"
-        return f"{joint} velocity_{side} at s = {0.5 * (self.arc[k] + self.arc[k + 1]):.6g} m"
+        """Which limit stops a faster weld and where, e.g. ``theta3 velocity_max at s = 20 mm``."""
+        k = self.binding_segment
+        side = "max" if self.binding_max[k] else "min"
+        where = text.length(0.5 * (self.arc[k] + self.arc[k + 1]))
+        return f"{text.limit_name(int(self.binding[k]), side)} at s = {where}"
 
 
 @dataclass(frozen=True)

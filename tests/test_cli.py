@@ -219,7 +219,7 @@ def test_plan_infeasible_speed_exits_1_naming_the_limit(tmp_path: Path, capsys):
     assert main(["plan", str(path)]) == EXIT_INFEASIBLE
     captured = capsys.readouterr()
     err = captured.err.strip()
-    assert err.startswith("mwr-opt plan: error: infeasible weld speed 0.3 m/s")
+    assert err.startswith("mwr-opt plan: error: infeasible weld speed 300 mm/s")
     assert "theta3" in err or "theta4" in err
     assert "\n" not in err and "Traceback" not in err
     assert captured.out == ""

@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
 import tomllib
 from pathlib import Path
 
@@ -26,6 +27,7 @@ from mwr_opt.problem import (
     Problem,
     load_problem,
     problem_from_mapping,
+    with_values,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -347,7 +349,7 @@ def test_missing_file(tmp_path: Path) -> None:
 
 
 def test_directory_is_not_a_problem_file(tmp_path: Path) -> None:
-    with pytest.raises(ProblemError, match="readable") as caught:
+    with pytest.raises(ProblemError, match="a folder, not a file") as caught:
         load_problem(tmp_path)
     _assert_one_line_naming(caught.value, "<file>", source=str(tmp_path))
 
@@ -363,7 +365,7 @@ def test_oversized_file_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "big.toml"
     text = PAPER.read_bytes()
     path.write_bytes(text + b"#" * (MAX_FILE_BYTES - len(text)) + b"\n")
-    with pytest.raises(ProblemError, match=f"at most {MAX_FILE_BYTES} bytes") as caught:
+    with pytest.raises(ProblemError, match=f"more than the {MAX_FILE_BYTES} accepted") as caught:
         load_problem(path)
     _assert_one_line_naming(caught.value, "<file>", source=str(path))
 
@@ -609,3 +611,47 @@ def test_any_value_anywhere_gives_a_problem_or_a_problem_error(
     else:
         assert isinstance(problem, Problem)
         assert np.all(np.isfinite(problem.start_q))
+
+
+@pytest.mark.parametrize("special", ["fifo", "/dev/zero", "/dev/null"])
+def test_a_special_file_is_refused_before_it_is_opened(tmp_path: Path, special: str) -> None:
+    """A FIFO blocked the read forever, /dev/zero read without end (then hit the size cap)."""
+    if special == "fifo":
+        path = tmp_path / "problem.toml"
+        os.mkfifo(path)  # opening it for reading would block until a writer comes
+    else:
+        path = Path(special)
+    with pytest.raises(ProblemError, match="not a regular file") as caught:
+        load_problem(path)
+    assert caught.value.key == "<file>"
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "words"),
+    [
+        ("seam.duration", 1e-12, "from 1e-06 to 1e+07 [s]"),
+        ("planner.step", 1e12, "from 1e-06 to 10000 [s]"),
+        ("planner.step", 5e-324, "from 1e-06 to 10000 [s]"),
+        ("planner.step", 0.0, "a positive finite number"),
+        ("robot.base_offset[0]", 1e308, "from -100 to 100 [m]"),
+        ("robot.a2", 1e-300, "from 0.001 to 10 [m]"),
+        ("limits.velocity[3]", 1e-300, "from 1e-06 to 100"),
+        ("limits.velocity_max[0]", 1e-300, "either 0 or at least 1e-06"),
+        ("limits.acceleration[0]", 1e308, "from 0.0001 to 10000"),
+        ("limits.jerk[2]", 1e-12, "from 0.001 to 1e+06"),
+        ("planner.servo_period", 49.0, "from 1e-05 to 0.1 [s]"),
+        ("planner.servo_period", 1e-9, "from 1e-05 to 0.1 [s]"),
+        ("planner.max_step_angle", 1e-300, "from 1e-06 to 3.2 [rad]"),
+        ("planner.error_threshold", 1.0, "from 1e-12 to 0.01 [m]"),
+        ("planner.weights.margin", 1e300, "from 0 to 1e+06"),
+        ("seam.length", 1e9, "from 1e-06 to 1000 [m]"),
+        ("seam.velocity", [1e-9, 0.0, 0.0], "at least 1e-06 m/s"),
+    ],
+)
+def test_values_outside_the_physical_range_are_named(key: str, value, words: str) -> None:
+    """Values the loader took and the solvers could not use (tracebacks, NaN floods, 373 GiB)."""
+    problem = load_problem(PAPER)
+    with pytest.raises(ProblemError) as caught:
+        with_values(problem, {key: value})
+    assert caught.value.key == key and words in str(caught.value)
+    assert "\n" not in str(caught.value)

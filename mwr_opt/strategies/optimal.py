@@ -31,6 +31,7 @@ from scipy.interpolate import PchipInterpolator
 from mwr_opt.feasibility import (
     InfeasibleError,
     SpeedProfile,
+    first_minimum,
     require_speed,
     velocity_use,
 )
@@ -289,7 +290,7 @@ def _diagnose(
     except NLPError:
         require_speed(profile, speed)
         return None
-    k = int(np.argmin(fastest.margin))
+    k = first_minimum(fastest.margin)
     fastest_full = fastest.speed * (1 + float(fastest.margin[k]))
     if fastest_full >= speed * (1 - 1e-9):
         return fastest  # the speed is feasible: the track NLP failed for another reason

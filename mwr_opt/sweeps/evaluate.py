@@ -170,7 +170,7 @@ def _plan_speeds(problem: Problem, solution: Solution) -> dict[str, Any]:
         fastest = weld.speed_m_s if weld.objective == "min_time" else weld.eq4_fastest_speed_m_s
         row: dict[str, Any] = {"weld_speed_m_s": weld.speed_m_s, "fastest_speed_m_s": fastest}
         if nlp is not None:
-            k = int(np.argmin(nlp.margin))
+            k = nlp.binding_segment
             row["binding_joint"] = JOINT_NAMES[int(nlp.binding[k])]
             row["binding_side"] = "max" if nlp.binding_max[k] else "min"
             row["binding_s_m"] = float(0.5 * (nlp.arc[k] + nlp.arc[k + 1]))
@@ -191,8 +191,9 @@ def _plan_speeds(problem: Problem, solution: Solution) -> dict[str, Any]:
 
 def _profile_binding(profile: SpeedProfile) -> dict[str, Any]:
     from mwr_opt.coordinates import JOINT_NAMES
+    from mwr_opt.feasibility import first_minimum
 
-    k = int(np.argmin(profile.upper))
+    k = first_minimum(profile.upper)
     return {
         "fastest_speed_m_s": max(0.0, profile.fastest),
         "binding_joint": JOINT_NAMES[int(profile.joint_upper[k])],
