@@ -1,14 +1,14 @@
 """The ``mwr-opt`` command line: ``main(argv)`` plus a separate argument parser.
 
-Subcommands: ``check`` validates a problem and shows the model at its start;
+Subcommands: ``check`` validates a problem and judges its start and whole seam;
 ``plan`` plans the seam with the problem's strategy (``optimal``: NLP → hybrid
 tracking → TOPP-RA → Ruckig), one of the paper's, or all three of those, prints
 a report, and can save the solutions and draw a figure (the speed margins of
 ``optimal``, or the paper's Figs. 5–7).
 
 Exit codes (stable, see README): 0 success; 1 the problem is valid but its
-requested motion is not feasible (``check``: the speed lies outside the Eq. 4
-interval at the start; ``plan``: a plan stopped early at a limit, a singularity
+requested motion is not feasible (``check``: the seam leaves the workspace or the speed lies
+outside the Eq. 4 interval along it; ``plan``: a plan stopped early at a limit, a singularity
 or out of reach, or the limits cannot hold the requested weld speed anywhere
 along the seam, :class:`~mwr_opt.feasibility.InfeasibleError`); 2 invalid input
 or another named mwr-opt error (e.g. IPOPT failed for another reason). Errors
@@ -63,9 +63,14 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     check = commands.add_parser(
         "check",
-        help="validate a problem file and show the model at its start",
+        help="validate a problem file, show the model at its start and judge the whole seam",
         description="Validate PROBLEM and print the D-H table, the start TCP pose, the "
-        "linear-motion rates at the start and the Eq. 4 speed interval along the seam.",
+        "linear-motion rates and the Eq. 4 speed interval at the start; then trace the "
+        "seam (the reference path: hybrid steps with the velocity limits off) and print "
+        "where it leaves the workspace (out of reach, a singularity, a position limit) or "
+        "the Eq. 4 speed interval along it, the fastest constant weld speed, and where the "
+        "requested speed first leaves that interval and which velocity limit it meets. "
+        "Exit code 1 when the requested speed is not feasible along the whole seam.",
     )
     check.add_argument("problem", help="problem file (TOML)")
     check.add_argument("--json", action="store_true", help="print JSON instead of text")
@@ -154,10 +159,10 @@ def _run_check(args: argparse.Namespace) -> int:
 
     report = check_problem(_load_problem(args))
     if args.json:
-        print(json.dumps(report.to_dict(), indent=2))
+        print(json.dumps(report.to_dict(), indent=2, allow_nan=False))
     else:
         print(report.to_text())
-    return EXIT_OK if report.speed_feasible else EXIT_INFEASIBLE
+    return EXIT_OK if report.feasible else EXIT_INFEASIBLE
 
 
 def _run_plan(args: argparse.Namespace) -> int:

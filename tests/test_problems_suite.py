@@ -60,7 +60,7 @@ def test_problem_loads_and_its_speed_is_feasible_at_the_start(path: Path):
     assert problem.name == path.stem
     assert problem.description.strip()
     report = check_problem(problem)
-    assert report.speed_feasible, report.to_text()
+    assert report.speed_feasible_at_start, report.to_text()
 
 
 @pytest.mark.parametrize("strategy", STRATEGIES)
