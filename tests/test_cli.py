@@ -22,7 +22,8 @@ def test_check_prints_rates_and_speed_interval(capsys):
     out = capsys.readouterr().out
     assert "theta3  +2.857143e-03 rad/s" in out
     assert "theta4  -2.857143e-03 rad/s" in out
-    assert "[-0.175, +0.175] m/s" in out
+    assert "Eq. 4 speed interval at the start: [-0.175, +0.175] m/s" in out
+    assert "Eq. 4 speed interval along the seam: [-0.175, +0.175] m/s" in out
     assert "classic" in out and "theta5" in out
 
 
@@ -32,7 +33,8 @@ def test_check_json_is_machine_readable(capsys):
     assert data["start_rates"]["theta3"] == pytest.approx(0.001 / 0.35, rel=1e-12)
     assert data["start_rates"]["y"] == 0.0
     assert data["speed_interval_m_s"]["upper"] == pytest.approx(0.175, rel=1e-12)
-    assert data["speed_feasible_at_start"] is True
+    assert data["speed_feasible_at_start"] is True and data["feasible"] is True
+    assert data["seam"]["fastest_speed_m_s"] == pytest.approx(0.175, rel=1e-12)
     assert len(data["dh_table"]) == 6
 
 
@@ -273,6 +275,7 @@ def test_set_changes_the_problem_for_check_and_plan(tmp_path: Path, capsys):
     assert main(["check", PAPER, "--json", "--set", slower]) == EXIT_OK
     data = json.loads(capsys.readouterr().out)
     assert data["speed_interval_m_s"]["upper"] == pytest.approx(0.0175, rel=1e-12)
+    assert data["seam"]["fastest_speed_m_s"] == pytest.approx(0.0175, rel=1e-12)
 
     out_path = tmp_path / "sol.json"
     argv = ["plan", PAPER, "--strategy", "hybrid", "--set", slower, "--set", "seam.length=0.02"]
