@@ -1,14 +1,14 @@
 """The ``mwr-opt`` command line: ``main(argv)`` plus a separate argument parser.
 
-Subcommands: ``check`` validates a problem and shows the model at its start;
+Subcommands: ``check`` validates a problem and judges its start and whole seam;
 ``plan`` plans the seam with the problem's strategy (``optimal``: NLP → hybrid
 tracking → TOPP-RA → Ruckig), one of the paper's, or all three of those, prints
 a report, and can save the solutions and draw a figure (the speed margins of
 ``optimal``, or the paper's Figs. 5–7).
 
 Exit codes (stable, see README): 0 success; 1 the problem is valid but its
-requested motion is not feasible (``check``: the speed lies outside the Eq. 4
-interval at the start; ``plan``: a plan stopped early at a limit, a singularity
+requested motion is not feasible (``check``: the seam leaves the workspace or the speed lies
+outside the Eq. 4 interval along it; ``plan``: a plan stopped early at a limit, a singularity
 or out of reach, or the limits cannot hold the requested weld speed anywhere
 along the seam, :class:`~mwr_opt.feasibility.InfeasibleError`); 2 invalid input
 or another named mwr-opt error (e.g. IPOPT failed for another reason). Errors
@@ -27,6 +27,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from mwr_opt import text
 from mwr_opt.commands import MODULES
 from mwr_opt.errors import MwrError
 from mwr_opt.feasibility import InfeasibleError
@@ -63,9 +64,14 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     check = commands.add_parser(
         "check",
-        help="validate a problem file and show the model at its start",
+        help="validate a problem file, show the model at its start and judge the whole seam",
         description="Validate PROBLEM and print the D-H table, the start TCP pose, the "
-        "linear-motion rates at the start and the Eq. 4 speed interval along the seam.",
+        "linear-motion rates and the Eq. 4 speed interval at the start; then trace the "
+        "seam (the reference path: hybrid steps with the velocity limits off) and print "
+        "where it leaves the workspace (out of reach, a singularity, a position limit) or "
+        "the Eq. 4 speed interval along it, the fastest constant weld speed, and where the "
+        "requested speed first leaves that interval and which velocity limit it meets. "
+        "Exit code 1 when the requested speed is not feasible along the whole seam.",
     )
     check.add_argument("problem", help="problem file (TOML)")
     check.add_argument("--json", action="store_true", help="print JSON instead of text")
@@ -135,15 +141,15 @@ def _load_problem(args: argparse.Namespace) -> Problem:
     from mwr_opt.sweeps import SweepError, parse_assignment
 
     changes = {}
-    for text in args.set:
-        if "=" not in text:
-            raise SweepError("expected PATH=VALUE, e.g. limits.velocity[3]=0.2", text)
-        parameter = parse_assignment(text)
+    for assignment in args.set:
+        if "=" not in assignment:
+            raise SweepError("expected PATH=VALUE, e.g. limits.velocity[3]=0.2", assignment)
+        parameter = parse_assignment(assignment)
         if parameter.is_range or len(parameter.values) != 1:
             raise SweepError(
                 f"{args.command} takes one value per --set (PATH=VALUE); "
                 "mwr-opt sweep runs several",
-                text,
+                assignment,
             )
         changes[parameter.path] = parameter.values[0]
     return with_values(problem, changes)
@@ -154,10 +160,10 @@ def _run_check(args: argparse.Namespace) -> int:
 
     report = check_problem(_load_problem(args))
     if args.json:
-        print(json.dumps(report.to_dict(), indent=2))
+        print(json.dumps(report.to_dict(), indent=2, allow_nan=False))
     else:
         print(report.to_text())
-    return EXIT_OK if report.speed_feasible else EXIT_INFEASIBLE
+    return EXIT_OK if report.feasible else EXIT_INFEASIBLE
 
 
 def _run_plan(args: argparse.Namespace) -> int:
@@ -252,12 +258,10 @@ def _progress_bar(name: str, enabled: bool) -> Iterator[Callable[[float], None] 
 
 def _plan_header(problem: Problem) -> str:
     seam = problem.seam
-    velocity = ", ".join(f"{v * 1e3:+.6g}" for v in seam.velocity)
     return "\n".join(
         [
             f"problem   {problem.name}  ({problem.source})",
-            f"seam      velocity ({velocity}) mm/s, length {seam.length * 1e3:.6g} mm, "
-            f"duration {seam.duration:.6g} s",
+            f"seam      {text.seam(seam.velocity, seam.length, seam.duration)}",
         ]
     )
 

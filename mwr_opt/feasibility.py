@@ -20,6 +20,7 @@ from mwr_opt.coordinates import JOINT_UNITS
 from mwr_opt.errors import MwrError
 
 __all__ = [
+    "SPEED_TOLERANCE",
     "TIE",
     "InfeasibleError",
     "SpeedProfile",
@@ -31,6 +32,9 @@ __all__ = [
 
 TIE = 1e-9
 """Relative difference within which two bounds tie; a tie names the first (lowest index)."""
+
+SPEED_TOLERANCE = 1e-12
+"""Relative tolerance of a requested speed at an Eq. 4 bound: on the bound is inside."""
 
 
 def _with_tie(least: np.ndarray) -> np.ndarray:
@@ -196,7 +200,7 @@ def velocity_use(
 
 def require_speed(profile: SpeedProfile, speed: float) -> None:
     """Raise :class:`InfeasibleError` where ``speed`` [m/s] exceeds the profile's upper bound."""
-    short = profile.upper < speed * (1 - 1e-12)
+    short = profile.upper < speed * (1 - SPEED_TOLERANCE)
     if not short.any():
         return
     k = int(np.argmax(short))

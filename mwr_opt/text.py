@@ -20,7 +20,17 @@ import math
 
 from mwr_opt.coordinates import JOINT_NAMES
 
-__all__ = ["angle", "duration", "length", "limit_name", "number", "speed", "times"]
+__all__ = [
+    "angle",
+    "duration",
+    "interval",
+    "length",
+    "limit_name",
+    "number",
+    "seam",
+    "speed",
+    "times",
+]
 
 _LENGTH_UNITS = ((1.0, "m"), (1e-3, "mm"), (1e-6, "µm"), (1e-9, "nm"))
 
@@ -67,3 +77,20 @@ def times(ratio: float) -> str:
 def limit_name(joint: int, side: str) -> str:
     """A velocity limit, e.g. ``"theta4 velocity_min"``; side ``"min"`` or ``"max"``."""
     return f"{JOINT_NAMES[joint]} velocity_{side}"
+
+
+def interval(lower: float, upper: float) -> str:
+    """An interval of signed speeds [m/s], e.g. ``"[-175, +175] mm/s"``."""
+    return f"[{_signed(lower * 1e3)}, {_signed(upper * 1e3)}] mm/s"
+
+
+def _signed(value: float) -> str:
+    return "+" + number(value) if value >= 0 else number(value)
+
+
+def seam(velocity: object, length_m: float, duration_s: float) -> str:
+    """A seam of the paper form: ``"velocity (+1, +0, +0) mm/s, length 50 mm, duration 50 s"``."""
+    components = ", ".join(_signed(float(v) * 1e3) for v in velocity)  # type: ignore[attr-defined]
+    return (
+        f"velocity ({components}) mm/s, length {length(length_m)}, duration {duration(duration_s)}"
+    )
