@@ -158,7 +158,8 @@ def test_a_velocity_limit_that_binds_past_the_start_makes_check_exit_1(capsys):
     assert "requested speed 120 mm/s is inside the interval at the start" in out
     assert "the requested 120 mm/s leaves the Eq. 4 interval first at s = " in out
     assert "theta3 velocity_min = -0.5 allows at most" in out
-    assert f"fastest constant speed along the seam: {report.fastest_speed_m_s:.6g} m/s" in out
+    fastest = report.fastest_speed_m_s * 1e3
+    assert f"fastest constant speed along the seam: {fastest:.4g} mm/s" in out
 
 
 def test_the_requested_speed_below_a_lower_end_is_not_feasible():
@@ -204,7 +205,7 @@ def test_text_labels_the_start_and_the_seam_apart(capsys):
     assert "rates at the start" in out and "the interval at the start" in out
     assert "reachable along the whole seam (50 mm)" in out
     assert "Eq. 4 speed interval along the seam: [-175, +175] mm/s" in out
-    assert "verdict   feasible: 0.001 m/s holds along the whole seam" in out
+    assert "verdict   feasible: 1 mm/s holds along the whole seam" in out
 
 
 # --------------------------------------------------------------------------- strict JSON
