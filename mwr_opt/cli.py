@@ -11,15 +11,23 @@ requested motion is not feasible (``check``: the speed lies outside the Eq. 4
 interval at the start; ``plan``: a plan stopped early at a limit, a singularity
 or out of reach, or the limits cannot hold the requested weld speed anywhere
 along the seam, :class:`~mwr_opt.feasibility.InfeasibleError`); 2 invalid input
-or another named mwr-opt error (e.g. IPOPT failed for another reason). Errors
-are one line on stderr, ``mwr-opt COMMAND: error: MESSAGE``, never a traceback.
+or another named mwr-opt error (e.g. IPOPT failed for another reason); 130
+interrupted by Ctrl-C (one line on stderr, ``mwr-opt COMMAND: interrupted``;
+``sweep`` says what it saved); 141 (128 + SIGPIPE, what a shell reports for a
+Unix tool the closed pipe stopped) when stdout or stderr is a pipe whose reader
+has gone (``mwr-opt check PROBLEM --json | head -1``): the command stops quietly,
+nothing more is printed. Errors are one line on stderr, ``mwr-opt COMMAND:
+error: MESSAGE``, never a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
+import os
+import select
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -38,6 +46,10 @@ if TYPE_CHECKING:
 EXIT_OK = 0
 EXIT_INFEASIBLE = 1
 EXIT_INVALID = 2
+EXIT_INTERRUPTED = 130
+"""Ctrl-C (128 + SIGINT, the shell's convention)."""
+EXIT_BROKEN_PIPE = 141
+"""stdout or stderr was a pipe closed by its reader (128 + SIGPIPE, the shell's convention)."""
 
 PLAN_STRATEGIES = ("ik", "screw", "hybrid")
 """Strategies ``plan --strategy all`` runs, in this order (the paper's Figs. 5, 6, 7)."""
@@ -50,9 +62,12 @@ SOLUTION_SUFFIXES = (".json", ".npz")
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mwr-opt`` and its subcommands."""
+    from mwr_opt import __version__
+
     parser = argparse.ArgumentParser(
         prog="mwr-opt", description="Plan welding motions for a mobile welding robot."
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     check = commands.add_parser(
         "check",
@@ -373,8 +388,31 @@ def _phase_text(solution: Solution, unit: str = "") -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``mwr-opt`` with ``argv`` (default: the process arguments); return the exit code."""
-    args = build_parser().parse_args(argv)
+    """Run ``mwr-opt`` with ``argv`` (default: the process arguments); return the exit code.
+
+    Every command ends the same way on Ctrl-C (KeyboardInterrupt, wherever it
+    lands): one line on stderr and :data:`EXIT_INTERRUPTED`; and on output to a
+    pipe closed early (``| head``): no more output and :data:`EXIT_BROKEN_PIPE`.
+    """
+    command = "mwr-opt"
+    try:
+        try:
+            args = build_parser().parse_args(argv)
+            command = f"mwr-opt {args.command}"
+            return _run_command(args)
+        except KeyboardInterrupt:
+            print(f"{command}: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        finally:
+            sys.stdout.flush()  # a closed pipe shows here, not in Python's flush at exit
+    except BrokenPipeError:
+        if not _silence_closed_output():
+            raise  # not our output: someone else's pipe or socket
+        return EXIT_BROKEN_PIPE
+
+
+def _run_command(args: argparse.Namespace) -> int:
+    """Run the parsed command; a named error is one line on stderr and its exit code."""
     runners = {"check": _run_check, "plan": _run_plan}
     try:
         return runners[args.command](args) if args.command in runners else args.run(args)
@@ -384,6 +422,45 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MwrError as error:
         print(f"mwr-opt {args.command}: error: {error}", file=sys.stderr)
         return EXIT_INVALID
+
+
+def _silence_closed_output() -> bool:
+    """Point stdout and stderr at os.devnull where they are pipes whose reader has gone.
+
+    The recipe of the Python docs (signal module, "Note on SIGPIPE"), so that
+    Python's flush at exit does not fail again and print "Exception ignored".
+    Returns whether one of them was closed (where that cannot be told, as on
+    Windows, stdout is taken to be).
+    """
+    closed = []
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            descriptor = stream.fileno()
+        except (AttributeError, OSError, ValueError):  # replaced by a non-file (a capture)
+            continue
+        if _reader_gone(descriptor):
+            closed.append(descriptor)
+    if not closed and not hasattr(select, "poll"):
+        with contextlib.suppress(AttributeError, OSError, ValueError):
+            closed.append(sys.stdout.fileno())
+    for descriptor in closed:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, descriptor)
+        os.close(devnull)
+    return bool(closed)
+
+
+def _reader_gone(descriptor: int) -> bool:
+    """Whether writing to ``descriptor`` fails because its reader has gone (POLLERR, POLLHUP)."""
+    if not hasattr(select, "poll"):
+        return False
+    poller = select.poll()
+    poller.register(descriptor, select.POLLOUT)
+    try:
+        events = poller.poll(0)
+    except OSError:
+        return False
+    return any(mask & (select.POLLERR | select.POLLHUP) for _, mask in events)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 
 Every finished row goes to the journal before the next one is taken; on
 Ctrl-C, a full disk or any other error the rows so far are written to the
-results file where that is possible.
+results file where that is possible. A second Ctrl-C while the first one's
+results file is written waits until it is written.
 """
 
 from __future__ import annotations
@@ -10,10 +11,11 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import signal
 import sys
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -161,10 +163,16 @@ def sweep(
                 infeasible += row["feasible"] is False
                 bar(failed, infeasible)
     except KeyboardInterrupt as interrupt:
-        frame = frame_now()
-        if path is not None:
-            _write_results(frame, path)
-        logger.warning("sweep interrupted: %d of %d points finished", len(frame), len(points))
+        with _interrupts_held() as held:  # another Ctrl-C must not lose the finished rows
+            frame = frame_now()
+            if path is not None:
+                _write_results(frame, path)
+        logger.warning(
+            "sweep interrupted: %d of %d points finished%s",
+            len(frame),
+            len(points),
+            f" (Ctrl-C pressed {held[0]} more times while they were saved)" if held[0] else "",
+        )
         raise SweepInterrupted(frame, path, journal_file) from interrupt
     except SweepIOError as error:
         logger.error("sweep stopped: %s", error)
@@ -184,6 +192,32 @@ def sweep(
     if path is not None:
         _write_results(frame, path)
     return frame
+
+
+@contextlib.contextmanager
+def _interrupts_held() -> Iterator[list[int]]:
+    """Hold off Ctrl-C (SIGINT) inside the block; yields a one-item list counting the held ones.
+
+    The sweep is stopping already; what a Ctrl-C pressed now would stop is the
+    saving of the finished rows. Outside the main thread (which alone receives
+    signals) nothing needs holding.
+    """
+    held = [0]
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is None  # set outside Python: leave it alone
+    ):
+        yield held
+        return
+
+    def hold(signum: int, frame: object) -> None:
+        held[0] += 1
+
+    previous = signal.signal(signal.SIGINT, hold)
+    try:
+        yield held
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _worker_count(executor: str, count: int, workers: int | None, scheduler: object) -> int | None:
