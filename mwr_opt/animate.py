@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 import os
 import secrets
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,13 +45,14 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d import Axes3D, art3d
 
-from mwr_opt.errors import MwrError
+from mwr_opt.errors import MwrError, _short_repr
 from mwr_opt.problem import Geometry, Problem
 from mwr_opt.robot import contract_points
 from mwr_opt.solution import PHASES, Solution
 
 __all__ = [
     "ARM_POINTS",
+    "DPI_RANGE",
     "AnimationError",
     "animate_solution",
     "check_animation_options",
@@ -75,6 +77,19 @@ _MAX_TRACE_POINTS = 2000
 
 _MAX_FPS = 100
 """GIF frame delays are whole hundredths of a second: 100 frames per second at most."""
+
+DPI_RANGE = (10.0, 300.0)
+"""Accepted resolutions [dots per inch]: 80 × 60 to 2400 × 1800 pixels a frame.
+
+Measured below 10: from 1 to 6 dpi the text cannot be drawn (FreeType: "invalid
+ppem value"), at 0.01 a frame has no pixel (0 × 0) and the GIF writer fails. Above
+300 the frames, which the GIF writer holds in memory until the end, take more than
+13 MB each (1.5 GB for the default 120 at 300 dpi; 1e5 dpi fails to allocate one).
+"""
+
+_TITLE_CHARS = 60
+"""Longest problem name or strategy in a frame's title; longer ones are cut (a
+title is laid out and drawn anew in every frame, in time linear in its length)."""
 
 _GEOMETRY_TOLERANCE = 1e-6
 """How far [m] the solution's TCP may lie from the problem robot's FK of its q."""
@@ -119,7 +134,7 @@ def check_animation_options(frames: int, fps: int, dpi: float) -> None:
 
     Raises:
         AnimationError: frames is not a positive whole number, fps not a whole
-            number in 1..100, or dpi not a positive number.
+            number in 1..100, or dpi not a number in :data:`DPI_RANGE` (10..300).
     """
     if not _is_whole(frames) or frames < 1:
         raise AnimationError(f"frames = {frames!r}: expected a positive whole number")
@@ -128,8 +143,20 @@ def check_animation_options(frames: int, fps: int, dpi: float) -> None:
             f"fps = {fps!r}: expected a whole number of frames per second in 1..{_MAX_FPS} "
             "(GIF frame delays are whole hundredths of a second)"
         )
-    if not _is_number(dpi) or not dpi > 0:
-        raise AnimationError(f"dpi = {dpi!r}: expected a positive resolution [dots per inch]")
+    low, high = DPI_RANGE
+    if not _is_number(dpi) or not low <= dpi <= high:
+        raise AnimationError(
+            f"dpi = {_short_repr(dpi)}: expected a resolution of {low:g} to {high:g} dots "
+            f"per inch (a frame is {FIGURE_SIZE[0]:g} × {FIGURE_SIZE[1]:g} inches: "
+            f"{FIGURE_SIZE[0] * low:g} × {FIGURE_SIZE[1] * low:g} to "
+            f"{FIGURE_SIZE[0] * high:g} × {FIGURE_SIZE[1] * high:g} pixels)"
+        )
+
+
+def _short_text(text: str, limit: int = _TITLE_CHARS) -> str:
+    """``text`` on one line (runs of whitespace as one space), cut to ``limit`` characters."""
+    line = " ".join(str(text)[: 4 * limit].split())
+    return line if len(line) <= limit else line[: limit - 1] + "…"
 
 
 def _is_whole(value: Any) -> bool:
@@ -208,7 +235,7 @@ class _Scene:
         weld = np.concatenate([seam, trace])
         closeup = _closeup_limits(weld.min(axis=0), weld.max(axis=0), float(np.max(upper - lower)))
         return cls(
-            title=f"{solution.problem_name} · {solution.strategy}",
+            title=f"{_short_text(solution.problem_name)} · {_short_text(solution.strategy)}",
             servo=servo,
             geometry=geometry,
             t=t,
@@ -285,9 +312,9 @@ def _check_geometry(solution: Solution, problem: Problem, tcp: np.ndarray) -> No
     if not offset <= _GEOMETRY_TOLERANCE:
         raise AnimationError(
             f"the solution's TCP lies up to {offset * 1e3:.3g} mm from what the robot of "
-            f"{problem.name!r} ({problem.source}) gives for its joint path: the solution "
-            f"({solution.problem_name!r}) was planned for another robot; "
-            "pass the problem it was planned for"
+            f"{_short_repr(problem.name)} ({_short_repr(problem.source)}) gives for its joint "
+            f"path: the solution ({_short_repr(solution.problem_name)}) was planned for "
+            "another robot; pass the problem it was planned for"
         )
 
 
@@ -532,24 +559,32 @@ def animate_solution(
     frames: int = 120,
     fps: int = 20,
     dpi: float = 80,
+    progress: Callable[[float], None] | None = None,
 ) -> Path:
     """Write a GIF of the robot moving along the seam to ``path``; return the path.
 
     frames: samples drawn, nearest to times evenly spaced from the first to
     the last sample (servo samples if the solution has them, else the knots);
-    fps: frames per second; dpi: resolution, a frame is ``FIGURE_SIZE`` × dpi
-    pixels. The GIF goes to a temporary file in the same folder first and
-    replaces ``path`` only when complete. Each frame carries its number in a
-    corner, so Pillow keeps repeated samples as frames of their own.
+    fps: frames per second; dpi: resolution in :data:`DPI_RANGE`, a frame is
+    ``FIGURE_SIZE`` × dpi pixels. progress: optional callback receiving the
+    written fraction (0..1) after each frame, 1 once the file is complete. The
+    GIF goes to a temporary file in the same folder first and replaces ``path``
+    only when complete. Each frame carries its number in a corner, so Pillow
+    keeps repeated samples as frames of their own.
 
     Raises:
         AnimationError: the suffix is not ``.gif``, the folder does not exist,
-            an option is out of range, the solution's q has the wrong shape or
-            fewer than 2 samples or does not fit the problem's robot, or the
-            file cannot be written.
+            an option is out of range, progress is not callable, the
+            solution's q has the wrong shape or fewer than 2 samples or does
+            not fit the problem's robot, or the file cannot be written.
     """
     path = check_animation_path(path)
     check_animation_options(frames, fps, dpi)
+    if progress is not None and not callable(progress):
+        raise AnimationError(
+            f"progress = {_short_repr(progress)}: expected None or a callable taking the "
+            "written fraction (0..1)"
+        )
     scene = _Scene.of(solution, problem)
     drawing = _Drawing(scene)
     samples = frame_samples(scene.t, int(frames))
@@ -557,11 +592,16 @@ def animate_solution(
     try:
         writer = PillowWriter(fps=int(fps))
         writer.setup(drawing.figure, str(temporary), dpi=float(dpi))
+        steps = len(samples) + 1  # the frames, then encoding and writing the file
         for number, sample in enumerate(samples, start=1):
             drawing.show(int(sample), f"frame {number}/{len(samples)}")
             writer.grab_frame()
+            if progress is not None:
+                progress(number / steps)
         writer.finish()
         os.replace(temporary, path)
+        if progress is not None:
+            progress(1.0)
     except OSError as error:
         temporary.unlink(missing_ok=True)
         raise AnimationError(f"{path}: cannot write the animation ({error})") from error
