@@ -87,6 +87,7 @@ class GoldenSolution:
 
     def path(self, name: str) -> Path:
         """The golden file of ``name``: ``<directory>/<name>.npz`` (or the ``.json`` named)."""
+        __tracebackhide__ = True  # a failure shows the test's line, not this helper's
         relative = PurePosixPath(name)
         if not name or relative.is_absolute() or ".." in relative.parts or "\\" in name:
             raise ValueError(
@@ -108,6 +109,7 @@ class GoldenSolution:
         Raises:
             SolutionMismatch: the solution differs from the golden (an AssertionError).
         """
+        __tracebackhide__ = True  # a failure shows the test's line, not this helper's
         path = self.path(name)
         if self.update:
             path.parent.mkdir(parents=True, exist_ok=True)

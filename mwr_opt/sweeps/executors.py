@@ -77,8 +77,9 @@ def _pin_threads() -> None:
 
     The variables reach the libraries a worker loads after this call (CasADi's
     plugins with a fork start method, everything with spawn); BLAS loaded
-    already (numpy, in a forked worker) is limited through threadpoolctl when it
-    is installed. The results do not depend on the thread count (measured: see
+    already (numpy, in a forked worker) is limited through threadpoolctl (a
+    dependency; without it, as in a broken install, only the variables act).
+    The results do not depend on the thread count (measured: see
     docs/reliability.md), so this is about speed and about ruling it out.
     """
     for name in _THREAD_VARIABLES:

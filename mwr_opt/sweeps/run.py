@@ -292,7 +292,7 @@ class _Bar:
 def _progress_bar(total: int, done: int, enabled: bool) -> _Bar:
     if not enabled:
         return _Bar(None)
-    from tqdm import tqdm
+    from tqdm.auto import tqdm  # a widget in Jupyter, text on a terminal
 
     class Quiet(tqdm):
         """No monitor thread: worker processes may be forked after the bar starts."""
