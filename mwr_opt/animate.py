@@ -516,18 +516,9 @@ _TCP_STYLE = {
 }
 
 
-def _temporary_file(path: Path) -> Path:
-    """A new empty file beside ``path``, with the permissions the umask gives a new file."""
-    for _ in range(100):
-        temporary = path.with_name(f".{path.name}.{secrets.token_hex(4)}.gif")
-        try:
-            os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-        except FileExistsError:
-            continue
-        except OSError as error:
-            raise AnimationError(f"{path}: cannot write the animation ({error})") from error
-        return temporary
-    raise AnimationError(f"{path}: cannot find a free temporary file name beside it")
+def _temporary_name(path: Path) -> Path:
+    """A name beside ``path`` for the GIF while it is written (64 random bits: a new name)."""
+    return path.with_name(f".{path.name}.{secrets.token_hex(8)}.gif")
 
 
 def robot_figure(solution: Solution, problem: Problem, sample: int = 0) -> Figure:
@@ -588,7 +579,14 @@ def animate_solution(
     scene = _Scene.of(solution, problem)
     drawing = _Drawing(scene)
     samples = frame_samples(scene.t, int(frames))
-    temporary = _temporary_file(path)
+    temporary = _temporary_name(path)
+    try:  # O_EXCL: never someone else's file; the permissions the umask gives a new file
+        os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    except OSError as error:  # FileExistsError too: then the file is not ours to remove
+        raise AnimationError(f"{path}: cannot write the animation ({error})") from error
+    except BaseException:  # Ctrl-C as the file appeared (its name is known before it exists)
+        temporary.unlink(missing_ok=True)
+        raise
     try:
         writer = PillowWriter(fps=int(fps))
         writer.setup(drawing.figure, str(temporary), dpi=float(dpi))
