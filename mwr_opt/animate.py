@@ -31,8 +31,6 @@ works headless.
 from __future__ import annotations
 
 import math
-import os
-import secrets
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +44,7 @@ from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d import Axes3D, art3d
 
 from mwr_opt.errors import MwrError, _short_repr
+from mwr_opt.files import replacing
 from mwr_opt.problem import Geometry, Problem
 from mwr_opt.robot import contract_points
 from mwr_opt.solution import PHASES, Solution
@@ -516,11 +515,6 @@ _TCP_STYLE = {
 }
 
 
-def _temporary_name(path: Path) -> Path:
-    """A name beside ``path`` for the GIF while it is written (64 random bits: a new name)."""
-    return path.with_name(f".{path.name}.{secrets.token_hex(8)}.gif")
-
-
 def robot_figure(solution: Solution, problem: Problem, sample: int = 0) -> Figure:
     """A still frame of ``solution``: the robot at one sample, as in :func:`animate_solution`.
 
@@ -579,31 +573,19 @@ def animate_solution(
     scene = _Scene.of(solution, problem)
     drawing = _Drawing(scene)
     samples = frame_samples(scene.t, int(frames))
-    temporary = _temporary_name(path)
-    try:  # O_EXCL: never someone else's file; the permissions the umask gives a new file
-        os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-    except OSError as error:  # FileExistsError too: then the file is not ours to remove
-        raise AnimationError(f"{path}: cannot write the animation ({error})") from error
-    except BaseException:  # Ctrl-C as the file appeared (its name is known before it exists)
-        temporary.unlink(missing_ok=True)
-        raise
     try:
-        writer = PillowWriter(fps=int(fps))
-        writer.setup(drawing.figure, str(temporary), dpi=float(dpi))
-        steps = len(samples) + 1  # the frames, then encoding and writing the file
-        for number, sample in enumerate(samples, start=1):
-            drawing.show(int(sample), f"frame {number}/{len(samples)}")
-            writer.grab_frame()
-            if progress is not None:
-                progress(number / steps)
-        writer.finish()
-        os.replace(temporary, path)
-        if progress is not None:
-            progress(1.0)
+        with replacing(path) as temporary:
+            writer = PillowWriter(fps=int(fps))
+            writer.setup(drawing.figure, str(temporary), dpi=float(dpi))
+            steps = len(samples) + 1  # the frames, then encoding and writing the file
+            for number, sample in enumerate(samples, start=1):
+                drawing.show(int(sample), f"frame {number}/{len(samples)}")
+                writer.grab_frame()
+                if progress is not None:
+                    progress(number / steps)
+            writer.finish()
     except OSError as error:
-        temporary.unlink(missing_ok=True)
         raise AnimationError(f"{path}: cannot write the animation ({error})") from error
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
+    if progress is not None:
+        progress(1.0)
     return path

@@ -26,29 +26,24 @@ import argparse
 import contextlib
 import importlib
 import json
-import math
 import os
 import select
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from mwr_opt import text
 from mwr_opt.commands import MODULES
-from mwr_opt.errors import MwrError
+from mwr_opt.errors import MwrError, OptionError
 from mwr_opt.feasibility import InfeasibleError
 from mwr_opt.problem import OBJECTIVES, STRATEGIES
 
 if TYPE_CHECKING:
     from mwr_opt.problem import Problem
     from mwr_opt.solution import (
-        NLPSummary,
-        RetimedSummary,
-        ServoSamples,
         Solution,
-        WeldSummary,
     )
 
 EXIT_OK = 0
@@ -68,13 +63,40 @@ STRATEGY_CHOICES = (*STRATEGIES, "all")
 SOLUTION_SUFFIXES = (".json", ".npz")
 
 
+class _StoreOnce(argparse._StoreAction):
+    """``store``, but an option given twice is an error (the first value would be ignored)."""
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: str | Sequence[Any] | None,
+        option_string: str | None = None,
+    ) -> None:
+        seen = namespace.__dict__.setdefault("_given_once", set())
+        if option_string is not None and self.dest in seen:
+            parser.error(
+                f"argument {'/'.join(self.option_strings)}: given twice; give it once "
+                "(repeat --set for several entries)"
+            )
+        seen.add(self.dest)
+        super().__call__(parser, namespace, values, option_string)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser (and its subcommands') whose single-valued options refuse repeats."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.register("action", None, _StoreOnce)
+        self.register("action", "store", _StoreOnce)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mwr-opt`` and its subcommands."""
     from mwr_opt import __version__
 
-    parser = argparse.ArgumentParser(
-        prog="mwr-opt", description="Plan welding motions for a mobile welding robot."
-    )
+    parser = _Parser(prog="mwr-opt", description="Plan welding motions for a mobile welding robot.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     check = commands.add_parser(
@@ -116,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="what the optimal strategy's NLP optimises: 'track' the requested speed with "
         "the largest speed margin, or 'min_time' the fastest constant weld speed "
-        "(default: the problem's planner.objective; ignored by ik, screw, hybrid)",
+        "(default: the problem's planner.objective; an error with ik, screw, hybrid)",
     )
     plan.add_argument(
         "--out",
@@ -128,6 +150,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot", metavar="FILE", help="draw the TCP motion to FILE (.png, .pdf, .svg, ...)"
     )
     plan.add_argument("--quiet", action="store_true", help="no progress bar")
+    plan.add_argument(
+        "--json",
+        action="store_true",
+        help="print the report as JSON (mwr_opt.report.PlanSummary; a list with "
+        "--strategy all); the lines about saved files go to stderr",
+    )
     _add_set_option(plan)
     for name in MODULES:
         importlib.import_module(name).add_parser(commands)
@@ -191,36 +219,73 @@ def _run_plan(args: argparse.Namespace) -> int:
 
         check_figure_path(args.plot)
     problem = _load_problem(args)
+    names = [strategy or problem.planner.strategy for strategy in strategies]
+    _check_options_apply(args, names)
     show_progress = not args.quiet and sys.stderr.isatty()
     solutions = []
-    for strategy in strategies:
-        name = strategy or problem.planner.strategy
+    for strategy, name in zip(strategies, names, strict=True):
         with _progress_bar(name, enabled=show_progress) as progress:
             solutions.append(plan(problem, strategy, progress=progress, objective=args.objective))
 
-    print(_plan_header(problem))
-    if args.set:
-        print(f"changed   {', '.join(args.set)}  (--set)")
-    if len(solutions) == 1:
-        print(_plan_report(solutions[0]))
+    # with --json stdout holds the JSON alone; the lines about files go to stderr
+    notes = sys.stderr if args.json else sys.stdout
+    if args.json:
+        from mwr_opt.report import plan_summary
+
+        summaries = [plan_summary(s, problem.seam.speed).to_dict() for s in solutions]
+        print(json.dumps(summaries[0] if len(summaries) == 1 else summaries, indent=2))
     else:
-        print(_plan_table(solutions))
+        print(_plan_header(problem))
+        if args.set:
+            print(f"changed   {', '.join(args.set)}  (--set)")
+        if len(solutions) == 1:
+            print(_plan_report(solutions[0], problem))
+        else:
+            print(_plan_table(solutions))
     if outputs is not None:
         for solution, path in zip(solutions, outputs, strict=True):
             _save_solution(solution, path)
-            print(f"saved     {solution.strategy}: {path}")
+            print(f"saved     {solution.strategy}: {path}", file=notes)
     if args.plot:
         from mwr_opt.plots import margin_figure, save_figure, strategy_figure
 
         if len(solutions) == 1 and _has_pipeline(solutions[0]):
-            figure = margin_figure(solutions[0])
+            figure = margin_figure(solutions[0], problem.geometry)
         else:
             figure = strategy_figure(solutions, problem.planner.error_threshold)
-        print(f"saved     figure: {save_figure(figure, args.plot)}")
+        print(f"saved     figure: {save_figure(figure, args.plot)}", file=notes)
     for solution in solutions:
         if not solution.complete:
             print(f"mwr-opt plan: {solution.strategy}: {solution.message}", file=sys.stderr)
     return EXIT_OK if all(s.complete for s in solutions) else EXIT_INFEASIBLE
+
+
+def _check_options_apply(args: argparse.Namespace, strategies: Sequence[str]) -> None:
+    """Refuse an option or a ``--set`` entry that none of the strategies would read.
+
+    Raises:
+        OptionError: ``--objective`` with a strategy other than optimal, or a ``--set``
+            entry one of the strategies does not read (it says why and what to do).
+    """
+    from mwr_opt.strategies import unused_entry
+
+    if args.objective is not None:
+        others = sorted({name for name in strategies if name != "optimal"})
+        if others:
+            raise OptionError(
+                f"--objective {args.objective}: only the 'optimal' strategy has an objective, "
+                f"and this plan uses {', '.join(map(repr, others))} (from --strategy or the "
+                "problem's planner.strategy); leave --objective out or add --strategy optimal"
+            )
+    for assignment in args.set:
+        path = assignment.split("=", 1)[0].strip()
+        for name in dict.fromkeys(strategies):
+            reason = unused_entry(name, path)
+            if reason is not None:
+                raise OptionError(
+                    f"--set {assignment}: the {name!r} strategy does not read {path} "
+                    f"({reason}); leave it out, or plan with a strategy that reads it"
+                )
 
 
 def _output_paths(out: str, strategies: Sequence[str | None]) -> list[Path]:
@@ -286,68 +351,11 @@ def _has_pipeline(solution: Solution) -> bool:
     return all(part is not None for part in (solution.weld, solution.nlp, solution.servo))
 
 
-def _plan_report(solution: Solution) -> str:
-    s = solution.stats
-    status = solution.status.value
-    if not solution.complete:
-        status += f": {solution.message}"
-    strategy = solution.strategy
-    pipeline: list[str] = []
-    if solution.weld is not None and solution.nlp is not None and solution.servo is not None:
-        strategy += f"  (objective {solution.weld.objective})"
-        pipeline = _pipeline_lines(solution.weld, solution.nlp, solution.retimed, solution.servo)
-    return "\n".join(
-        [
-            f"strategy  {strategy}",
-            f"status    {status}",
-            *pipeline,
-            f"samples   {s.samples} over {s.duration_s:.6g} s",
-            f"position error     max {s.max_position_error_m * 1e6:.4g} µm, "
-            f"RMS {s.rms_position_error_m * 1e6:.4g} µm",
-            f"orientation error  max {s.max_orientation_error_rad:.3g} rad",
-            f"IK calls  {s.ik_calls} (corrections {len(solution.ik_corrections)}, "
-            f"max jump {s.max_correction_jump_m * 1e6:.4g} µm)",
-            f"compute   {s.compute_time_s * 1e3:.3f} ms ({_phase_text(solution, ' ms')})",
-        ]
-    )
+def _plan_report(solution: Solution, problem: Problem) -> str:
+    """The report of one plan (:func:`mwr_opt.report.report_lines`)."""
+    from mwr_opt.report import plan_summary, report_lines
 
-
-def _pipeline_lines(
-    summary: WeldSummary,
-    result: NLPSummary,
-    retimed_part: RetimedSummary | None,
-    servo: ServoSamples,
-) -> list[str]:
-    """The ``optimal`` report lines: weld speed, binding limit and margin, NLP, durations."""
-    weld, requested = summary.speed_m_s * 1e3, summary.requested_speed_m_s * 1e3
-    nlp, eq4 = result.speed_m_s * 1e3, summary.eq4_fastest_speed_m_s * 1e3
-    margin = result.min_margin
-    retimed = retimed_part.duration_s if retimed_part is not None else math.nan
-    if summary.objective == "min_time":
-        lowered = ""
-        if abs(nlp - weld) > 1e-9 * weld:
-            lowered = f"; NLP {nlp:.6g} mm/s, lowered to what the tracker holds"
-        speed = [
-            f"weld speed  {weld:.6g} mm/s, the fastest constant speed the limits allow "
-            f"(requested {requested:.6g} mm/s; Eq. 4 along the seam: {eq4:.6g} mm/s{lowered})",
-            f"binding     {result.binding_text} stops a faster weld "
-            f"(min speed margin {margin * 100:.3g} %)",
-        ]
-    else:
-        speed = [
-            f"weld speed  {weld:.6g} mm/s (requested {requested:.6g} mm/s; the fastest "
-            f"constant speed by Eq. 4 along the seam: {eq4:.6g} mm/s)",
-            f"margin      min {margin * 100:.6g} % (the limits allow {1 + margin:.6g} × the weld "
-            f"speed), binding {result.binding_text}",
-        ]
-    return [
-        *speed,
-        f"NLP         {result.status} after {result.iterations} iterations, "
-        f"{result.segments} segments",
-        f"duration    NLP {result.duration_s:.6g} s, TOPP-RA retimed "
-        f"{retimed:.6g} s, servo {servo.duration_s:.6g} s "
-        f"({servo.samples} servo samples)",
-    ]
+    return "\n".join(report_lines(plan_summary(solution, problem.seam.speed)))
 
 
 def _plan_table(solutions: Sequence[Solution]) -> str:

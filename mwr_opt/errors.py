@@ -15,6 +15,7 @@ import numpy as np
 __all__ = [
     "InputError",
     "MwrError",
+    "OptionError",
     "ProblemError",
     "SingularityError",
 ]
@@ -42,6 +43,11 @@ class InputError(MwrError, ValueError):
         self.expected = expected
         self.given = _short_repr(value) if given is None else given
         super().__init__(f"argument {argument}: expected {expected}, got {self.given}")
+
+
+class OptionError(MwrError, ValueError):
+    """A command-line option or setting does not apply to what was asked (it is never
+    silently ignored); the message says why and what to do instead."""
 
 
 class ProblemError(MwrError, ValueError):

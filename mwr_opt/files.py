@@ -12,14 +12,14 @@ would), not the 0600 of a temporary file.
 from __future__ import annotations
 
 import os
+import secrets
 import stat
-import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
 
-__all__ = ["FileProblem", "atomic_write", "regular_file_size"]
+__all__ = ["FileProblem", "atomic_write", "regular_file_size", "replacing"]
 
 
 class FileProblem(Exception):
@@ -74,34 +74,44 @@ def _new_file_mode(path: Path) -> int:
         return 0o666 & ~_umask()
 
 
+def _temporary_name(path: Path) -> Path:
+    """A new name beside ``path`` (64 random bits), known before the file exists.
+
+    Knowing the name first means an interrupt at any moment leaves nothing
+    behind: the file is created under it with O_EXCL, and removed by that name.
+    """
+    return path.with_name(f".{path.stem}.{secrets.token_hex(8)}.tmp{path.suffix}")
+
+
 @contextmanager
-def _temporary_beside(path: Path) -> Iterator[tuple[BinaryIO, Path]]:
-    descriptor, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    temporary = Path(name)
-    try:
-        with os.fdopen(descriptor, "wb") as handle:
-            yield handle, temporary
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
+def replacing(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A temporary file beside ``path`` that replaces it when the block ends without error.
 
-
-def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]) -> Path:
-    """Write ``path`` through ``write(handle)`` atomically; return the path.
-
-    The bytes go to a temporary file in the same folder, which then replaces
-    ``path`` (``os.replace``); on any error or interrupt the temporary file is
-    removed and an existing ``path`` is left as it was.
+    Yields the temporary path (created empty, O_EXCL) for a writer that needs a
+    file name; on any error or interrupt it is removed and ``path`` left as it
+    was. The new file gets an existing ``path``'s mode, or the umask's.
 
     Raises:
         OSError: the folder is missing or not writable, the disk is full, …
     """
     path = Path(path)
     mode = _new_file_mode(path)
-    with _temporary_beside(path) as (handle, temporary):
-        write(handle)
-        handle.flush()
-        os.fchmod(handle.fileno(), mode)
-        handle.close()
+    temporary = _temporary_name(path)
+    try:
+        os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+        yield temporary
+        os.chmod(temporary, mode)
         os.replace(temporary, path)
-    return path
+    finally:
+        temporary.unlink(missing_ok=True)  # gone already after a successful replace
+
+
+def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]) -> Path:
+    """Write ``path`` through ``write(handle)`` atomically (see :func:`replacing`); return it.
+
+    Raises:
+        OSError: the folder is missing or not writable, the disk is full, …
+    """
+    with replacing(path) as temporary, open(temporary, "wb") as handle:
+        write(handle)
+    return Path(path)

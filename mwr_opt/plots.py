@@ -9,17 +9,18 @@ against time [s]:
 
 0. ``position``: TCP position X, Y, Z minus the seam start [mm];
 1. ``angles``: deviation of the fixed X-Y-Z angles α, β, γ from their start
-   values [mrad] (unwrapped, so angles at ±180° do not jump);
+   values [°] (unwrapped, so angles at ±180° do not jump);
 2. ``error``: distance of the TCP to the ideal seam point [µm], the error
    threshold dashed, the IK corrections marked;
 3. ``components``: the error vector TCP − ideal, x, y, z [µm].
 
 Each row shares its y axis across the columns, so strategies compare at a glance.
 
-:func:`margin_figure` draws an ``optimal`` plan in two panels: the NLP's speed
-margin per segment along the seam [%] coloured by the limit that sets it, and
-the TCP speed of the retimed knots against time [mm/s] with the weld speed
-dashed (the TOPP-RA ramps and the constant-speed weld).
+:func:`margin_figure` draws an ``optimal`` plan in two panels: the fastest
+speed the limits allow per NLP segment along the seam [mm/s], coloured by the
+limit that sets it, with the executed weld speed dashed; and the executed TCP
+speed of the servo trajectory against time [mm/s] (the jerk-limited ramps and
+the constant-speed weld). Quantities read as :mod:`mwr_opt.text` writes them.
 
 :func:`sweep_figure` draws a sweep (:func:`mwr_opt.sweeps.sweep`): the fastest
 weld speed against one swept parameter, or as a heatmap over two with the
@@ -29,9 +30,7 @@ binding limit of every cell beside it; infeasible and failed points marked.
 from __future__ import annotations
 
 import math
-import os
 import re
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,8 +42,12 @@ from matplotlib.axes import Axes
 from matplotlib.backend_bases import FigureCanvasBase
 from matplotlib.figure import Figure
 
+from mwr_opt import text
 from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import MwrError
+from mwr_opt.files import atomic_write
+from mwr_opt.problem import Geometry
+from mwr_opt.robot import contract_points
 from mwr_opt.solution import PHASES, NLPSummary, Solution, WeldSummary
 
 __all__ = [
@@ -64,10 +67,9 @@ ROWS = ("position", "angles", "error", "components")
 
 MM_PER_M = 1e3
 UM_PER_M = 1e6
-MRAD_PER_RAD = 1e3
 
-_MIN_ANGLE_SPAN_MRAD = 0.01
-"""Smallest half-range of the angle row [mrad]: round-off noise stays flat, not zoomed."""
+_MIN_ANGLE_SPAN_DEG = math.degrees(1e-5)
+"""Smallest half-range of the angle row [°] (10 µrad): round-off noise stays flat, not zoomed."""
 
 _LISTED_CORRECTIONS = 4
 """Corrections whose times the error row lists."""
@@ -139,7 +141,7 @@ def strategy_figure(solutions: Sequence[Solution], threshold: float | None = Non
         grid[:, 0],
         (
             "TCP position − seam start [mm]",
-            "angle − start angle [mrad]",
+            "angle − start angle [°]",
             "position error |TCP − ideal| [µm]",
             "error TCP − ideal [µm]",
         ),
@@ -151,21 +153,23 @@ def strategy_figure(solutions: Sequence[Solution], threshold: float | None = Non
     return fig
 
 
-def margin_figure(solution: Solution) -> Figure:
-    """Speed margins along the seam and the TCP speed of an ``optimal`` plan; two axes.
+def margin_figure(solution: Solution, geometry: Geometry | None = None) -> Figure:
+    """What the limits allow along the seam, and the executed TCP speed of an ``optimal`` plan.
 
-    ``fig.axes[0]``: the NLP's speed margin per segment [%] (``nlp.margin`` ×
-    100) against arc length along the seam [mm], a step line labelled
-    ``"margin"`` (a :class:`~matplotlib.patches.StepPatch` over ``nlp.arc``)
-    with a marker at each segment's middle in the colour of its binding limit
-    (lines labelled like ``"theta3 max"``: velocity_max of θ3), and a note
-    with the minimum margin and where it is. ``fig.axes[1]``: the TCP speed
-    |Δ tcp_position| / Δt between the knots [mm/s] against the middle of each
-    interval [s] (label ``"TCP speed"``), the weld speed dashed (label
-    ``"weld speed"``).
+    ``fig.axes[0]``: the fastest speed the limits allow in each NLP segment
+    [mm/s], ``nlp.speed_m_s × (1 + nlp.margin)``, against arc length along the
+    seam [mm], a step line labelled ``"allowed"`` (a
+    :class:`~matplotlib.patches.StepPatch` over ``nlp.arc``) with a marker at
+    each segment's middle in the colour of its binding limit (lines labelled
+    like ``"theta3 velocity_max"``), the executed weld speed dashed (``"weld
+    speed"``: the servo trajectory's peak speed along the seam) and a note
+    saying where the limits allow the least. ``fig.axes[1]``: the TCP speed
+    [mm/s] of the servo samples against time [s] (with ``geometry``: contract
+    FK of the servo q; without, or for a file without servo samples: between
+    the retimed knots, titled so), label ``"TCP speed"``.
 
     Raises:
-        PlotError: the solution has no step margins (not a complete ``optimal`` plan).
+        PlotError: not a complete ``optimal`` plan (no NLP or servo part).
     """
     nlp, weld = solution.nlp, solution.weld
     if nlp is None or weld is None or solution.servo is None:
@@ -178,8 +182,9 @@ def margin_figure(solution: Solution) -> Figure:
     top, bottom = fig.subplots(2, 1)
     title = f"Optimal plan of {solution.problem_name}"
     fig.suptitle(f"{title} (objective {weld.objective})", fontsize="large")
-    _margin_panel(top, nlp, weld)
-    _speed_panel(bottom, solution, weld, nlp)
+    executed = solution.servo.peak_speed_m_s
+    _margin_panel(top, nlp, weld, weld.speed_m_s if executed is None else executed)
+    _speed_panel(bottom, solution, geometry, nlp)
     for ax in (top, bottom):
         ax.grid(True, linewidth=0.4, alpha=0.5)
     return fig
@@ -207,30 +212,19 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
     """Write ``fig`` to ``path`` atomically, in the format of its suffix; return the path.
 
     The figure goes to a temporary file in the same folder first and replaces
-    ``path`` only when complete, so a reader never sees half a file.
+    ``path`` only when complete (:func:`mwr_opt.files.atomic_write`: a reader
+    never sees half a file, and the file gets the mode the umask gives).
 
     Raises:
         PlotError: the suffix is not a format matplotlib writes, the folder does
             not exist, or the file cannot be written.
     """
     path = check_figure_path(path)
-    folder = path.parent
+    kind = path.suffix.lower().lstrip(".")
     try:
-        descriptor, temporary = tempfile.mkstemp(
-            dir=folder, prefix=f".{path.name}.", suffix=path.suffix
-        )
+        atomic_write(path, lambda handle: fig.savefig(handle, format=kind, dpi=150))
     except OSError as error:
         raise PlotError(f"{path}: cannot write the figure ({error})") from error
-    try:
-        with os.fdopen(descriptor, "wb") as handle:
-            fig.savefig(handle, format=path.suffix.lower().lstrip("."), dpi=150)
-        os.replace(temporary, path)
-    except OSError as error:
-        Path(temporary).unlink(missing_ok=True)
-        raise PlotError(f"{path}: cannot write the figure ({error})") from error
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
     return path
 
 
@@ -243,10 +237,10 @@ def _position_row(ax: Axes, solution: Solution) -> None:
 
 
 def _angle_row(ax: Axes, solution: Solution) -> None:
-    deviation = angle_deviation(solution) * MRAD_PER_RAD
+    deviation = np.degrees(angle_deviation(solution))
     _three_lines(ax, solution.t, deviation, "αβγ")
-    largest = float(np.abs(deviation).max(initial=0.0)) / MRAD_PER_RAD
-    _note(ax, f"max |Δ| = {largest:.2g} rad")
+    largest = float(np.abs(angle_deviation(solution)).max(initial=0.0))
+    _note(ax, f"max |Δ| = {text.angle(largest)}")
 
 
 def _error_row(ax: Axes, solution: Solution, threshold: float | None) -> None:
@@ -303,31 +297,36 @@ def _component_row(ax: Axes, solution: Solution) -> None:
     _three_lines(ax, solution.t, components, "xyz")
 
 
-def _margin_panel(ax: Axes, nlp: NLPSummary, weld: WeldSummary) -> None:
-    """Speed margin per NLP segment [%] along the seam [mm], coloured by the binding limit."""
-    margin = np.asarray(nlp.margin, dtype=float) * 100.0
+def _margin_panel(ax: Axes, nlp: NLPSummary, weld: WeldSummary, executed: float) -> None:
+    """The fastest speed the limits allow per NLP segment [mm/s] along the seam [mm].
+
+    A step line over the segments, a marker in the colour of each segment's
+    binding limit, the weld speed the robot executes dashed; the axis starts at 0,
+    so a flat line looks flat (round-off is never zoomed into).
+    """
+    allowed = nlp.speed_m_s * (1.0 + np.asarray(nlp.margin, dtype=float)) * MM_PER_M
     edges = np.asarray(nlp.arc, dtype=float) * MM_PER_M
     middle = 0.5 * (edges[:-1] + edges[1:])
     joints = np.asarray(nlp.binding, dtype=int)
     upper = np.asarray(nlp.binding_max, dtype=bool)
-    ax.stairs(margin, edges, color="0.55", linewidth=1.2, label="margin", zorder=2)
-    markersize = 5 if len(margin) <= 200 else 3
+    ax.stairs(allowed, edges, color="0.55", linewidth=1.2, label="allowed", zorder=2)
+    markersize = 5 if len(allowed) <= 200 else 3
     for joint, is_max in sorted(set(zip(joints.tolist(), upper.tolist(), strict=True))):
         chosen = (joints == joint) & (upper == is_max)
         ax.plot(
             middle[chosen],
-            margin[chosen],
+            allowed[chosen],
             linestyle="none",
             marker="^" if is_max else "v",
             markersize=markersize,
             color=_JOINT_COLOURS[joint],
-            label=f"{JOINT_NAMES[joint]} {'max' if is_max else 'min'}",
+            label=text.limit_name(joint, "max" if is_max else "min"),
             zorder=3,
         )
     k = nlp.binding_segment
     ax.plot(
         [middle[k]],
-        [margin[k]],
+        [allowed[k]],
         linestyle="none",
         marker="o",
         markersize=12,
@@ -337,31 +336,27 @@ def _margin_panel(ax: Axes, nlp: NLPSummary, weld: WeldSummary) -> None:
         label="_minimum",
         zorder=4,
     )
+    weld_speed = executed * MM_PER_M
+    ax.axhline(weld_speed, color="tab:orange", linestyle="--", linewidth=1.4, label="weld speed")
     side = "max" if upper[k] else "min"
-    text = (
-        f"min margin {_percent(margin[k])} % at s = {middle[k]:.4g} mm "
-        f"({JOINT_NAMES[joints[k]]} velocity_{side})"
+    note = (
+        f"the limits allow {text.speed(allowed[k] / MM_PER_M)} at s = "
+        f"{text.length(middle[k] / MM_PER_M)} ({text.limit_name(int(joints[k]), side)}): "
+        f"{text.times(allowed[k] / max(weld_speed, 1e-300))} the weld speed "
+        f"{text.speed(executed)}"
     )
-    allowed = nlp.speed_m_s * (1.0 + margin[k] / 100.0) * MM_PER_M  # margins are the NLP's
-    text += (
-        f"\nweld speed {weld.speed_m_s * MM_PER_M:.4g} mm/s; the limits allow "
-        f"{allowed:.4g} mm/s there"
-    )
-    _note(ax, text, top=True)
-    low, high = float(margin.min()), float(margin.max())
-    span = max(high - low, 1e-3 * max(abs(high), 1.0))
-    bottom, top = low - 0.08 * span, high + 0.5 * span  # room for the note above the line
-    if bottom <= 0.0 <= top:
-        ax.axhline(0.0, color="tab:red", linestyle=":", linewidth=1.2, label="_at the limit")
-    ax.set_ylim(bottom, top)
+    _note(ax, note, top=True)
+    top = float(max(allowed.max(), weld_speed))
+    ax.set_ylim(0.0, top * 1.45 if top > 0 else 1.0)  # room for the note above the line
     ax.set_xlim(edges[0], edges[-1])
     ax.set_xlabel("arc length along the seam [mm]")
-    ax.set_ylabel("speed margin [%]")
+    ax.set_ylabel("speed along the seam [mm/s]")
     ax.set_title(
-        "NLP speed margin per segment: how much faster the limits allow", fontsize="medium"
+        "Fastest speed the limits allow, per NLP segment, and the weld speed executed",
+        fontsize="medium",
     )
     handles, labels = ax.get_legend_handles_labels()
-    markers = [(h, label) for h, label in zip(handles, labels, strict=True) if label != "margin"]
+    markers = [(h, label) for h, label in zip(handles, labels, strict=True) if label != "allowed"]
     ax.legend(
         [h for h, _ in markers],
         [label for _, label in markers],
@@ -372,40 +367,48 @@ def _margin_panel(ax: Axes, nlp: NLPSummary, weld: WeldSummary) -> None:
     )
 
 
-def _percent(value: float) -> str:
-    """A margin [%] for a note: thousands separated when large, 4 digits otherwise."""
-    return f"{value:,.0f}" if abs(value) >= 1000 else f"{value:.4g}"
+_MOST_SPEED_POINTS = 5000
+"""Servo samples the speed panel draws at most (evenly spread)."""
 
 
-def _speed_panel(ax: Axes, solution: Solution, weld: WeldSummary, nlp: NLPSummary) -> None:
-    """The knots' TCP speed [mm/s] against time [s], the weld speed dashed."""
-    t = np.asarray(solution.t, dtype=float)
-    tcp = np.asarray(solution.tcp_position, dtype=float)
-    speed = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / np.diff(t) * MM_PER_M
-    ax.plot(0.5 * (t[:-1] + t[1:]), speed, color="black", linewidth=1.4, label="TCP speed")
+def _speed_panel(ax: Axes, solution: Solution, geometry: Geometry | None, nlp: NLPSummary) -> None:
+    """The executed TCP speed [mm/s] against time [s]: the servo trajectory's.
+
+    With ``geometry`` the speed is |Δ TCP| / Δt between consecutive servo samples
+    (contract FK; at most ``_MOST_SPEED_POINTS`` pairs); without it, or when the
+    file kept only the servo summary, between the retimed knots (labelled so).
+    """
+    servo = solution.servo
+    if geometry is not None and servo is not None and not servo.omitted and len(servo.t) > 1:
+        pairs = np.unique(np.linspace(0, len(servo.t) - 2, _MOST_SPEED_POINTS).astype(np.int64))
+        tcp = contract_points(geometry, servo.q[np.concatenate([pairs, pairs + 1])])["tcp"]
+        step = tcp[len(pairs) :] - tcp[: len(pairs)]
+        t = servo.t[pairs]
+        speed = np.linalg.norm(step, axis=1) / (servo.t[pairs + 1] - t) * MM_PER_M
+        what = "servo samples, as executed"
+    else:
+        t_knots = np.asarray(solution.t, dtype=float)
+        tcp = np.asarray(solution.tcp_position, dtype=float)
+        speed = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / np.diff(t_knots) * MM_PER_M
+        t = 0.5 * (t_knots[:-1] + t_knots[1:])
+        what = "retimed knots, TOPP-RA's timing (intermediate)"
+    ax.plot(t, speed, color="black", linewidth=1.4, label="TCP speed")
     top = float(speed.max(initial=0.0))
-    text = f"peak {top:.4g} mm/s"
-    speed = weld.speed_m_s * MM_PER_M
-    ax.axhline(speed, color="tab:orange", linestyle="--", linewidth=1.4, label="weld speed")
-    top = max(top, speed)
-    text = f"weld speed {speed:.4g} mm/s, TCP {text}"
-    named = [
+    note = f"peak {text.speed(top / MM_PER_M)}"
+    durations = [
+        ("executed", servo.duration_s if servo is not None else None),
         ("NLP", nlp.duration_s),
-        ("retimed", solution.retimed.duration_s if solution.retimed else None),
-        ("servo", solution.servo.duration_s if solution.servo else None),
+        ("TOPP-RA", solution.retimed.duration_s if solution.retimed else None),
     ]
-    durations = ", ".join(f"{name} {value:.4g} s" for name, value in named if value is not None)
-    if durations:
-        text += f"\nduration: {durations}"
-    _note(ax, text, top=True)
-    ax.set_xlim(t[0], t[-1])
+    note += "\nduration: " + ", ".join(
+        f"{name} {text.duration(value)}" for name, value in durations if value is not None
+    )
+    _note(ax, note, top=True)
+    ax.set_xlim(t[0] if len(t) else 0.0, t[-1] if len(t) else 1.0)
     ax.set_ylim(0.0, top * 1.45 if top > 0 else 1.0)  # room for the legend above the line
     ax.set_xlabel("time [s]")
     ax.set_ylabel("TCP speed [mm/s]")
-    ax.set_title(
-        "TCP speed between the retimed knots: TOPP-RA ramps and the constant-speed weld",
-        fontsize="medium",
-    )
+    ax.set_title(f"TCP speed of the {what}", fontsize="medium")
     ax.legend(loc="upper right", fontsize="small")
 
 
@@ -472,9 +475,9 @@ def _note(ax: Axes, text: str, top: bool = False) -> None:
 
 
 def _limit_angle_row(ax: Axes, solutions: Sequence[Solution]) -> None:
-    """Keep round-off (≈1e-15 rad) flat: the angle row spans at least ±0.01 mrad."""
+    """Keep round-off (≈1e-15 rad) flat: the angle row spans at least ±0.0006° (10 µrad)."""
     largest = max(float(np.abs(angle_deviation(s)).max(initial=0.0)) for s in solutions)
-    span = max(largest * MRAD_PER_RAD * 1.15, _MIN_ANGLE_SPAN_MRAD)
+    span = max(math.degrees(largest) * 1.15, _MIN_ANGLE_SPAN_DEG)
     ax.set_ylim(-span, span)
 
 

@@ -420,24 +420,29 @@ class Solution:
         )
 
     def interpolate(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """q, q̇, q̈ at ``times`` [s] from quintic polynomials through (q, q̇, q̈) at the samples.
+        """q, q̇, q̈ at ``times`` [s] of the executed trajectory; three (M, 6) arrays.
 
-        The paper's step (4): each step's polynomial honours the positions,
-        velocities and accelerations at both ends. Returns three (M, 6) arrays.
+        The executed trajectory is the servo one when the solution keeps servo
+        samples (``optimal``: its timing is Ruckig's, not the knots' TOPP-RA
+        timing), else the samples themselves. Between two samples the quintic
+        that honours the positions, velocities and accelerations at both ends
+        (the paper's step (4)).
+
+        Raises:
+            InputError: ``times`` is not a 1-D array of finite numbers.
+            SolutionError: a time lies outside the trajectory.
         """
-        from scipy.interpolate import BPoly
-
         times = check_array(times, "times", ((-1,),))
-        if np.any(times < self.t[0]) or np.any(times > self.t[-1]):
-            raise SolutionError(
-                f"interpolation times must lie within [{self.t[0]:.6g}, {self.t[-1]:.6g}] s"
-            )
-        if len(self.t) == 1:
+        if self.servo is not None and not self.servo.omitted:
+            t, q, qd, qdd = self.servo.t, self.servo.q, self.servo.qd, self.servo.qdd
+        else:
+            t, q, qd, qdd = self.t, self.q, self.qd, self.qdd
+        if np.any(times < t[0]) or np.any(times > t[-1]):
+            raise SolutionError(f"interpolation times must lie within [{t[0]:.6g}, {t[-1]:.6g}] s")
+        if len(t) == 1:
             shape = (len(times), 6)
-            return np.broadcast_to(self.q[0], shape).copy(), np.zeros(shape), np.zeros(shape)
-        derivatives = np.stack([self.q, self.qd, self.qdd], axis=1)  # (N, 3, 6)
-        polynomial = BPoly.from_derivatives(self.t, derivatives)
-        return polynomial(times), polynomial(times, 1), polynomial(times, 2)
+            return np.broadcast_to(q[0], shape).copy(), np.zeros(shape), np.zeros(shape)
+        return _quintic(t, q, qd, qdd, times)
 
     @property
     def complete(self) -> bool:
@@ -480,6 +485,30 @@ class Solution:
         from mwr_opt.solution_files import save_solution
 
         return save_solution(self if servo else self.without_servo(), path)
+
+
+def _quintic(
+    t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, times: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The quintic Hermite interpolant of (q, q̇, q̈) at the knots t, at ``times``.
+
+    Only the intervals the times fall in are evaluated (no spline object over
+    millions of servo samples).
+    """
+    k = np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 2)
+    h = (t[k + 1] - t[k])[:, None]
+    u = ((times - t[k])[:, None]) / h
+    p0, p1 = q[k], q[k + 1]
+    v0, v1 = qd[k] * h, qd[k + 1] * h  # derivatives per unit u
+    a0, a1 = qdd[k] * h**2, qdd[k + 1] * h**2
+    # the quintic's coefficients in u from the six end conditions
+    c3 = 10 * (p1 - p0) - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1
+    c4 = -15 * (p1 - p0) + 8 * v0 + 7 * v1 + 1.5 * a0 - a1
+    c5 = 6 * (p1 - p0) - 3 * (v0 + v1) - 0.5 * (a0 - a1)
+    position = p0 + u * (v0 + u * (0.5 * a0 + u * (c3 + u * (c4 + u * c5))))
+    velocity = v0 + u * (a0 + u * (3 * c3 + u * (4 * c4 + u * 5 * c5)))
+    acceleration = a0 + u * (6 * c3 + u * (12 * c4 + u * 20 * c5))
+    return position, velocity / h, acceleration / h**2
 
 
 def load_solution(path: str | Path) -> Solution:

@@ -22,6 +22,7 @@ from mwr_opt.coordinates import JOINT_NAMES
 
 __all__ = [
     "angle",
+    "count",
     "duration",
     "interval",
     "length",
@@ -46,8 +47,8 @@ def number(value: float, digits: int = 4) -> str:
 
 def length(metres: float) -> str:
     """A length [m] in nm, µm, mm or m, e.g. ``"0.25 mm"``, ``"5.01 µm"``, ``"0.2483 nm"``."""
-    if metres == 0 or not math.isfinite(metres):
-        return f"{metres:g} m"
+    if metres == 0 or not math.isfinite(metres) or abs(metres) < 1e-12:
+        return f"{number(metres)} m"  # below a picometre: round-off, written as such
     for scale, unit in _LENGTH_UNITS:
         if abs(metres) >= scale:
             return f"{number(metres / scale)} {unit}"
@@ -94,3 +95,8 @@ def seam(velocity: object, length_m: float, duration_s: float) -> str:
     return (
         f"velocity ({components}) mm/s, length {length(length_m)}, duration {duration(duration_s)}"
     )
+
+
+def count(number_of: int, noun: str) -> str:
+    """``"1 IK correction"``, ``"3 IK corrections"``."""
+    return f"{number_of} {noun}{'' if number_of == 1 else 's'}"

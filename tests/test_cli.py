@@ -8,10 +8,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import REPO
 
 from mwr_opt.cli import EXIT_INFEASIBLE, EXIT_INVALID, EXIT_OK, main
+from mwr_opt.problem import load_problem
 
 PAPER = str(REPO / "problems" / "paper_line.toml")
 BROKEN = sorted((REPO / "tests" / "data" / "broken").glob("*.toml"))
@@ -91,8 +93,9 @@ def test_plan_hybrid_prints_report_and_writes_json(tmp_path: Path, capsys):
     stats = data["stats"]
     assert "paper_line" in out and "length 50 mm" in out and "duration 50 s" in out
     assert "strategy  hybrid" in out and "status    complete" in out
-    assert f"max {stats['max_position_error_m'] * 1e6:.4g} µm" in out
-    assert f"IK calls  {stats['ik_calls']} " in out and "compute " in out and "stepping" in out
+    error = stats["max_position_error_m"]
+    assert f"TCP within {error * 1e6:.4g} µm of the seam" in out
+    assert f"IK        {stats['ik_calls']} call" in out and "compute " in out and "stepping" in out
 
     assert data["strategy"] == "hybrid"
     count = len(data["t"])
@@ -186,34 +189,96 @@ def _report_line(out: str, label: str) -> str:
 
 
 def _weld_speed_mm_s(out: str) -> float:
-    match = re.match(r"weld speed\s+([0-9.eE+-]+) mm/s", _report_line(out, "weld speed"))
+    match = re.match(r"weld\s+([0-9.eE+-]+) mm/s", _report_line(out, "weld"))
     assert match is not None
     return float(match.group(1))
+
+
+def _servo_tcp_speed(solution) -> np.ndarray:
+    """The executed TCP speed [m/s]: the contract FK of the servo samples, differenced."""
+    from mwr_opt.robot import contract_points
+
+    tcp = contract_points(load_problem(PAPER).geometry, solution.servo.q)["tcp"]
+    return np.linalg.norm(np.diff(tcp, axis=0), axis=1) / np.diff(solution.servo.t)
 
 
 def test_plan_defaults_to_the_problems_optimal_strategy(capsys):
     assert main(["plan", PAPER]) == EXIT_OK
     out = capsys.readouterr().out
     assert "strategy  optimal  (objective track)" in out and "status    complete" in out
-    assert _weld_speed_mm_s(out) == pytest.approx(1.0, rel=1e-9)
-    assert "requested 1 mm/s" in _report_line(out, "weld speed")
-    assert _report_line(out, "NLP").split()[1] == "Solve_Succeeded"
-    assert "binding theta" in _report_line(out, "margin")
-    duration = _report_line(out, "duration")
-    assert "NLP 50 s" in duration and "TOPP-RA retimed" in duration and "servo samples" in duration
+    assert _weld_speed_mm_s(out) == pytest.approx(1.0, rel=1e-3)
+    assert "(50027 servo samples every 0.001 s)" in _report_line(out, "weld")
+    limits = _report_line(out, "limits")
+    assert "requested 1 mm/s" in limits and "bound first by theta" in limits
+    assert "175.1× the weld speed" in limits
+    intermediate = _report_line(out, "intermediate")
+    assert "NLP 1 mm/s for 50 s without ramps (Solve_Succeeded" in intermediate
+    assert "TOPP-RA 50.2" in intermediate
     compute = _report_line(out, "compute")
     assert all(phase in compute for phase in ("reference", "nlp", "retime", "interpolation"))
 
 
-def test_plan_min_time_names_the_limit_that_stops_a_faster_weld(capsys):
-    assert main(["plan", PAPER, "--objective", "min_time"]) == EXIT_OK
+def test_plan_min_time_reports_the_speed_and_duration_the_robot_executes(tmp_path, capsys):
+    """The paper seam at min_time once reported 174.825 mm/s; the servo trajectory peaks
+    at 148.8 mm/s (the whole 50 mm is ramp), and three durations without saying which."""
+    out_path = tmp_path / "fast.npz"
+    argv = ["plan", PAPER, "--objective", "min_time", "--out", str(out_path)]
+    assert main(argv) == EXIT_OK
     out = capsys.readouterr().out
+    from mwr_opt.solution import load_solution
+
+    solution = load_solution(out_path)
+    executed = _servo_tcp_speed(solution).max()
     assert "(objective min_time)" in out
-    assert _weld_speed_mm_s(out) == pytest.approx(175.0, rel=0.01)
-    assert "the fastest constant speed the limits allow" in _report_line(out, "weld speed")
-    binding = _report_line(out, "binding")
-    assert "stops a faster weld" in binding
-    assert re.search(r"theta[34] velocity_(min|max) at s = ", binding)
+    assert _weld_speed_mm_s(out) == pytest.approx(executed * 1e3, rel=2e-3)
+    assert executed < 0.9 * solution.nlp.speed_m_s  # the NLP's speed is not reached
+    assert "is not reached: the jerk-limited ramps take the whole seam" in out
+    weld = _report_line(out, "weld")
+    assert f"{solution.servo.t[-1]:.4g} s" in weld  # the servo trajectory's duration
+    assert "intermediate  NLP 174.8 mm/s" in out
+    assert re.search(r"bound first by theta[34] velocity_(min|max) at s = ", out)
+
+
+def test_plan_json_is_the_report_as_data(capsys):
+    assert main(["plan", PAPER, "--objective", "min_time", "--json", "--quiet"]) == EXIT_OK
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert data["strategy"] == "optimal" and data["executed"] == "servo"
+    assert data["weld_speed_m_s"] == pytest.approx(0.1488, rel=2e-3)
+    assert data["intermediate"]["nlp_speed_m_s"] == pytest.approx(0.1748, rel=2e-3)
+    assert data["intermediate"]["retimed_duration_s"] > data["duration_s"]
+    assert captured.err == ""
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["--strategy", "hybrid", "--objective", "min_time"], "only the 'optimal' strategy"),
+        (["--strategy", "all", "--objective", "track"], "'hybrid', 'ik', 'screw'"),
+        (["--strategy", "hybrid", "--set", "planner.servo_period=0.002"], "servo rate"),
+        (["--strategy", "ik", "--set", "planner.error_threshold=1e-6"], "no drift to correct"),
+        (["--strategy", "screw", "--set", "planner.error_threshold=1e-6"], "never corrects"),
+        (["--strategy", "hybrid", "--set", "limits.jerk[2]=9"], "jerk limits"),
+        (["--strategy", "hybrid", "--set", "planner.weights.vehicle=2"], "weights"),
+        (["--strategy", "hybrid", "--strategy", "ik"], "--strategy: given twice"),
+        (["--out", "a.json", "--out", "b.json"], "--out: given twice"),
+    ],
+)
+def test_an_option_that_does_not_apply_is_an_error(argv, words, capsys):
+    """Such options were silently ignored (hybrid planned, the entry echoed as changed)."""
+    try:
+        code = main(["plan", PAPER, *argv])
+    except SystemExit as exit_:  # argparse's own errors: exit 2 with the usage
+        code = exit_.code
+    err = capsys.readouterr().err.strip()
+    assert code == EXIT_INVALID and words in err
+    assert "Traceback" not in err
+
+
+def test_an_entry_a_strategy_reads_still_applies(capsys):
+    assert main(["plan", PAPER, "--strategy", "hybrid", "--set", "planner.step=0.2"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "changed   planner.step=0.2  (--set)" in out and "(251 samples" in out
 
 
 def test_plan_infeasible_speed_exits_1_naming_the_limit(tmp_path: Path, capsys):

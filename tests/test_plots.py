@@ -10,7 +10,7 @@ from pathlib import Path
 import matplotlib.image
 import numpy as np
 import pytest
-from conftest import REPO
+from conftest import PAPER_GEOMETRY, REPO
 
 from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.plots import (
@@ -22,6 +22,7 @@ from mwr_opt.plots import (
     strategy_figure,
 )
 from mwr_opt.problem import load_problem
+from mwr_opt.robot import contract_points
 from mwr_opt.solution import Solution
 from mwr_opt.strategies import plan
 
@@ -194,56 +195,58 @@ def optimal() -> Solution:
 
 @pytest.fixture(scope="module")
 def margins(optimal):
-    return margin_figure(optimal)
+    return margin_figure(optimal, PAPER_GEOMETRY)
 
 
-def test_margin_figure_has_a_margin_and_a_speed_panel(margins):
+def test_margin_figure_has_an_allowed_speed_and_an_executed_speed_panel(margins):
     assert len(margins.axes) == 2
     top, bottom = margins.axes
     assert top.get_xlabel() == "arc length along the seam [mm]"
-    assert top.get_ylabel() == "speed margin [%]"
+    assert top.get_ylabel() == "speed along the seam [mm/s]"
     assert bottom.get_xlabel() == "time [s]" and bottom.get_ylabel() == "TCP speed [mm/s]"
+    assert "executed" in bottom.get_title()
 
 
-def test_margin_steps_are_the_step_margins_in_percent_over_the_arc_in_mm(margins, optimal):
-    (steps,) = [p for p in margins.axes[0].patches if p.get_label() == "margin"]
+def test_allowed_speed_steps_are_the_nlp_speed_times_one_plus_margin(margins, optimal):
+    (steps,) = [p for p in margins.axes[0].patches if p.get_label() == "allowed"]
     data = steps.get_data()
-    np.testing.assert_allclose(data.values, optimal.nlp.margin * 100, rtol=1e-12, atol=0)
+    allowed = optimal.nlp.speed_m_s * (1 + optimal.nlp.margin) * 1e3
+    np.testing.assert_allclose(data.values, allowed, rtol=1e-12, atol=0)
     np.testing.assert_allclose(data.edges, optimal.nlp.arc * 1e3, rtol=1e-12, atol=0)
+    assert margins.axes[0].get_ylim()[0] == 0.0  # a flat line looks flat (notebook 03 zoomed)
 
 
-def test_margin_markers_are_coloured_by_the_binding_limit(margins, optimal):
+def test_allowed_speed_markers_are_coloured_by_the_binding_limit(margins, optimal):
     names = [
-        f"{JOINT_NAMES[j]} {'max' if m else 'min'}"
+        f"{JOINT_NAMES[j]} velocity_{'max' if m else 'min'}"
         for j, m in zip(optimal.nlp.binding, optimal.nlp.binding_max, strict=True)
     ]
     legend = [text.get_text() for text in margins.axes[0].get_legend().get_texts()]
-    assert sorted(legend) == sorted(set(names))  # one entry per binding limit
+    assert sorted(legend) == sorted({*names, "weld speed"})  # one entry per binding limit
     middle = 0.5 * (optimal.nlp.arc[:-1] + optimal.nlp.arc[1:]) * 1e3
-    for name in legend:
+    allowed = optimal.nlp.speed_m_s * (1 + optimal.nlp.margin) * 1e3
+    for name in set(names):
         chosen = np.array([n == name for n in names])
         markers = line(margins.axes[0], name)
         np.testing.assert_allclose(markers.get_xdata(), middle[chosen], rtol=1e-12)
-        np.testing.assert_allclose(
-            markers.get_ydata(), optimal.nlp.margin[chosen] * 100, rtol=1e-12
-        )
+        np.testing.assert_allclose(markers.get_ydata(), allowed[chosen], rtol=1e-12)
     assert any(name.startswith(("theta3", "theta4")) for name in legend)
 
 
-def test_speed_panel_shows_the_tcp_speed_and_the_weld_speed_dashed(margins, optimal):
-    bottom = margins.axes[1]
-    weld = line(bottom, "weld speed")
+def test_speed_panel_shows_the_executed_servo_tcp_speed(margins, optimal):
+    top, bottom = margins.axes
+    weld = line(top, "weld speed")
     assert weld.get_linestyle() == "--"
-    expected = optimal.weld.speed_m_s * 1e3
+    expected = optimal.servo.peak_speed_m_s * 1e3
     np.testing.assert_allclose(weld.get_ydata(), [expected, expected], rtol=1e-12)
-    assert expected == pytest.approx(1.0)  # the paper's 1 mm/s
+    assert expected == pytest.approx(1.0, rel=1e-6)  # the paper's 1 mm/s
     speed = line(bottom, "TCP speed")
-    tcp = np.asarray(optimal.tcp_position)
-    distance = np.sqrt(((tcp[1:] - tcp[:-1]) ** 2).sum(axis=1))
-    np.testing.assert_allclose(
-        speed.get_ydata(), distance / np.diff(optimal.t) * 1e3, rtol=1e-12, atol=1e-12
-    )
-    assert speed.get_ydata()[0] < speed.get_ydata()[len(optimal.t) // 2]  # a ramp from rest
+    # independent: contract FK of every servo sample, differenced (the panel draws a subset)
+    tcp = contract_points(PAPER_GEOMETRY, optimal.servo.q)["tcp"]
+    every = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / np.diff(optimal.servo.t) * 1e3
+    drawn = np.searchsorted(optimal.servo.t, speed.get_xdata())
+    np.testing.assert_allclose(speed.get_ydata(), every[drawn], rtol=1e-9, atol=1e-12)
+    assert speed.get_ydata()[0] < speed.get_ydata()[len(drawn) // 2]  # a ramp from rest
 
 
 def test_margin_figure_of_a_paper_strategy_is_a_plot_error(solutions):

@@ -98,7 +98,7 @@ def test_ctrl_c_during_animate_exits_130_in_one_line_and_leaves_no_file(
     try:
         # the temporary GIF appears when the frames start: the child is inside the loop
         deadline = time.monotonic() + WAIT_S  # a guard against a hang, not a measurement
-        while child.poll() is None and not any(tmp_path.glob(".seam.gif.*")):
+        while child.poll() is None and not any(tmp_path.glob(".seam.*.tmp.gif")):
             assert time.monotonic() < deadline, "animate never started its frames"
             try:
                 child.wait(timeout=0.02)

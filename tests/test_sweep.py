@@ -348,8 +348,12 @@ def test_full_plans_report_the_plan_and_the_eq4_speed(paper: Problem) -> None:
     assert feasible["status"] == "feasible" and feasible["feasible"]
     # track: the fastest speed reported is Eq. 4 along the seam, as with feasibility_only
     assert feasible["fastest_speed_m_s"] == pytest.approx(fast, rel=1e-12)
-    assert feasible["weld_speed_m_s"] == paper.seam.speed
-    assert feasible["duration_s"] > paper.seam.duration  # the ramps of TOPP-RA
+    # the executed (servo) trajectory: its top speed along the seam and its duration
+    assert feasible["weld_speed_m_s"] == pytest.approx(paper.seam.speed, rel=1e-9)
+    assert feasible["duration_s"] > paper.seam.duration  # with its jerk-limited ramps
+    assert feasible["nlp_speed_m_s"] == paper.seam.speed  # the intermediate NLP's
+    assert feasible["retimed_duration_s"] > paper.seam.duration  # TOPP-RA's, intermediate
+    assert feasible["duration_s"] != feasible["retimed_duration_s"]
     assert feasible["max_error_m"] < paper.planner.error_threshold
 
 

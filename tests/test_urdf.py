@@ -325,11 +325,10 @@ def test_failed_write_leaves_old_files_and_no_temporary(tmp_path: Path, monkeypa
 
 
 def test_error_while_writing_leaves_no_temporary(tmp_path: Path, monkeypatch):
-    def failing_fdopen(descriptor: int, *args: object) -> None:
-        os.close(descriptor)
+    def failing_write(text: str, handle: object) -> None:
         raise OSError(5, "Input/output error")
 
-    monkeypatch.setattr("mwr_opt.files.os.fdopen", failing_fdopen)
+    monkeypatch.setattr("mwr_opt.urdf._write_text", failing_write)
     with pytest.raises(URDFError, match="writing failed"):
         write_urdf(load_problem(PAPER), tmp_path / "mwr.urdf", limits_yaml=True)
     assert list(tmp_path.iterdir()) == []

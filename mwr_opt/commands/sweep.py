@@ -69,7 +69,12 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
         "uniform over START:STOP (log-uniform with :log), or one of a list",
     )
     parser.add_argument("--samples", type=int, help="number of points of --mode random")
-    parser.add_argument("--seed", type=int, default=0, help="seed of --mode random (default 0)")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of --mode random (default 0; an error with a grid)",
+    )
     parser.add_argument(
         "--feasibility-only",
         action="store_true",

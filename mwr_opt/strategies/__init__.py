@@ -19,7 +19,7 @@ from mwr_opt.problem import OBJECTIVES, STRATEGIES, Problem
 from mwr_opt.solution import Solution, build_solution
 from mwr_opt.strategies.results import PlanOptions, StrategyResult
 
-__all__ = ["STRATEGY_FUNCTIONS", "Strategy", "plan"]
+__all__ = ["STRATEGY_FUNCTIONS", "UNUSED_ENTRIES", "Strategy", "plan", "unused_entry"]
 
 Strategy = Callable[[Problem, SeamPath, PlanOptions], StrategyResult]
 """A planning strategy: the problem, its seam path and the caller's options → its result."""
@@ -31,6 +31,40 @@ STRATEGY_FUNCTIONS: dict[str, str] = {
     "hybrid": "mwr_opt.strategies.stepping:plan_hybrid",
 }
 """Each strategy's function (``module:name``), imported when first used."""
+
+
+UNUSED_ENTRIES: dict[str, dict[str, str]] = {
+    "ik": {
+        "planner.error_threshold": "it places every point by IK: there is no drift to correct",
+        "planner.max_step_angle": "it has no screw steps to split",
+        "planner.servo_period": "only 'optimal' samples at the servo rate",
+        "planner.objective": "only 'optimal' optimises",
+        "planner.theta1_redundancy": "only 'optimal''s NLP uses the redundancy",
+        "planner.nlp_segments": "only 'optimal' solves an NLP",
+        "planner.nlp_steps": "only 'optimal' solves an NLP",
+        "planner.weights": "only 'optimal''s track NLP has weights",
+        "limits.acceleration": "only 'optimal' retimes under acceleration limits",
+        "limits.jerk": "only 'optimal' interpolates under jerk limits",
+    },
+}
+UNUSED_ENTRIES["screw"] = {
+    **{k: v for k, v in UNUSED_ENTRIES["ik"].items() if k != "planner.max_step_angle"},
+    "planner.error_threshold": "it never corrects (that is 'hybrid')",
+}
+UNUSED_ENTRIES["hybrid"] = {
+    k: v for k, v in UNUSED_ENTRIES["screw"].items() if k != "planner.error_threshold"
+}
+UNUSED_ENTRIES["optimal"] = {}
+"""Problem entries (key paths, or their tables) a strategy does not read, and why."""
+
+
+def unused_entry(strategy: str, path: str) -> str | None:
+    """Why ``strategy`` does not read the entry at key path ``path``, or None if it does."""
+    name = path.split("[", 1)[0]
+    for entry, reason in UNUSED_ENTRIES[strategy].items():
+        if name == entry or name.startswith(entry + "."):
+            return reason
+    return None
 
 
 def strategy_function(name: str) -> Strategy:

@@ -14,6 +14,8 @@ RESULT_COLUMNS = (
     "fastest_speed_m_s",
     "weld_speed_m_s",
     "duration_s",
+    "nlp_speed_m_s",
+    "retimed_duration_s",
     "max_error_m",
     "ik_calls",
     "binding_joint",
@@ -33,15 +35,19 @@ requested_speed_m_s: the seam speed [m/s]; fastest_speed_m_s: the fastest
 constant weld speed [m/s]: Eq. 4 along the reference path (θ1 fixed) for
 ``feasibility_only``, ``track`` plans and the paper's strategies, the weld
 speed of ``min_time`` plans, the fastest speed an InfeasibleError names;
-weld_speed_m_s: the speed the plan welds at [m/s] (full plans only);
-duration_s: the plan's duration [s] (full plans only); max_error_m: the
-largest TCP distance to the seam [m] (feasibility only: of the reference
-path at the requested speed); ik_calls: IK corrections; binding_joint,
-binding_side ("min"/"max"), binding_s_m: the velocity limit that stops a
-faster weld and where along the seam [m] (``optimal`` plans: the NLP segment
-with the smallest speed margin, its middle); solve_time_s: wall time of the
-point [s]; error_type: the exception's class name when not ok; message: the
-error, or why the point is infeasible.
+weld_speed_m_s: the fastest speed along the seam of the executed trajectory
+[m/s] (full plans only; for ``optimal`` the servo trajectory's: its ramps may
+keep a short seam below the speed the limits allow); duration_s: the executed
+trajectory's duration [s] (full plans; ``optimal``: the servo trajectory's);
+nlp_speed_m_s, retimed_duration_s: the intermediate stages of ``optimal``, the
+NLP's constant speed [m/s] and TOPP-RA's duration [s]; max_error_m: the
+largest TCP distance to the seam [m] of the executed trajectory (feasibility
+only: of the reference path at the requested speed); ik_calls: IK corrections;
+binding_joint, binding_side ("min"/"max"), binding_s_m: the velocity limit
+that stops a faster weld and where along the seam [m] (``optimal`` plans: the
+NLP segment with the smallest speed margin, its middle); solve_time_s: wall
+time of the point [s]; error_type: the exception's class name when not ok;
+message: the error, or why the point is infeasible.
 
 Eq. 4 with θ1 fixed is what ``feasibility_only`` decides on; a ``track`` NLP
 that turns θ1 (a vertical torch's redundancy) can hold a speed above it, so a
@@ -53,6 +59,8 @@ _FLOAT_COLUMNS = (
     "fastest_speed_m_s",
     "weld_speed_m_s",
     "duration_s",
+    "nlp_speed_m_s",
+    "retimed_duration_s",
     "max_error_m",
     "binding_s_m",
     "solve_time_s",

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mwr_opt import text
 from mwr_opt.problem import Problem, with_values
 from mwr_opt.sweeps.columns import _FLOAT_COLUMNS
 from mwr_opt.sweeps.parameters import Point
@@ -139,23 +140,32 @@ def _full_plan(problem: Problem, settings: PointSettings) -> dict[str, Any]:
             "binding_s_m": error.s,
             "message": str(error),
         }
+    from mwr_opt.report import plan_summary
+
+    summary = plan_summary(solution, problem.seam.speed)
     row: dict[str, Any] = {
         "feasible": solution.complete,
         "status": "feasible" if solution.complete else solution.status.value,
         "message": solution.message,
         "ik_calls": solution.stats.ik_calls,
-        "max_error_m": solution.stats.max_position_error_m,
+        "max_error_m": summary.max_position_error_m,
     }
     if solution.complete:
-        row["duration_s"] = solution.stats.duration_s
+        row["duration_s"] = summary.duration_s
+        row["weld_speed_m_s"] = summary.weld_speed_m_s
+    if summary.intermediate is not None:
+        row["nlp_speed_m_s"] = summary.intermediate.nlp_speed_m_s
+        if summary.intermediate.retimed_duration_s is not None:
+            row["retimed_duration_s"] = summary.intermediate.retimed_duration_s
     row.update(_plan_speeds(problem, solution))
     speed = problem.seam.speed
-    if solution.complete and row["weld_speed_m_s"] < speed * (1 - 1e-9):  # min_time, too slow
+    fastest = row.get("fastest_speed_m_s", math.nan)
+    if solution.complete and fastest < speed * (1 - 1e-9):  # min_time, too slow
         row.update(
             feasible=False,
             status="infeasible",
-            message=f"the fastest weld speed {row['weld_speed_m_s']:.6g} m/s the limits allow "
-            f"is below the requested {speed:.6g} m/s",
+            message=f"the fastest weld speed {text.speed(fastest)} the limits allow is below "
+            f"the requested {text.speed(speed)}",
         )
     return row
 
@@ -168,7 +178,7 @@ def _plan_speeds(problem: Problem, solution: Solution) -> dict[str, Any]:
     weld, nlp = solution.weld, solution.nlp
     if weld is not None:  # the optimal strategy
         fastest = weld.speed_m_s if weld.objective == "min_time" else weld.eq4_fastest_speed_m_s
-        row: dict[str, Any] = {"weld_speed_m_s": weld.speed_m_s, "fastest_speed_m_s": fastest}
+        row: dict[str, Any] = {"fastest_speed_m_s": fastest}
         if nlp is not None:
             k = nlp.binding_segment
             row["binding_joint"] = JOINT_NAMES[int(nlp.binding[k])]
@@ -176,7 +186,7 @@ def _plan_speeds(problem: Problem, solution: Solution) -> dict[str, Any]:
             row["binding_s_m"] = float(0.5 * (nlp.arc[k] + nlp.arc[k + 1]))
         return row
     speed = problem.seam.speed
-    row = {"weld_speed_m_s": speed}
+    row = {}
     if solution.complete and len(solution.t) > 1:  # a paper strategy: Eq. 4 along its path
         profile = speed_profile(
             speed * solution.t,

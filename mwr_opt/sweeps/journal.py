@@ -4,7 +4,7 @@ With an output file every finished row is appended at once to the journal
 (one JSON line, flushed and fsynced), so an interrupt or a crash loses no
 finished point and ``resume`` runs only the missing ones; the journal's first
 line says which sweep it is, and only the same sweep resumes it. ``OUT`` itself
-is written atomically (a temporary file and os.replace) at the end and on an
+is written atomically (:func:`mwr_opt.files.atomic_write`) at the end and on an
 interrupt. A file that cannot be written is a SweepIOError naming it.
 """
 
@@ -15,13 +15,14 @@ import dataclasses
 import hashlib
 import json
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mwr_opt.errors import InputError
+from mwr_opt.files import atomic_write
 from mwr_opt.problem import Problem, problem_to_mapping
 from mwr_opt.sweeps.columns import _FLOAT_COLUMNS, _TEXT_COLUMNS, RESULT_COLUMNS
 from mwr_opt.sweeps.errors import SweepError, SweepIOError
@@ -114,26 +115,18 @@ def results_frame(rows: Sequence[Mapping[str, Any]], paths: Sequence[str]) -> pd
 
 
 def _write_results(frame: pd.DataFrame, path: Path) -> None:
-    """Write ``frame`` to ``path`` (.parquet or .csv) through a temporary file and os.replace."""
+    """Write ``frame`` to ``path`` (.parquet or .csv) atomically (``files.atomic_write``)."""
+
+    def write(handle: Any) -> None:
+        if path.suffix.lower() == ".csv":
+            frame.to_csv(handle, index=False)
+        else:
+            frame.to_parquet(handle, index=False, engine="pyarrow")
+
     try:
-        descriptor, temporary = tempfile.mkstemp(
-            dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix
-        )
+        atomic_write(path, write)
     except OSError as error:
         raise SweepIOError(path, error, "write the results") from error
-    try:
-        with os.fdopen(descriptor, "wb") as handle:
-            os.chmod(temporary, 0o666 & ~_umask())  # mkstemp's file is private (0600)
-            if path.suffix.lower() == ".csv":
-                frame.to_csv(handle, index=False)
-            else:
-                frame.to_parquet(handle, index=False, engine="pyarrow")
-        os.replace(temporary, path)
-    except BaseException as error:
-        Path(temporary).unlink(missing_ok=True)
-        if isinstance(error, OSError):
-            raise SweepIOError(path, error, "write the results") from error
-        raise
 
 
 def _json_scalar(value: object) -> Any:
@@ -141,13 +134,6 @@ def _json_scalar(value: object) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     raise TypeError(f"{type(value).__name__} is not JSON serializable")
-
-
-def _umask() -> int:
-    """The process's file creation mask (reading it means setting it for a moment)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
 
 
 class _Journal:
@@ -205,6 +191,8 @@ def _prepare_output(
         if resume:
             raise SweepError("resume needs the results file (out) of the sweep to resume")
         return None, None, [], 0
+    if not isinstance(out, str | os.PathLike):
+        raise InputError("out", out, "None or a results file path (.parquet or .csv)")
     path = Path(out)
     if path.suffix.lower() not in RESULT_SUFFIXES:
         raise SweepError(

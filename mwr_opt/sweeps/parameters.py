@@ -96,6 +96,9 @@ class Parameter:
             return self.values[int(rng.integers(len(self.values)))]
         assert self.start is not None and self.stop is not None
         low, high = sorted((self.start, self.stop))
+        if integer and self.log:  # log-uniform over [low, high], rounded into it
+            value = math.exp(rng.uniform(math.log(low), math.log(high)))
+            return int(min(max(round(value), math.ceil(low)), math.floor(high)))
         if integer:
             return int(rng.integers(math.ceil(low), math.floor(high) + 1))
         if self.log:
@@ -291,7 +294,7 @@ def make_points(
     parameters: Sequence[Parameter],
     mode: str = "grid",
     samples: int | None = None,
-    seed: int = 0,
+    seed: int | None = None,
 ) -> list[Point]:
     """The sweep's points: the grid in order (the last parameter fastest), or ``samples`` draws.
 
@@ -308,6 +311,8 @@ def make_points(
     if mode == "grid":
         if samples is not None:
             raise SweepError(f"samples = {samples!r}: a sample count needs mode 'random'")
+        if seed is not None:
+            raise SweepError(f"seed = {seed!r}: a seed needs mode 'random' (a grid draws nothing)")
         grids = [p.grid(whole) for p, whole in zip(parameters, integer, strict=True)]
         total = math.prod(len(values) for values in grids)
         if total > MAX_POINTS:
@@ -320,7 +325,7 @@ def make_points(
             )
         if samples > MAX_POINTS:
             raise SweepError(f"samples = {samples}: more than {MAX_POINTS} points")
-        rng = np.random.default_rng(seed)
+        rng = np.random.default_rng(0 if seed is None else seed)
         combinations = [
             tuple(p.draw(rng, whole) for p, whole in zip(parameters, integer, strict=True))
             for _ in range(samples)

@@ -19,7 +19,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from mwr_opt.errors import ProblemError
+from mwr_opt.errors import OptionError, ProblemError
 from mwr_opt.problem import _PATH_KEY, OBJECTIVES, STRATEGIES, Problem, with_values
 from mwr_opt.sweeps.errors import SweepError, SweepInterrupted, SweepIOError, _check_choice
 from mwr_opt.sweeps.evaluate import PointSettings
@@ -50,7 +50,7 @@ def sweep(
     parameters: Mapping[str, object] | Sequence[str | Parameter],
     mode: str = "grid",
     samples: int | None = None,
-    seed: int = 0,
+    seed: int | None = None,
     strategy: str | None = None,
     objective: str | None = None,
     feasibility_only: bool = False,
@@ -69,8 +69,10 @@ def sweep(
     value, or an expression string ``"0.05:0.5:20"`` (see :func:`parse_assignment`);
     or a list of ``"PATH=VALUES"`` expressions. mode: "grid" (every combination,
     the last parameter fastest) or "random" (``samples`` independent draws, from
-    ``seed``). feasibility_only: Eq. 4 along the reference path instead of a full
-    plan with ``strategy`` and ``objective`` (defaults: the problem's).
+    ``seed``, default 0; a seed with a grid is an error). feasibility_only: Eq. 4
+    along the reference path instead of a full plan with ``strategy`` and
+    ``objective`` (defaults: the problem's); a swept entry the evaluation does not
+    read is an OptionError.
     executor: "process" (``workers`` local processes, default all CPUs),
     "serial", or "dask" (``scheduler``: an address such as "tcp://host:8786", a
     ``distributed.Client``, or None for a local cluster of ``workers`` processes).
@@ -113,7 +115,8 @@ def sweep(
     points = make_points(problem, swept, mode, samples, seed)
     _check_paths(problem, points[0])
     paths = [parameter.path for parameter in swept]
-    header = _header(problem, swept, mode, samples, seed, points, settings)
+    _check_paths_apply(problem, paths, settings)
+    header = _header(problem, swept, mode, samples, seed or 0, points, settings)
     path, journal_file, done, keep = _prepare_output(out, header, resume, force)
     known = {point.point_id for point in points}
     rows = [row for row in done if row.get("point_id") in known]
@@ -249,6 +252,22 @@ def _check_timeout(timeout: object, executor: str) -> None:
             "a timeout with executor 'serial' needs the main thread (it uses SIGALRM); "
             "use executor 'process'"
         )
+
+
+def _check_paths_apply(problem: Problem, paths: Sequence[str], settings: PointSettings) -> None:
+    """Refuse a swept entry the points' evaluation would not read (it would change nothing)."""
+    from mwr_opt.strategies import unused_entry
+
+    # the reference path of feasibility_only is the hybrid loop
+    name = "hybrid" if settings.feasibility_only else settings.strategy or problem.planner.strategy
+    what = "feasibility-only points (the reference path)" if settings.feasibility_only else name
+    for path in paths:
+        reason = unused_entry(name, path)
+        if reason is not None:
+            raise OptionError(
+                f"{path}: the {what!r} evaluation does not read it ({reason}); sweep an entry "
+                "it reads, or the full plan of a strategy that reads this one"
+            )
 
 
 def _settings(feasibility_only: bool, strategy: str | None, objective: str | None) -> PointSettings:

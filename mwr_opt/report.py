@@ -1,0 +1,235 @@
+"""What a plan did, as people and programs read it: the report of ``mwr-opt plan``.
+
+:func:`plan_summary` reduces a :class:`~mwr_opt.solution.Solution` to its
+headline: what the robot would execute. For ``optimal`` that is the servo
+trajectory (its speed along the seam, its duration, its distance from the
+seam); the NLP's speed and TOPP-RA's retimed duration are intermediate stages
+and are labelled so. For the paper's strategies the samples themselves are the
+motion. The text report (:func:`report_lines`), ``mwr-opt plan --json`` and the
+sweep rows all read this one summary; quantities are written by
+:mod:`mwr_opt.text`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from mwr_opt import text
+from mwr_opt.solution import Solution
+
+__all__ = ["Intermediate", "PlanSummary", "plan_summary", "report_lines"]
+
+
+@dataclass(frozen=True)
+class Intermediate:
+    """The optimal pipeline's stages before the executed trajectory (not what the robot does).
+
+    objective: "track" or "min_time"; requested_speed_m_s: the problem's speed;
+    nlp_speed_m_s: the NLP's constant speed (no ramps) and nlp_duration_s its
+    duration; tracked_speed_m_s: the speed the tracking and TOPP-RA cap use;
+    eq4_fastest_speed_m_s: the fastest constant speed by Eq. 4 along the
+    reference (θ1 fixed); speed_headroom: how many times the NLP's speed the
+    limits allow where they bind first (1 + its smallest margin), binding: that
+    limit and where; nlp_status, nlp_iterations, nlp_segments; retimed_duration_s:
+    TOPP-RA's time-optimal duration (acceleration jumps allowed); theta1_redundancy.
+    """
+
+    objective: str
+    requested_speed_m_s: float
+    nlp_speed_m_s: float
+    nlp_duration_s: float
+    tracked_speed_m_s: float
+    eq4_fastest_speed_m_s: float
+    speed_headroom: float
+    binding: str
+    nlp_status: str
+    nlp_iterations: int
+    nlp_segments: int
+    retimed_duration_s: float | None
+    theta1_redundancy: bool
+
+
+@dataclass(frozen=True)
+class PlanSummary:
+    """The headline of a plan: what the executed trajectory does (SI units).
+
+    executed: "servo" (the optimal pipeline's servo samples) or "samples" (the
+    paper strategies' samples); weld_speed_m_s: the fastest speed along the seam
+    of the executed trajectory; duration_s and samples: its duration and sample
+    count; sample_period_s: its sample period; max_position_error_m,
+    max_orientation_error_rad: its largest distance from the seam and angle from
+    the seam's tool orientation; ik_calls, corrections, max_correction_jump_m:
+    the IK of the step loop (for optimal: of its tracking stage, whose knots are
+    then put on the seam exactly); intermediate: the optimal stages (None
+    otherwise).
+    """
+
+    problem: str
+    strategy: str
+    status: str
+    message: str
+    executed: str
+    weld_speed_m_s: float
+    duration_s: float
+    samples: int
+    sample_period_s: float | None
+    max_position_error_m: float
+    max_orientation_error_rad: float
+    ik_calls: int
+    corrections: int
+    max_correction_jump_m: float
+    compute_time_s: float
+    phase_times_s: dict[str, float]
+    intermediate: Intermediate | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready data (``null`` where a number is unknown)."""
+        data = asdict(self)
+        return _finite(data)
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {key: _finite(item) for key, item in value.items()}
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def plan_summary(solution: Solution, seam_speed: float) -> PlanSummary:
+    """The headline of ``solution``; seam_speed: the problem's weld speed [m/s] (the speed
+    the paper strategies' samples move at)."""
+    s = solution.stats
+    common: dict[str, Any] = {
+        "problem": solution.problem_name,
+        "strategy": solution.strategy,
+        "status": solution.status.value,
+        "message": solution.message,
+        "ik_calls": s.ik_calls,
+        "corrections": len(solution.ik_corrections),
+        "max_correction_jump_m": s.max_correction_jump_m,
+        "compute_time_s": s.compute_time_s,
+        "phase_times_s": dict(s.phase_times_s),
+    }
+    servo, weld, nlp = solution.servo, solution.weld, solution.nlp
+    intermediate = None
+    if weld is not None and nlp is not None:
+        intermediate = Intermediate(
+            objective=weld.objective,
+            requested_speed_m_s=weld.requested_speed_m_s,
+            nlp_speed_m_s=nlp.speed_m_s,
+            nlp_duration_s=nlp.duration_s,
+            tracked_speed_m_s=weld.speed_m_s,
+            eq4_fastest_speed_m_s=weld.eq4_fastest_speed_m_s,
+            speed_headroom=1.0 + nlp.min_margin,
+            binding=nlp.binding_text,
+            nlp_status=nlp.status,
+            nlp_iterations=nlp.iterations,
+            nlp_segments=nlp.segments,
+            retimed_duration_s=solution.retimed.duration_s if solution.retimed else None,
+            theta1_redundancy=weld.theta1_redundancy,
+        )
+    if servo is not None and servo.peak_speed_m_s is not None:
+        period = float(servo.t[1] - servo.t[0]) if len(servo.t) > 1 else None
+        return PlanSummary(
+            **common,
+            executed="servo",
+            weld_speed_m_s=servo.peak_speed_m_s,
+            duration_s=servo.duration_s,
+            samples=servo.samples,
+            sample_period_s=period,
+            max_position_error_m=servo.max_position_error_m or 0.0,
+            max_orientation_error_rad=servo.max_orientation_error_rad or 0.0,
+            intermediate=intermediate,
+        )
+    period = float(solution.t[1] - solution.t[0]) if len(solution.t) > 1 else None
+    speed = weld.speed_m_s if weld is not None else seam_speed  # the samples' constant speed
+    return PlanSummary(
+        **common,
+        executed="samples",
+        weld_speed_m_s=speed if len(solution.t) > 1 else 0.0,
+        duration_s=s.duration_s,
+        samples=s.samples,
+        sample_period_s=period,
+        max_position_error_m=s.max_position_error_m,
+        max_orientation_error_rad=s.max_orientation_error_rad,
+        intermediate=intermediate,
+    )
+
+
+def report_lines(summary: PlanSummary) -> list[str]:
+    """The text report of one plan (``mwr-opt plan``), headline first."""
+    status = summary.status + ("" if summary.status == "complete" else f": {summary.message}")
+    strategy = summary.strategy
+    i = summary.intermediate
+    if i is not None:
+        strategy += f"  (objective {i.objective})"
+    lines = [f"strategy  {strategy}", f"status    {status}"]
+    lines += _weld_lines(summary)
+    lines.append(
+        f"on seam   TCP within {text.length(summary.max_position_error_m)} of the seam, "
+        f"torch orientation within {text.angle(summary.max_orientation_error_rad)}"
+    )
+    ik = (
+        f"IK        {text.count(summary.ik_calls, 'call')}, "
+        f"{text.count(summary.corrections, 'correction')} "
+        f"(max jump {text.length(summary.max_correction_jump_m)})"
+    )
+    if summary.executed == "servo":
+        ik = (
+            f"tracking  {text.count(summary.corrections, 'IK correction')} (max jump "
+            f"{text.length(summary.max_correction_jump_m)}), the knots then put on the seam "
+            "exactly (intermediate)"
+        )
+    lines.append(ik)
+    if i is not None:
+        lines += _intermediate_lines(i)
+    phases = ", ".join(
+        f"{name} {text.number(seconds * 1e3)}" for name, seconds in summary.phase_times_s.items()
+    )
+    lines.append(f"compute   {text.number(summary.compute_time_s * 1e3)} ms ({phases} ms)")
+    return lines
+
+
+def _weld_lines(summary: PlanSummary) -> list[str]:
+    """The headline: the executed trajectory's speed along the seam, duration and samples."""
+    period = summary.sample_period_s
+    every = f" every {text.duration(period)}" if period is not None else ""
+    what = "servo samples" if summary.executed == "servo" else "samples"
+    lines = [
+        f"weld      {text.speed(summary.weld_speed_m_s)} along the seam at its fastest, "
+        f"{text.duration(summary.duration_s)} ({summary.samples} {what}{every})"
+    ]
+    i = summary.intermediate
+    if i is None:
+        return lines
+    short = summary.weld_speed_m_s < i.tracked_speed_m_s * (1 - 1e-3)
+    if short:
+        lines.append(
+            f"          the constant {text.speed(i.tracked_speed_m_s)} the limits allow is not "
+            "reached: the jerk-limited ramps take the whole seam"
+        )
+    allowed = i.nlp_speed_m_s * i.speed_headroom
+    lines.append(
+        f"limits    allow {text.times(allowed / max(summary.weld_speed_m_s, 1e-300))} the weld "
+        f"speed ({text.speed(allowed)}), bound first by {i.binding}; requested "
+        f"{text.speed(i.requested_speed_m_s)}"
+    )
+    return lines
+
+
+def _intermediate_lines(i: Intermediate) -> list[str]:
+    retimed = (
+        f"; TOPP-RA {text.duration(i.retimed_duration_s)} (acceleration jumps allowed)"
+        if i.retimed_duration_s is not None
+        else ""
+    )
+    redundancy = ", θ1 turned (vertical torch)" if i.theta1_redundancy else ""
+    return [
+        f"intermediate  NLP {text.speed(i.nlp_speed_m_s)} for {text.duration(i.nlp_duration_s)} "
+        f"without ramps ({i.nlp_status}, {i.nlp_iterations} iterations, {i.nlp_segments} "
+        f"segments{redundancy}){retimed}; Eq. 4 with θ1 fixed: "
+        f"{text.speed(i.eq4_fastest_speed_m_s)}"
+    ]
