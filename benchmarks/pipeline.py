@@ -35,7 +35,15 @@ from tables import format_table  # benchmarks/tables.py: the scripts run from th
 REPO = Path(__file__).resolve().parents[1]
 PROBLEMS = REPO / "problems"
 PAPER = PROBLEMS / "paper_line.toml"
-PHASES = ("reference", "nlp", "tracking", "retime", "interpolation", "evaluation")
+PHASES = (
+    "reference",
+    "nlp",
+    "tracking",
+    "retime",
+    "interpolation",
+    "servo_evaluation",
+    "evaluation",
+)
 
 NLP_STEP = 0.05  # [s]: the reference has 1001 samples, enough knots for 500 segments
 NLP_SEGMENTS = (100, 500)

@@ -169,7 +169,7 @@ def _add_set_option(parser: argparse.ArgumentParser) -> None:
         default=[],
         metavar="PATH=VALUE",
         help="change one entry of the problem before use, e.g. 'limits.velocity[3]=0.2', "
-        "'seam.length=5' or 'planner.objective=min_time' (repeatable; key paths as in "
+        "'seam.length=0.2' or 'planner.objective=min_time' (repeatable; key paths as in "
         "mwr-opt sweep, one value each)",
     )
 

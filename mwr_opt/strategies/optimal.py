@@ -148,7 +148,9 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
     )
     options.report(1.0)
     parts["retimed"] = RetimedSummary(retimed.duration)
-    parts["servo"] = servo_samples(
+    parts["servo"] = clock.run(
+        "servo_evaluation",
+        servo_samples,
         problem.geometry,
         path,
         servo.t,
