@@ -24,6 +24,7 @@ strategy keeps its quintics (:meth:`mwr_opt.solution.Solution.interpolate`).
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -42,6 +43,7 @@ __all__ = [
     "InterpolationError",
     "ServoTrajectory",
     "interpolate_path",
+    "rest_to_rest_duration",
 ]
 
 SAFETY = 0.9
@@ -114,6 +116,32 @@ class ServoTrajectory:
         held = np.minimum(times, self.duration)
         position, speed, acceleration, jerk = _evaluate(self.trajectories, self.piece_t, held)
         return position, speed, acceleration, np.where(times < self.duration, jerk, 0.0)
+
+
+def rest_to_rest_duration(length: float, speed: float, acceleration: float, jerk: float) -> float:
+    """The shortest motion [s] over ``length`` [m] from rest to rest in one coordinate.
+
+    Under bounds on the speed [m/s], acceleration [m/s²] and jerk [m/s³]: the
+    time-optimal jerk-limited profile (what Ruckig plans for one motion). A ramp
+    from rest to the speed v takes v/a + a/j when it reaches the acceleration
+    bound (v ≥ a²/j), else 2·√(v/j), and covers half of v times its time; a
+    length too short for the ramps to reach the speed bound peaks lower.
+    """
+
+    def ramp(peak: float) -> float:
+        if peak * jerk >= acceleration**2:
+            return peak / acceleration + acceleration / jerk
+        return 2.0 * math.sqrt(peak / jerk)
+
+    if length >= speed * ramp(speed):  # up, cruise, down
+        return length / speed + ramp(speed)
+    # no cruise: the two ramps to the peak v cover the length, v·ramp(v) = length
+    if length <= 2.0 * acceleration**3 / jerk**2:  # the peak needs no constant acceleration
+        peak = (length * math.sqrt(jerk) / 2.0) ** (2.0 / 3.0)
+    else:  # v²/a + v·a/j = length
+        ratio = acceleration / jerk
+        peak = acceleration / 2.0 * (math.sqrt(ratio**2 + 4.0 * length / acceleration) - ratio)
+    return 2.0 * ramp(peak)
 
 
 def _path_limits(

@@ -35,7 +35,7 @@ from mwr_opt.feasibility import (
     require_speed,
     velocity_use,
 )
-from mwr_opt.interpolate import MAX_SERVO_SAMPLES, interpolate_path
+from mwr_opt.interpolate import MAX_SERVO_SAMPLES, interpolate_path, rest_to_rest_duration
 from mwr_opt.kinematics import arm_position_ik
 from mwr_opt.nlp import NLPError, NLPResult, solve_weld_nlp
 from mwr_opt.ops import ARRAY_OPS
@@ -176,10 +176,29 @@ def _check_servo_samples(
 ) -> None:
     """Refuse a plan whose servo trajectory would exceed MAX_SERVO_SAMPLES, before the NLP.
 
+    See :func:`_servo_sample_estimate`; the interpolation's own bound
+    (:data:`~mwr_opt.interpolate.MAX_SERVO_SAMPLES` on Ruckig's duration, before
+    sampling) catches what the estimate misses.
+    """
+    samples = _servo_sample_estimate(problem, reference, profile, speed)
+    if samples > MAX_SERVO_SAMPLES:
+        raise too_much_work(
+            problem, "planner.servo_period", samples, MAX_SERVO_SAMPLES, "servo samples"
+        )
+
+
+def _servo_sample_estimate(
+    problem: Problem, reference: Reference, profile: SpeedProfile, speed: float | None
+) -> float:
+    """The servo samples the weld along the reference path would take, estimated.
+
     The weld at ``speed`` [m/s] (None: the fastest Eq. 4 allows along the reference,
-    the min_time estimate) takes L/speed, each jerk-limited ramp at most
-    speed/a + a/j with the path's acceleration and jerk bounds a, j (the joint limits
-    over the largest |q'(σ)| of the reference path).
+    the min_time estimate) as one jerk-limited motion from rest to rest
+    (:func:`~mwr_opt.interpolate.rest_to_rest_duration`) under the path's acceleration
+    and jerk bounds (the joint limits over the largest |q'(σ)| of the reference path),
+    over the servo period. Ruckig's pieces, under a share of those bounds, take a
+    little longer (measured on the bundled problems and on paper_line with tiny
+    accelerations or jerks, track and min_time: 0.005 to 5.4 % more samples).
     """
     fastest = profile.fastest
     weld = min(speed, fastest) if speed is not None else fastest
@@ -188,13 +207,9 @@ def _check_servo_samples(
     limits = problem.limits
     acceleration = float((limits.acceleration / largest).min())
     jerk = float((limits.jerk / largest).min())
-    length = reference.arc[-1] - reference.arc[0]
-    duration = length / weld + 2.0 * (weld / acceleration + acceleration / jerk)
-    samples = duration / problem.planner.servo_period
-    if samples > MAX_SERVO_SAMPLES:
-        raise too_much_work(
-            problem, "planner.servo_period", samples, MAX_SERVO_SAMPLES, "servo samples"
-        )
+    length = float(reference.arc[-1] - reference.arc[0])
+    duration = rest_to_rest_duration(length, weld, acceleration, jerk)
+    return duration / problem.planner.servo_period
 
 
 def _weld_nlp(
