@@ -697,13 +697,16 @@ def _upgrade_v1(data: dict[str, Any], fail: Callable[[str, str], SolutionError])
         for key in (*_V1_SERVO_SUMMARY, "servo_qd_max_abs")
         if key in metadata
     }
+    omitted = summary.get("servo_omitted", False)
+    if not isinstance(omitted, bool):
+        raise fail("metadata.servo_omitted", f"true or false, got {_short(omitted)}")
     if servo and len(servo) != len(_V1_SERVO):
         raise fail(
             "servo_t", "the four servo arrays servo_t, servo_q, servo_qd, servo_qdd together"
         )
     if servo and np.size(servo["t"]):
         data["servo"] = {**servo, **_v1_servo_summary(servo)}
-    elif summary.get("servo_omitted"):
+    elif omitted:
         data["servo"] = {
             "t": [], "q": [], "qd": [], "qdd": [],
             "samples": summary.get("servo_samples"),
