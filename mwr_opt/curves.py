@@ -16,11 +16,11 @@ Kinds:
   within a tolerance of every one of them.
 
 Line, arc and polyline are parameterised by arc length in closed form (exact to
-rounding). The fitted curve is a cubic spline in a chord-length parameter u,
-reparameterised by its arc length: s(u) is integrated per knot span (Chebyshev
-series of the speed |p'(u)|, checked against Gauss–Legendre) and inverted by
-Newton's method, so that |dp/ds| = 1 and p(s) lies at arc length s to ~1e-14
-relative.
+rounding). The fitted curve is a cubic spline f(u) reparameterised by its arc
+length: on every knot span (split in halves where needed) the speed |f'(u)| is a
+Chebyshev series whose integral agrees with Gauss–Legendre to 1e-14; its
+integral s(u) is inverted by Newton's method from a cubic Hermite guess, so
+that |dp/ds| = 1 and p(s) lies at arc length s to ~1e-15 relative.
 
 :meth:`Curve.pieces` lists a curve's pieces along s: curvature is continuous
 inside a piece and may jump between pieces (a line meeting a blend).
@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.polynomial import chebyshev, legendre
+from scipy import sparse
 from scipy.interpolate import BSpline, CubicSpline
 from scipy.linalg import LinAlgError, solveh_banded
 
@@ -138,9 +139,14 @@ class Curve(abc.ABC):
     def _s(self, s: np.ndarray | float) -> np.ndarray:
         """``s`` as floats, checked to lie in [0, length] (within S_TOLERANCE), clipped to it."""
         values = np.asarray(s, dtype=float)
+        if not values.size:
+            return values
         slack = S_TOLERANCE * self.length
-        bad = ~((values >= -slack) & (values <= self.length + slack))  # NaN is bad too
-        if bad.any():
+        lowest, highest = values.min(), values.max()  # NaN if any is NaN
+        if lowest >= 0 and highest <= self.length:
+            return values
+        if not (lowest >= -slack and highest <= self.length + slack):
+            bad = ~((values >= -slack) & (values <= self.length + slack))  # NaN is bad too
             first, count = float(values[bad].flat[0]), int(bad.sum())
             raise InputError(
                 "s",
@@ -148,7 +154,7 @@ class Curve(abc.ABC):
                 f"arc lengths in [0, {self.length!r}] m (the curve's length)",
                 given=f"s = {first!r}" + (f" and {count - 1} more" if count > 1 else ""),
             )
-        return np.clip(values, 0.0, self.length)
+        return np.asarray(np.clip(values, 0.0, self.length))
 
 
 def _points(values: object, name: str, rows: int | None = None) -> np.ndarray:
@@ -190,16 +196,14 @@ def _frozen(array: np.ndarray) -> np.ndarray:
 class _CircularPieces(Curve):
     """Lines and circular arcs along s, in closed form.
 
-    Piece k starts at s = ``_starts[k]`` at ``_origins[k]`` heading ``_directions[k]``
-    and bends towards the unit normal ``_normals[k]`` with curvature
+    Piece k starts at s = ``_starts[k]`` at ``_vectors[0, k]`` heading ``_vectors[1, k]``
+    and bends towards the unit normal ``_vectors[2, k]`` with curvature
     ``_bends[k]`` = 1/radius (0 for a line):
     p = o + sin(κu)/κ · d + 2 sin²(κu/2)/κ · n with u = s − start.
     """
 
     _starts: np.ndarray
-    _origins: np.ndarray
-    _directions: np.ndarray
-    _normals: np.ndarray
+    _vectors: np.ndarray
     _bends: np.ndarray
     _pieces: tuple[Piece, ...]
 
@@ -209,9 +213,8 @@ class _CircularPieces(Curve):
     ) -> None:
         self._pieces = tuple(piece for piece, *_ in pieces)
         self._starts = _frozen(np.array([piece.start for piece in self._pieces]))
-        self._origins = _frozen(np.array([origin for _, origin, *_ in pieces]))
-        self._directions = _frozen(np.array([direction for _, _, direction, *_ in pieces]))
-        self._normals = _frozen(np.array([normal for *_, normal, _ in pieces]))
+        vectors = np.array([vectors for _, *vectors, _ in pieces])  # (piece, 3, 3)
+        self._vectors = _frozen(np.ascontiguousarray(vectors.transpose(1, 0, 2)))
         self._bends = _frozen(np.array([bend for *_, bend in pieces]))
         self._bent = bool((self._bends > 0).any())
         self.length = self._pieces[-1].end
@@ -219,54 +222,53 @@ class _CircularPieces(Curve):
     def pieces(self) -> tuple[Piece, ...]:
         return self._pieces
 
-    def _locate(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(piece index, u = s − its start, κ) for every s."""
+    def _locate(
+        self, s: np.ndarray | float
+    ) -> tuple[np.ndarray | float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(κ, u = s − the piece's start, its origin, direction, normal) for every s: κ
+        a float and the vectors (3,) for a curve of one piece, else per s."""
         values = self._s(s)
         if len(self._starts) == 1:
-            index = np.zeros(values.shape, dtype=np.intp)
-        else:
-            found = np.searchsorted(self._starts, values, side="right") - 1
-            index = np.clip(found, 0, len(self._starts) - 1)
-        return index, values - self._starts[index], self._bends[index]
+            return float(self._bends[0]), values, *self._vectors[:, 0]
+        found = np.searchsorted(self._starts, values, side="right") - 1
+        index = np.clip(found, 0, len(self._starts) - 1)
+        origins, directions, normals = np.take(self._vectors, index, axis=1)  # faster than [:, i]
+        bends, starts = np.take(self._bends, index), np.take(self._starts, index)
+        return bends, values - starts, origins, directions, normals
 
     def position(self, s: np.ndarray | float) -> np.ndarray:
-        index, u, bend = self._locate(s)
+        bend, u, origin, direction, normal = self._locate(s)
         if not self._bent:
-            return self._origins[index] + u[..., None] * self._directions[index]
+            return origin + u[..., None] * direction
         curved = bend > 0
         safe = np.where(curved, bend, 1.0)
         angle = safe * u
         along = np.where(curved, np.sin(angle) / safe, u)
         across = np.where(curved, 2.0 * np.sin(0.5 * angle) ** 2 / safe, 0.0)
-        return (
-            self._origins[index]
-            + along[..., None] * self._directions[index]
-            + across[..., None] * self._normals[index]
-        )
+        return origin + along[..., None] * direction + across[..., None] * normal
 
     def tangent(self, s: np.ndarray | float) -> np.ndarray:
-        index, u, bend = self._locate(s)
+        bend, u, _, direction, normal = self._locate(s)
         if not self._bent:
-            return self._directions[index].copy()
+            return np.broadcast_to(direction, (*u.shape, 3)).copy()
         angle = bend * u
-        return (
-            np.cos(angle)[..., None] * self._directions[index]
-            + np.sin(angle)[..., None] * self._normals[index]
-        )
+        return np.cos(angle)[..., None] * direction + np.sin(angle)[..., None] * normal
 
     def curvature(self, s: np.ndarray | float) -> np.ndarray:
-        index, u, bend = self._locate(s)
+        bend, u, _, direction, normal = self._locate(s)
         if not self._bent:
             return np.zeros((*u.shape, 3))
         angle = bend * u
-        return bend[..., None] * (
-            np.cos(angle)[..., None] * self._normals[index]
-            - np.sin(angle)[..., None] * self._directions[index]
+        return np.asarray(bend)[..., None] * (
+            np.cos(angle)[..., None] * normal - np.sin(angle)[..., None] * direction
         )
 
 
 class LineCurve(_CircularPieces):
     """The straight line from ``start`` (3,) to ``end`` (3,) [m]; one piece, ``"line"``.
+
+    Attributes:
+        start, end: as given. direction: the unit tangent (3,).
 
     Raises:
         CurveError: the points are not finite or closer than :data:`COINCIDENT`.
@@ -299,9 +301,9 @@ class ArcCurve(_CircularPieces):
     between start and end that contains via.
 
     Attributes:
-        centre: (3,) [m]; radius [m]; axis: the unit normal of the arc's plane,
-            right-handed with the sense of travel; angle: the angle the arc
-            sweeps, in (0, 2π) [rad].
+        start, via, end: as given. centre: (3,) [m]. radius [m]. axis: the unit
+            normal of the arc's plane, right-handed with the sense of travel
+            (radial × tangent). angle: the angle the arc sweeps, in (0, 2π) [rad].
 
     Raises:
         CurveError: two points coincide (closer than :data:`COINCIDENT`), or via
@@ -358,9 +360,9 @@ class ArcCurve(_CircularPieces):
 
     def radial(self, s: np.ndarray | float) -> np.ndarray:
         """The unit vector from the centre to p(s): (3,) or (N, 3)."""
-        _, u, _ = self._locate(s)
+        _, u, *_ = self._locate(s)
         angle = u / self.radius
-        return np.cos(angle)[..., None] * self._e1 + np.sin(angle)[..., None] * self._directions[0]
+        return np.cos(angle)[..., None] * self._e1 + np.sin(angle)[..., None] * self._vectors[1, 0]
 
     def radial_rate(self, s: np.ndarray | float) -> np.ndarray:
         """d radial/ds = tangent/radius [1/m]: (3,) or (N, 3)."""
@@ -382,6 +384,10 @@ class PolylineCurve(_CircularPieces):
     vertex k: ``"segment 1 of the polyline"``, ``"blend 1 of the polyline"``,
     ``"segment 2 of the polyline"`` … A corner that goes straight on (turning by
     at most :data:`STRAIGHT`) has no blend.
+
+    Attributes:
+        vertices, blend_radius: as given. turns: (M,) the turn at every vertex [rad],
+            0 at the ends.
 
     Raises:
         CurveError: vertices not finite, fewer than 2, or consecutive ones
@@ -473,8 +479,8 @@ class PolylineCurve(_CircularPieces):
         s = 0.0
         for k in range(1, len(points)):
             direction = directions[k - 1]
-            straight = max(float(lengths[k - 1] - cut[k - 1] - cut[k]), 0.0)
-            if straight > 0:
+            straight = float(lengths[k - 1] - cut[k - 1] - cut[k])
+            if straight > 1e-12 * lengths[k - 1]:  # else the blends meet: no straight part
                 origin = points[k - 1] + cut[k - 1] * direction
                 name = f"segment {k} of the polyline"
                 pieces.append((Piece(name, s, s + straight), origin, direction, np.zeros(3), 0.0))
@@ -523,6 +529,9 @@ _QUADRATURE = 1e-14
 _SMOOTHING_STEP = 1.02
 """The fit's smoothing parameter is searched to within this factor."""
 
+_REPARAMETERISATIONS = 2
+"""How many times the fit moves the points' parameters to their feet on the curve."""
+
 _CACHED = 16384
 """A PointsCurve keeps the located s of its last call up to this many values (a planner
 asks for position, tangent and curvature at the same s)."""
@@ -543,15 +552,19 @@ class PointsCurve(Curve):
     - the line, if one passes within the tolerance of every point: the
       total-least-squares line, from the first point's projection on it to the
       last's (for 2 points, the line through them);
-    - else a cubic spline f(u) with a knot at every point's chord-length parameter
-      u_i, minimising Σ|f(u_i) − x_i|² + λ ∫|f‴(u)|² du: the penalty is on the
-      change of curvature (a circle costs little, a wiggle much; the ends are free,
-      no zero curvature forced there), and λ is the largest (searched by bisection
-      on log λ to within 2 %) for which every point lies within the tolerance of
-      the curve. A point's distance from the curve is measured from its projection
-      on it (Newton's method on |f(u) − x|² from its own parameter, never more than
-      the distance at that parameter); for the first and last points, from the
-      curve's ends, so that the curve starts and ends within the tolerance of them.
+    - else a cubic spline f(u) minimising Σ|f(u_i) − x_i|² + λ ∫|f‴(u)|² du: the
+      penalty is on the change of curvature (a circle costs little, a wiggle much; the
+      ends are free, no zero curvature is forced there), and λ is the largest
+      (bisection on log λ, to within 2 %) for which every point lies within the
+      tolerance of the curve. A point's distance from the curve is measured from its
+      foot on it (Newton's method on |f(u) − x|² from the point's parameter; never
+      more than the distance at that parameter); for the first and last points, from
+      the curve's ends, so that the curve starts and ends within the tolerance of them.
+      The knots are equally spaced in u, a tolerance apart (at most one span per
+      point; doubled while no λ fits). The parameters u_i start as the chord
+      lengths between the points and are then moved, twice, to the arc length of each
+      point's foot on the fitted curve, and the curve fitted again (dense noisy points
+      have chords much longer than the seam between them).
 
     The spline is C2 (its curvature is continuous; the change of curvature may jump
     at the knots) and is reparameterised by arc length (see the module docstring).
@@ -560,7 +573,8 @@ class PointsCurve(Curve):
         points, fit_tolerance: as given.
         max_distance: the largest distance [m] of a point from the curve, as
             measured for the fit (≤ fit_tolerance).
-        smoothing: λ [m⁵]; ``inf`` for the line.
+        smoothing: λ [m⁵]; ``inf`` for the line; 0 if no λ fits even with a span
+            per point, and the curve is the natural cubic spline through the points.
 
     Raises:
         CurveError: points not finite, fewer than 2 or consecutive ones coinciding
@@ -596,9 +610,11 @@ class PointsCurve(Curve):
             self.length = self._line.length
             self._pieces = (Piece("fitted curve", 0.0, self.length),)
             return
-        parameter = np.concatenate([[0.0], np.cumsum(chords)])
-        spline, self.smoothing, self.max_distance = _smoothing_fit(parameter, points, tolerance)
-        self._build_table(spline, np.unique(parameter))
+        spline, fitted = _fit_points(points, tolerance)
+        self.smoothing = 0.0 if fitted is None else fitted.smoothing
+        self.max_distance = 0.0 if fitted is None else fitted.largest
+        breaks = np.unique(spline.t) if isinstance(spline, BSpline) else spline.x
+        self._build_table(spline, breaks)
         self._pieces = (Piece("fitted curve", 0.0, self.length),)
 
     def _build_table(self, spline: BSpline | CubicSpline, breaks: np.ndarray) -> None:
@@ -630,7 +646,7 @@ class PointsCurve(Curve):
         else:
             raise CurveError(  # a cusp: the speed vanishes (the smoothing keeps it away)
                 "the fitted curve's arc length cannot be integrated to 1e-14 near "
-                f"u = {float(lower[0])!r} m of the chord-length parameter; give more points "
+                f"u = {float(lower[0])!r} m of its parameter (a cusp); give more points "
                 "or a smaller fit_tolerance there"
             )
         order = np.argsort(np.concatenate(done_lower))
@@ -679,7 +695,7 @@ class PointsCurve(Curve):
             return cached[1], cached[2], shape  # position, tangent, curvature at the same s
         index = np.searchsorted(self._table[_START], values, side="right") - 1
         np.clip(index, 0, self._table.shape[1] - 1, out=index)
-        rows = self._table[:, index]
+        rows = np.take(self._table, index, axis=1)
         target = values - rows[_START]
         sigma = target / rows[_SPAN]
         # t(σ) with t(0) = -1, t(1) = 1 and dt/dσ = span / g at both ends
@@ -792,10 +808,16 @@ def _line_fit(points: np.ndarray, tolerance: float) -> tuple[LineCurve, float] |
     return LineCurve(start, end), largest
 
 
-def _distances(spline: BSpline, parameter: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Each point's distance from the curve (M,) [m]: the first and last from the curve's
-    ends, the others from their projection on it (Newton's method on |f(u) − x|² from the
-    point's own parameter, never farther than the point at its parameter)."""
+def _projections(
+    spline: BSpline, parameter: np.ndarray, points: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each point's distance from the curve (M,) [m] and the parameter of its foot (M,).
+
+    The first and last points: from the curve's ends. The others: projected on the
+    curve by Newton's method on |f(u) − x|² from their own parameter, within the
+    curve's parameter range; where that ends farther, the point at its parameter.
+    """
+    low, high = parameter[0], parameter[-1]
     at_parameter = np.linalg.norm(spline(parameter) - points, axis=1)
     u = parameter[1:-1].copy()
     x = points[1:-1]
@@ -807,40 +829,49 @@ def _distances(spline: BSpline, parameter: np.ndarray, points: np.ndarray) -> np
             "ij,ij->i", spline(u, 2), offset
         )
         step = np.where(curvature > 0, slope / np.where(curvature > 0, curvature, 1.0), 0.0)
-        u = np.clip(u - step, parameter[0], parameter[-1])
+        u = np.clip(u - step, low, high)
     projected = np.linalg.norm(spline(u) - x, axis=1)
-    at_parameter[1:-1] = np.minimum(at_parameter[1:-1], projected)
-    return at_parameter
+    closer = projected < at_parameter[1:-1]
+    distance = at_parameter.copy()
+    distance[1:-1] = np.where(closer, projected, at_parameter[1:-1])
+    feet = parameter.copy()
+    feet[1:-1] = np.where(closer, u, parameter[1:-1])
+    return distance, feet
 
 
-def _penalised_spline(parameter: np.ndarray, points: np.ndarray) -> Callable[[float], BSpline]:
-    """The cubic splines f(u) with a knot at every parameter (M,) [m] minimising
-    Σ|f(u_i) − x_i|² + λ ∫|f‴(u)|² du, as a function of λ > 0 [m⁵].
+def _penalised_spline(
+    parameter: np.ndarray, points: np.ndarray, spans: int
+) -> Callable[[float], BSpline]:
+    """The cubic splines f(u) on ``spans`` equal knot spans over the range of ``parameter``
+    (M,) [m] minimising Σ|f(u_i) − x_i|² + λ ∫|f‴(u)|² du, as a function of λ > 0 [m⁵].
 
     The normal equations (BᵀB + λG) c = Bᵀx are banded (bandwidth 3): B is the
-    B-spline basis at the parameters, G the penalty's Gram matrix; f‴ is constant on
-    every knot span, D c its values there (three difference steps of the coefficients).
+    B-spline basis at the parameters (in any order), G the penalty's Gram matrix; f‴
+    is constant on every knot span, D c its values there (three difference steps of the
+    coefficients).
     """
-    knots = np.concatenate([[parameter[0]] * 3, parameter, [parameter[-1]] * 3])
-    size = len(knots) - 4  # M + 2 coefficients
-    basis = BSpline.design_matrix(parameter, knots, 3)
+    grid = np.linspace(parameter[0], parameter[-1], spans + 1)
+    knots = np.concatenate([[grid[0]] * 3, grid, [grid[-1]] * 3])
+    size = len(knots) - 4  # spans + 3 coefficients
+    basis = BSpline.design_matrix(np.clip(parameter, grid[0], grid[-1]), knots, 3)
     normal = (basis.T @ basis).tocsr()
     right = basis.T @ points
     # f‴ on every span: the derivative of a degree-p spline has the coefficients
     # p (c[i+1] − c[i]) / (t[i+p+1] − t[i+1]) on the knots t[1:-1]
-    derivative = np.eye(size)
+    derivative = sparse.identity(size, format="csr")
     t = knots
     for degree in (3, 2, 1):
         scale = degree / (t[degree + 1 : len(t) - 1] - t[1 : len(t) - degree - 1])
-        derivative = scale[:, None] * (derivative[1:] - derivative[:-1])
+        rows = len(scale)
+        difference = sparse.diags([-scale, scale], [0, 1], shape=(rows, rows + 1), format="csr")
+        derivative = difference @ derivative
         t = t[1:-1]
-    widths = np.diff(parameter)
-    gram = derivative.T @ (widths[:, None] * derivative)  # banded, |i − j| ≤ 3
+    gram = (derivative.T @ sparse.diags(np.diff(grid)) @ derivative).tocsr()  # |i − j| ≤ 3
     upper_normal = np.zeros((4, size))
     upper_gram = np.zeros((4, size))
     for offset in range(4):
         upper_normal[3 - offset, offset:] = normal.diagonal(offset)
-        upper_gram[3 - offset, offset:] = np.diagonal(gram, offset)
+        upper_gram[3 - offset, offset:] = gram.diagonal(offset)
 
     def fit(smoothing: float) -> BSpline:
         coefficients = solveh_banded(upper_normal + smoothing * upper_gram, right)
@@ -849,45 +880,114 @@ def _penalised_spline(parameter: np.ndarray, points: np.ndarray) -> Callable[[fl
     return fit
 
 
-def _smoothing_fit(
-    parameter: np.ndarray, points: np.ndarray, tolerance: float
-) -> tuple[BSpline | CubicSpline, float, float]:
-    """The smoothest cubic spline in ``parameter`` (M,) [m] within ``tolerance`` of every point:
-    (spline, λ [m⁵], the largest distance [m]). See :class:`PointsCurve`."""
-    penalised = _penalised_spline(parameter, points)
-    samples = np.concatenate([parameter, 0.5 * (parameter[1:] + parameter[:-1])])
+@dataclass(frozen=True)
+class _Fit:
+    spline: BSpline
+    smoothing: float  # λ [m⁵]
+    largest: float  # the largest distance of a point [m]
+    feet: np.ndarray  # the parameter of every point's foot on the curve (M,)
 
-    def fit(smoothing: float) -> tuple[BSpline, float] | None:
+
+def _smoothing_fit(parameter: np.ndarray, points: np.ndarray, tolerance: float) -> _Fit | None:
+    """The smoothest spline in ``parameter`` (M,) [m] within ``tolerance`` of every point,
+    or None if none is (see :class:`PointsCurve`).
+
+    The distance grows with λ; small λ may chase the noise into near-cusps (the speed
+    |f'(u)| far below its median), which do not count as fits. So λ is scanned upwards
+    by factors of 10 until the distance passes the tolerance (downwards if no λ fitted),
+    then bisected between the largest that fitted and the next one up.
+    """
+    extent = float(parameter[-1] - parameter[0])
+    spans = max(2, min(len(points) - 1, math.ceil(extent / tolerance)))
+    while True:  # knots a tolerance apart; more where a corner needs them, up to one per point
+        fitted = _smoothing_search(parameter, points, tolerance, spans)
+        if fitted is not None or spans >= len(points) - 1:
+            return fitted
+        spans = min(2 * spans, len(points) - 1)
+
+
+def _smoothing_search(
+    parameter: np.ndarray, points: np.ndarray, tolerance: float, spans: int
+) -> _Fit | None:
+    """:func:`_smoothing_fit` on ``spans`` knot spans."""
+    extent = float(parameter[-1] - parameter[0])
+    penalised = _penalised_spline(parameter, points, spans)
+    samples = np.linspace(parameter[0], parameter[-1], 4 * spans + 1)
+
+    def fit(smoothing: float) -> tuple[_Fit | None, float]:
+        """(the fit, unless it has a near-cusp; its largest distance from a point)."""
         try:
             spline = penalised(smoothing)
         except LinAlgError:  # λ too small for the factorisation to be positive definite
-            return None
-        if np.linalg.norm(spline(samples, 1), axis=1).min() < 0.1:
-            return None  # u is the chord length, the speed near 1: far below it a cusp forms
-        largest = float(_distances(spline, parameter, points).max())
-        return (spline, largest) if largest <= tolerance else None
+            return None, 0.0
+        distance, feet = _projections(spline, parameter, points)
+        largest = float(distance.max())
+        speed = np.linalg.norm(spline(samples, 1), axis=1)
+        if speed.min() < 0.1 * np.median(speed):
+            return None, largest
+        return _Fit(spline, smoothing, largest, feet), largest
 
-    spacing = float(parameter[-1]) / (len(points) - 1)
-    lower = spacing**5 * 1e-3  # λ of the order spacing⁵ smooths over about one spacing
-    best = fit(lower)
-    while best is None and lower > spacing**5 * 1e-12:
-        lower *= 1e-3
-        best = fit(lower)
-    if best is None:  # the spline through the points, a limit of the fit as λ → 0
-        return CubicSpline(parameter, points, bc_type="natural"), 0.0, 0.0
-    upper = lower * 1e3
-    while (trial := fit(upper)) is not None:
-        lower, best, upper = upper, trial, upper * 1e3
-        if upper > float(parameter[-1]) ** 5 * 1e12:  # as smooth as a parabola in u
-            return best[0], lower, best[1]
+    spacing = extent / spans
+    start = spacing**5 * 1e-3  # λ of the order spacing⁵ smooths over about one span
+    ceiling = extent**5 * 1e12  # beyond it: as smooth as a parabola in u
+    best: _Fit | None = None
+    smoothing = start
+    while smoothing <= ceiling:
+        trial, largest = fit(smoothing)
+        if largest > tolerance:
+            break
+        best = trial or best
+        smoothing *= 10
+    else:
+        if best is not None:
+            return best
+    smoothing = start / 10
+    while best is None and smoothing >= spacing**5 * 1e-12:
+        trial, largest = fit(smoothing)
+        if largest <= tolerance:
+            best = trial
+        smoothing /= 10
+    if best is None:
+        return None
+    lower, upper = best.smoothing, best.smoothing * 10
     while upper / lower > _SMOOTHING_STEP:
         middle = math.sqrt(lower * upper)
-        trial = fit(middle)
-        if trial is None:
-            upper = middle
-        else:
+        trial, largest = fit(middle)
+        if trial is not None and largest <= tolerance:
             lower, best = middle, trial
-    return best[0], lower, best[1]
+        else:
+            upper = middle
+    return best
+
+
+def _arc_length_at(spline: BSpline, low: float, high: float, u: np.ndarray) -> np.ndarray:
+    """The arc length of ``spline`` from ``low`` to every ``u`` (approximate, for a parameter:
+    chords of 16 samples per knot span)."""
+    spans = len(np.unique(spline.t)) - 1
+    grid = np.linspace(low, high, 16 * spans + 1)
+    chords = np.linalg.norm(np.diff(spline(grid), axis=0), axis=1)
+    return np.interp(u, grid, np.concatenate([[0.0], np.cumsum(chords)]))
+
+
+def _fit_points(points: np.ndarray, tolerance: float) -> tuple[BSpline | CubicSpline, _Fit | None]:
+    """The spline of :class:`PointsCurve` (and its fit; None for the fallback through the
+    points): chord-length parameters first, then each point's parameter moved to the arc
+    length of its foot on the fitted curve, twice (dense noisy points have chords far longer
+    than the seam between them)."""
+    chords = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    parameter = np.concatenate([[0.0], np.cumsum(chords)])
+    fitted = _smoothing_fit(parameter, points, tolerance)
+    if fitted is None:  # the spline through the points, a limit of the fit as λ → 0
+        return CubicSpline(parameter, points, bc_type="natural"), None
+    for _ in range(_REPARAMETERISATIONS):
+        corrected = _arc_length_at(fitted.spline, parameter[0], parameter[-1], fitted.feet)
+        if np.max(np.abs(corrected - parameter)) <= 1e-3 * tolerance:
+            break
+        again = _smoothing_fit(corrected, points, tolerance)
+        if again is None:
+            break
+        parameter, fitted = corrected, again
+    return fitted.spline, fitted
 
 
 def _velocity(rows: np.ndarray, t: np.ndarray) -> np.ndarray:

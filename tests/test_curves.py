@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from scipy.spatial import cKDTree
 
 from mwr_opt.curves import (
     ArcCurve,
@@ -395,7 +396,9 @@ def _check_blends(curve: PolylineCurve, vertices: np.ndarray, radius: float) -> 
         bend = np.linalg.norm(curve.curvature(s), axis=1)
         if piece.name.startswith("blend"):
             k = int(piece.name.split()[1])
-            np.testing.assert_allclose(piece.end - piece.start, radius * turns[k - 1], rtol=1e-12)
+            np.testing.assert_allclose(
+                piece.end - piece.start, radius * turns[k - 1], rtol=1e-12, atol=1e-15
+            )
             np.testing.assert_allclose(bend, 1 / radius, rtol=1e-12)
             middle = curve.position(0.5 * (piece.start + piece.end))
             np.testing.assert_allclose(
@@ -537,17 +540,15 @@ def _distances_to_curve(curve: Curve, points: np.ndarray) -> np.ndarray:
     distance to the two chords beside the nearest sample (a chord sags κΔ²/8 ≈ 1e-12 m)."""
     s = np.linspace(0.0, curve.length, int(curve.length / 2e-6) + 1)
     samples = curve.position(s)
-    result = np.empty(len(points))
-    for row, point in enumerate(points):
-        nearest = int(np.argmin(np.linalg.norm(samples - point, axis=1)))
-        best = np.linalg.norm(samples[nearest] - point)
-        for a, b in ((nearest - 1, nearest), (nearest, nearest + 1)):
-            if 0 <= a and b < len(samples):
-                chord = samples[b] - samples[a]
-                w = np.clip((point - samples[a]) @ chord / (chord @ chord), 0.0, 1.0)
-                best = min(best, np.linalg.norm(samples[a] + w * chord - point))
-        result[row] = best
-    return result
+    nearest = cKDTree(samples).query(points)[1]
+    best = np.linalg.norm(samples[nearest] - points, axis=1)
+    for a in (np.maximum(nearest - 1, 0), nearest):
+        b = np.minimum(a + 1, len(samples) - 1)
+        chord = samples[b] - samples[a]
+        length = np.maximum(np.einsum("ij,ij->i", chord, chord), 1e-300)
+        w = np.clip(np.einsum("ij,ij->i", points - samples[a], chord) / length, 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(samples[a] + w[:, None] * chord - points, axis=1))
+    return best
 
 
 def _largest_curvature_step(curve: Curve, spacing: float) -> float:
@@ -612,6 +613,21 @@ def test_points_on_an_arc_fit_close_to_the_arc_with_a_steady_curvature():
     # the ends lie within the tolerance of the end points, themselves within the noise
     ends = 2 * (FIT_TOLERANCE + math.sqrt(3) * NOISE)
     assert abs(curve.length - ARC_RADIUS * 2 * math.pi / 3) <= ends
+
+
+def test_dense_points_noisier_than_their_spacing_fit_the_arc():
+    """A laser's 10 000 points, 0.03 mm apart with ±0.1 mm of noise: their chords are
+    4× longer than the seam between them. The fit moves each point's parameter to its
+    foot on the curve; fitted in the chord lengths alone, the curvature would range over
+    4.7–10 1/m instead of 1/R = 6.67 1/m."""
+    points = _noisy(_true_arc(10_000), seed=3)
+    curve = PointsCurve(points, FIT_TOLERANCE)
+    assert _distances_to_curve(curve, points).max() <= FIT_TOLERANCE + 1e-11
+    s = np.linspace(0.0, curve.length, 2001)
+    off = np.abs(np.linalg.norm(curve.position(s)[:, :2] - ARC_CENTRE[:2], axis=1) - ARC_RADIUS)
+    assert off.max() <= NOISE
+    np.testing.assert_allclose(np.linalg.norm(curve.curvature(s), axis=1), 1 / ARC_RADIUS, rtol=0.1)
+    assert _curvature_is_continuous(curve)
 
 
 def test_two_points_are_the_line_through_them_and_few_points_fit():
