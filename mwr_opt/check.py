@@ -23,11 +23,13 @@ from mwr_opt import text
 from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
 from mwr_opt.errors import InputError
 from mwr_opt.feasibility import SPEED_TOLERANCE, SpeedProfile, first_minimum
-from mwr_opt.path import SeamPath, seam_path
+from mwr_opt.path import SeamPath, describe_seam
 from mwr_opt.problem import Problem
+from mwr_opt.report import start_text
 from mwr_opt.robot import DHRow, dh_table, fixed_xyz_angles, robot_model
-from mwr_opt.screw import Binding, SpeedInterval, linear_rates, speed_interval
-from mwr_opt.solution import PlanStatus
+from mwr_opt.screw import Binding, SpeedInterval, speed_interval
+from mwr_opt.solution import PlanStatus, StartSummary
+from mwr_opt.start import started
 from mwr_opt.strategies.reference import reference_path
 
 __all__ = ["CheckReport", "SeamBinding", "SeamInterval", "check_problem"]
@@ -74,7 +76,8 @@ class SeamInterval:
 class CheckReport:
     """The model's view of a problem: at its start, and along the whole seam.
 
-    At the start: tcp_position (3,) [m]; tcp_angles: fixed X-Y-Z (α, β, γ)
+    At the start: start_q (6,) [m, rad], start: how the IK found it (None when the
+    problem gives it); tcp_position (3,) [m]; tcp_angles: fixed X-Y-Z (α, β, γ)
     [rad]; start_rates: (6,) [m/s, rad/s] for the seam velocity; interval: the
     Eq. 4 signed speeds along the seam direction at the start [m/s].
 
@@ -91,6 +94,8 @@ class CheckReport:
 
     problem: Problem
     dh: tuple[DHRow, ...]
+    start_q: np.ndarray
+    start: StartSummary | None
     tcp_position: np.ndarray
     tcp_angles: np.ndarray
     start_rates: np.ndarray
@@ -169,10 +174,11 @@ class CheckReport:
                 }
                 for r in self.dh
             ],
-            "start_q": self.problem.start_q.tolist(),
+            "start_q": self.start_q.tolist(),
+            "start_found_by_ik": self.start is not None,
             "tcp_position_m": self.tcp_position.tolist(),
             "tcp_fixed_xyz_rad": self.tcp_angles.tolist(),
-            "seam_velocity_m_s": self.problem.seam.velocity.tolist(),
+            "seam_velocity_m_s": (self.path.tangent(0.0) * self.problem.seam.speed).tolist(),
             "start_rates": dict(zip(JOINT_NAMES, self.start_rates.tolist(), strict=True)),
             "speed_interval_m_s": {
                 "lower": _finite(interval.lower),
@@ -221,8 +227,14 @@ class CheckReport:
         lines.append(
             f"start TCP  x={x:+.6f} y={y:+.6f} z={z:+.6f} m   α={a:+.3f}° β={b:+.3f}° γ={c:+.3f}°"
         )
-        lines.append(f"seam       {text.seam(p.seam.velocity, p.seam.length, p.seam.duration)}")
-        lines.append("rates at the start (linear motion, θ1 fixed):")
+        lines.append(f"seam       {describe_seam(p)}")
+        if self.start is not None:
+            lines.append(f"start      {start_text(self.start)}")
+        lines.append(
+            f"start q    {np.array2string(self.start_q, precision=6, separator=', ')} [m, rad]"
+        )
+        held = "θ1 fixed" if self.path.orientation == "hold" else "the torch along d(s), θ5 held"
+        lines.append(f"rates at the start ({held}):")
         for name, unit, rate in zip(JOINT_NAMES, JOINT_UNITS, self.start_rates, strict=True):
             lines.append(f"  {name:<7} {rate:+.6e} {unit}/s")
         i = self.interval
@@ -321,26 +333,32 @@ def check_problem(problem: Problem) -> CheckReport:
             "a mwr_opt.problem.Problem (from load_problem or problem_from_mapping)",
             type(problem).__name__,
         )
+    original = problem
+    ready = started(problem)
+    problem, path = ready.problem, ready.path
     geometry = problem.geometry
     q = problem.start_q
+    assert q is not None  # started() found it
     pose = robot_model(geometry).tcp_transform(q)
-    path = seam_path(problem)
     speed = problem.seam.speed
-    rates = linear_rates(geometry, q, path.tangent(0.0) * speed)
     interval = speed_interval(
         geometry,
         q,
         path.tangent(0.0),
         problem.limits.velocity_min,
         problem.limits.velocity_max,
+        direction_rate=path.direction_rate(0.0) if path.orientation == "seam" else None,
     )
+    rates = interval.rates_per_speed * speed
     reference = reference_path(problem, path, speed)
     tracked, profile = reference.tracked, reference.profile
     seam = None if profile is None else _seam_interval(profile)
     violation = None if profile is None else _speed_violation(profile, speed)
     return CheckReport(
-        problem=problem,
+        problem=problem if ready.summary is None else original,
         dh=dh_table(geometry),
+        start_q=np.array(q),
+        start=ready.summary,
         tcp_position=pose[:3, 3].copy(),
         tcp_angles=fixed_xyz_angles(pose[:3, :3]),
         start_rates=rates,

@@ -34,7 +34,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from mwr_opt import text
 from mwr_opt.commands import MODULES
 from mwr_opt.errors import MwrError, OptionError
 from mwr_opt.feasibility import InfeasibleError
@@ -337,11 +336,12 @@ def _progress_bar(name: str, enabled: bool) -> Iterator[Callable[[float], None] 
 
 
 def _plan_header(problem: Problem) -> str:
-    seam = problem.seam
+    from mwr_opt.path import describe_seam
+
     return "\n".join(
         [
             f"problem   {problem.name}  ({problem.source})",
-            f"seam      {text.seam(seam.velocity, seam.length, seam.duration)}",
+            f"seam      {describe_seam(problem)}",
         ]
     )
 
@@ -353,9 +353,11 @@ def _has_pipeline(solution: Solution) -> bool:
 
 def _plan_report(solution: Solution, problem: Problem) -> str:
     """The report of one plan (:func:`mwr_opt.report.report_lines`)."""
+    from mwr_opt.path import seam_path
     from mwr_opt.report import plan_summary, report_lines
 
-    return "\n".join(report_lines(plan_summary(solution, problem.seam.speed)))
+    where = seam_path(problem).where
+    return "\n".join(report_lines(plan_summary(solution, problem.seam.speed, where)))
 
 
 def _plan_table(solutions: Sequence[Solution]) -> str:

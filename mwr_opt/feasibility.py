@@ -11,6 +11,7 @@ place along the seam and the fastest speed that would work there.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,7 +62,9 @@ class InfeasibleError(MwrError):
         limit: that velocity limit [m/s or rad/s]; s: arc length along the seam [m]
         and t: time [s] where it binds first; fastest: the fastest speed that
         works there [m/s]; requested: the speed asked for [m/s]; fastest_overall:
-        the fastest constant speed for the whole seam [m/s].
+        the fastest constant speed for the whole seam [m/s]; place: where it binds in
+        words (the seam path's :meth:`~mwr_opt.path.SeamPath.where`, e.g. "blend 2 of
+        the polyline, s = 0.512 m").
     """
 
     def __init__(
@@ -74,15 +77,17 @@ class InfeasibleError(MwrError):
         fastest: float,
         requested: float,
         fastest_overall: float,
+        place: str | None = None,
     ) -> None:
         self.joint, self.side, self.limit = joint, side, float(limit)
         self.s, self.t = float(s), float(t)
         self.fastest, self.requested = float(fastest), float(requested)
         self.fastest_overall = float(fastest_overall)
         unit = JOINT_UNITS[joint]
+        self.place = f"s = {text.length(s)} along the seam" if place is None else place
         super().__init__(
             f"infeasible weld speed {text.speed(requested)}: {text.limit_name(joint, side)} = "
-            f"{limit:.6g} {unit}/s binds at s = {text.length(s)} along the seam (t = "
+            f"{limit:.6g} {unit}/s binds at {self.place} (t = "
             f"{text.duration(t)}), where at most {text.speed(fastest)} is possible; the fastest "
             f"constant speed for the whole seam is {text.speed(fastest_overall)} (lower the "
             "speed or raise that limit)"
@@ -198,8 +203,13 @@ def velocity_use(
     return np.where(r > 0, up, np.where(r < 0, down, 0.0))
 
 
-def require_speed(profile: SpeedProfile, speed: float) -> None:
-    """Raise :class:`InfeasibleError` where ``speed`` [m/s] exceeds the profile's upper bound."""
+def require_speed(
+    profile: SpeedProfile, speed: float, where: Callable[[float], str] | None = None
+) -> None:
+    """Raise :class:`InfeasibleError` where ``speed`` [m/s] exceeds the profile's upper bound.
+
+    where: the place along the seam in words from s [m] (the path's ``where``).
+    """
     short = profile.upper < speed * (1 - SPEED_TOLERANCE)
     if not short.any():
         return
@@ -213,4 +223,5 @@ def require_speed(profile: SpeedProfile, speed: float) -> None:
         fastest=max(0.0, float(profile.upper[k])),
         requested=speed,
         fastest_overall=max(0.0, profile.fastest),
+        place=None if where is None else where(float(profile.arc[k])),
     )

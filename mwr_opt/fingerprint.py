@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from mwr_opt.problem import PlannerSettings, Problem
+from mwr_opt.problem import PlannerSettings, Problem, StartOptions, Torch
 
 __all__ = [
     "HASH_SCHEME",
@@ -41,7 +41,13 @@ The canonical form does not follow renames in the code, so a problem hashes
 the same across versions and old golden files keep matching."""
 
 
-LATER_FIELDS = ("planner.theta1_redundancy", "planner.weights.theta1")
+LATER_FIELDS = (
+    "planner.theta1_redundancy",
+    "planner.weights.theta1",
+    "planner.angle_threshold",
+    "torch",
+    "start",
+)
 """Fields added after the canonical form of HASH_SCHEME was fixed, by their path in it.
 
 Each is hashed only where it differs from its default, so a problem that does not
@@ -56,13 +62,17 @@ def problem_content(problem: Problem) -> dict[str, Any]:
     """
     content = _fields(problem)
     del content["source"]
-    defaults = {"planner": planner_settings(PlannerSettings())}
+    defaults = {
+        "planner": planner_settings(PlannerSettings()),
+        "torch": _fields(Torch()),
+        "start": _fields(StartOptions()),
+    }
     for path in LATER_FIELDS:
         *tables, name = path.split(".")
         table, default = content, defaults
         for key in tables:
             table, default = table[key], default[key]
-        if table.get(name) == default[name]:
+        if name in table and table[name] == default[name]:
             del table[name]
     return content
 

@@ -157,14 +157,14 @@ def _path_limits(
     fastest = speed_profile(rest, rest, first, limits.velocity_min, limits.velocity_max).upper
     third = _third(arc, second)
     third = np.maximum(np.vstack([third[:1], third]), np.vstack([third, third[-1:]]))
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # a joint at rest: no bound (inf)
         scale = 1.0 / np.abs(first)
         cruise = np.minimum(
             np.sqrt(limits.acceleration / np.abs(second)), np.cbrt(limits.jerk / third)
         ).min(axis=1)
+        a = SAFETY * (limits.acceleration * scale).min(axis=1)
+        j = SAFETY * (limits.jerk * scale).min(axis=1)
     v = np.minimum(np.minimum(SAFETY * fastest, CRUISE * cruise), speed_cap)
-    a = SAFETY * (limits.acceleration * scale).min(axis=1)
-    j = SAFETY * (limits.jerk * scale).min(axis=1)
     return np.minimum(np.column_stack([v, a, j]), _UNBOUNDED)
 
 

@@ -23,7 +23,13 @@ import numpy as np
 
 from mwr_opt.problem import Geometry
 
-__all__ = ["arm_position_ik", "contract_points", "tool_rotation", "wrist_in_arm_plane"]
+__all__ = [
+    "arm_position_ik",
+    "contract_points",
+    "tool_rotation",
+    "torch_angles",
+    "wrist_in_arm_plane",
+]
 
 
 def contract_points(ops: Any, geometry: Geometry, q: Sequence[Any]) -> dict[str, Any]:
@@ -71,6 +77,33 @@ def tool_rotation(q: np.ndarray) -> np.ndarray:
     x = c5[..., None] * columns_x + s5[..., None] * columns_y
     y = -s5[..., None] * columns_x + c5[..., None] * columns_y
     return np.stack([x, y, columns_z], axis=-1)
+
+
+def torch_angles(
+    ops: Any, direction: Any, theta1_reference: Any, phi_reference: Any
+) -> tuple[Any, Any]:
+    """(θ1, φ = θ2+θ3+θ4) that put the torch axis t = −u(φ) along the unit ``direction``.
+
+    θ1 turns the arm plane from ``theta1_reference`` the least way (less than a
+    quarter turn) to contain the torch; φ is the torch's angle in that plane,
+    within half a turn of ``phi_reference``. A vertical direction leaves θ1 free:
+    it keeps ``theta1_reference`` (J1 ∥ J5). With u = −direction, u_r and u_n its
+    parts along the reference plane and its normal: θ1 = θ1_ref + atan(u_n / u_r),
+    sin φ = u_r·cos δ + u_n·sin δ (signed: the side of J1 the torch leans to),
+    cos φ = u_z. direction: indexable by 0, 1, 2 (floats, arrays, CasADi).
+    """
+    ux, uy, uz = -direction[0], -direction[1], -direction[2]
+    c_ref, s_ref = ops.cos(theta1_reference), ops.sin(theta1_reference)
+    radial = ux * c_ref + uy * s_ref
+    normal = -ux * s_ref + uy * c_ref
+    # atan(u_n / u_r) in (−π/2, π/2), and 0 for a vertical torch (u_r = u_n = 0)
+    turn = ops.atan2(normal * radial, radial * radial)
+    sin_phi = radial * ops.cos(turn) + normal * ops.sin(turn)
+    c_phi_ref, s_phi_ref = ops.cos(phi_reference), ops.sin(phi_reference)
+    phi = phi_reference + ops.atan2(
+        sin_phi * c_phi_ref - uz * s_phi_ref, uz * c_phi_ref + sin_phi * s_phi_ref
+    )
+    return theta1_reference + turn, phi
 
 
 def wrist_in_arm_plane(

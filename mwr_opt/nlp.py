@@ -52,9 +52,11 @@ import numpy as np
 from mwr_opt.errors import MwrError
 from mwr_opt.feasibility import speed_profile
 from mwr_opt.ik import VERTICAL_TOLERANCE
-from mwr_opt.path import SeamPath
+from mwr_opt.kinematics import torch_angles
+from mwr_opt.ops import ARRAY_OPS, SYMBOLIC_OPS
+from mwr_opt.path import CurvePath, SeamPath, torch_direction, torch_direction_rate
 from mwr_opt.problem import Geometry, Problem
-from mwr_opt.screw import linear_rates_expr, tcp_position_expr
+from mwr_opt.screw import linear_rates_expr, path_rates_expr, tcp_position_expr
 from mwr_opt.solution import NLPSummary
 
 __all__ = [
@@ -99,7 +101,10 @@ class NLPResult:
     arc: (K+1,) [m]; q: (K+1, 6); qd: (K, 6) [m/s, rad/s]; speed: weld speed
     [m/s]; margin: (K,) speed margin per segment (how much faster than
     ``speed`` the limits allow, 0.25 = 25 %); binding: (K,) index of the joint
-    that limits each segment; binding_side: (K,) "min" or "max".
+    that limits each segment; binding_side: (K,) "min" or "max"; angles: (2, K+1)
+    the torch's travel and work angles α, β at the knots [rad] where the NLP chose
+    them within the torch's tolerances, else None; theta1_free: whether θ1 was a
+    free choice (a vertical torch whose J1/J5 redundancy the NLP may use).
     """
 
     status: str
@@ -115,6 +120,8 @@ class NLPResult:
     margin: np.ndarray
     binding: np.ndarray
     binding_side: np.ndarray
+    angles: np.ndarray | None = None
+    theta1_free: bool = False
 
     @property
     def min_margin(self) -> float:
@@ -164,21 +171,64 @@ def _branch_bounds(start_q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.minimum(lower, start_q), np.maximum(upper, start_q)
 
 
-def _orientation_rows(
-    start_q: np.ndarray, theta1_redundancy: str = "use"
-) -> tuple[np.ndarray, np.ndarray, bool]:
-    """(A, b, vertical): the start orientation as A·q = b (see the module docstring).
+@dataclass(frozen=True)
+class Orientation:
+    """How the NLP holds the torch at every knot.
 
-    vertical: whether the rows leave θ1 free (a vertical torch whose redundancy is
-    used); with ``theta1_redundancy = "fixed"`` θ1 is held as for a tilted torch.
+    rows (R, 6), targets (R, K+1): the linear rows ``rows·q_k = targets[:, k]``;
+    vertical: a vertical torch whose θ1 the NLP may turn (J1 ∥ J5); free_angles: the
+    torch angles α_k, β_k are decision variables (within the torch's tolerances), θ1
+    and φ follow them (nonlinear rows), the linear rows hold θ5 only.
     """
+
+    rows: np.ndarray
+    targets: np.ndarray
+    vertical: bool
+    free_angles: bool
+
+
+_THETA1, _PHI, _THETA5 = (
+    np.array([0, 1, 0, 0, 0, 0], dtype=float),
+    np.array([0, 0, 1, 1, 1, 0], dtype=float),
+    np.array([0, 0, 0, 0, 0, 1], dtype=float),
+)
+
+
+def orientation_of(
+    problem: Problem, path: SeamPath, arc: np.ndarray, knots: np.ndarray
+) -> Orientation:
+    """The torch's hold at the knots ``arc`` (K+1,) [m] (guess configurations ``knots``).
+
+    "hold" (the start orientation): θ1, φ = θ2+θ3+θ4 and θ5 fixed for a tilted torch;
+    φ and θ5 − cos φ·θ1 for a vertical one, where J1 and J5 counter-rotating leave
+    θ1 free. "seam": θ5 fixed and the torch along d(σ_k): θ1 and φ from it
+    (:func:`mwr_opt.kinematics.torch_angles`), or φ alone for a vertical torch (θ1
+    free); with angle tolerances (a torch that is not vertical) α_k, β_k are free.
+    ``planner.theta1_redundancy = "fixed"`` holds θ1 as for a tilted torch.
+    """
+    start_q = problem.start_q
+    assert start_q is not None  # plan() has found the start
+    use = problem.planner.theta1_redundancy == "use"
+    count = len(arc)
     phi = start_q[2] + start_q[3] + start_q[4]
-    vertical = abs(math.sin(phi)) < VERTICAL_TOLERANCE and theta1_redundancy == "use"
-    if vertical:
-        rows = np.array([[0, 0, 1, 1, 1, 0], [0, -math.cos(phi), 0, 0, 0, 1]], dtype=float)
-    else:
-        rows = np.array([[0, 1, 0, 0, 0, 0], [0, 0, 1, 1, 1, 0], [0, 0, 0, 0, 0, 1]], dtype=float)
-    return rows, rows @ start_q, vertical
+    if path.orientation == "hold":
+        vertical = abs(math.sin(phi)) < VERTICAL_TOLERANCE and use
+        if vertical:
+            rows = np.array([_PHI, [0, -math.cos(phi), 0, 0, 0, 1]], dtype=float)
+        else:
+            rows = np.array([_THETA1, _PHI, _THETA5])
+        return Orientation(rows, np.tile((rows @ start_q)[:, None], count), vertical, False)
+    if isinstance(path, CurvePath) and path.vertical:
+        rows = np.array([_PHI, _THETA5]) if use else np.array([_THETA1, _PHI, _THETA5])
+        return Orientation(rows, np.tile((rows @ start_q)[:, None], count), use, False)
+    torch = problem.torch
+    if torch.travel_angle_tolerance > 0 or torch.work_angle_tolerance > 0:
+        return Orientation(_THETA5[None, :], np.full((1, count), start_q[5]), False, True)
+    theta1, phi_k = torch_angles(
+        ARRAY_OPS, path.direction(arc).T, knots[:, 1], knots[:, 2] + knots[:, 3] + knots[:, 4]
+    )
+    targets = np.vstack([theta1, phi_k, np.full(count, start_q[5])])
+    return Orientation(np.array([_THETA1, _PHI, _THETA5]), targets, False, False)
 
 
 class Layout:
@@ -229,25 +279,34 @@ SEGMENT_ROWS = {"q": slice(0, 6), "qd": slice(6, 12), "speed": slice(12, 13), "m
 q̇_k, the weld speed s and the utilisation μ (a per-segment copy each, see below)."""
 
 
-def variable_layout(segments: int) -> Layout:
-    """The decision variables: per segment [q_k; q̇_k; s_k; μ_k] (14, K), then the last knot q_K.
+def variable_layout(segments: int, free_angles: bool = False) -> Layout:
+    """The decision variables: per segment [q_k; q̇_k; s_k; μ_k] (14, K), then the last knot q_K,
+    and with ``free_angles`` the torch angles (α_k; β_k) at every knot (2, K+1).
 
     The speed s and the utilisation μ are single numbers, held equal along the
     seam by s_{k+1} = s_k and μ_{k+1} = μ_k: one shared variable would couple every
     segment (a dense column in IPOPT's linear systems), the chain keeps them banded.
     """
-    return Layout([("segments", (14, segments)), ("q_last", (6, 1))])
+    blocks = [("segments", (14, segments)), ("q_last", (6, 1))]
+    if free_angles:
+        blocks.append(("angles", (2, segments + 1)))
+    return Layout(blocks)
 
 
 def parameter_layout(segments: int, orientation_rows: int) -> Layout:
     """The NLP's parameters (see :func:`nlp_inputs` for their values)."""
+    knots = segments + 1
     return Layout(
         [
-            ("points", (3, segments + 1)),  # the seam points of the knots [m]
-            ("tangents", (3, segments + 1)),  # the seam's unit tangent there
-            ("arc", (1, segments + 1)),  # their arc length [m]
-            ("A", (orientation_rows, 6)),  # the orientation as A·q = b
-            ("b", (orientation_rows, 1)),
+            ("points", (3, knots)),  # the seam points of the knots [m]
+            ("tangents", (3, knots)),  # the seam's unit tangent there
+            ("direction_rates", (3, knots)),  # the torch direction's rate d'(σ) there [1/m]
+            ("frames", (18, knots)),  # the seam frame and its rate (free angles)
+            ("angle_references", (2, knots)),  # θ1, φ near which the free angles' lie
+            ("angle_bounds", (2, 1)),  # the most α and β change per metre [rad/m]
+            ("arc", (1, knots)),  # their arc length [m]
+            ("A", (orientation_rows, 6)),  # the orientation as A·q_k = b_k
+            ("b", (orientation_rows, knots)),
             ("acceleration", (6, 1)),  # the acceleration limits
             ("velocity_scale", (6, 1)),  # max(|velocity_min|, velocity_max)
             ("margin_lo", (6, 1)),  # velocity_min where it is < 0, else 0
@@ -263,7 +322,8 @@ class WeldNLP:
 
     variables, parameters: the layouts of its decision vector and parameter
     vector; equalities: how many of its constraint rows are equalities (they
-    come first); free_speed: whether the weld speed is free (``min_time``).
+    come first); free_speed: whether the weld speed is free (``min_time``);
+    free_angles: whether the torch angles are variables.
     """
 
     solver: ca.Function
@@ -273,6 +333,7 @@ class WeldNLP:
     equalities: int
     free_speed: bool
     build_time_s: float
+    free_angles: bool = False
 
 
 @functools.lru_cache(maxsize=16)
@@ -282,14 +343,22 @@ def build_weld_nlp(
     orientation_rows: int,
     free_speed: bool,
     max_iterations: int = MAX_ITERATIONS,
+    orientation: str = "hold",
+    vertical: bool = False,
+    free_angles: bool = False,
 ) -> WeldNLP:
-    """Build (once per arguments and process) the weld NLP's solver; see the module docstring."""
+    """Build (once per arguments and process) the weld NLP's solver; see the module docstring.
+
+    orientation_rows, vertical, free_angles: the :class:`Orientation`'s structure
+    (its row count, a vertical torch's free θ1, the torch angles as variables);
+    orientation: the path's ("hold" or "seam", for the knots' instantaneous rates).
+    """
     started = time.perf_counter()
     K = segments
     q = ca.SX.sym("q", 6)
     tcp = ca.Function("tcp", [q], [tcp_position_expr(geometry, q)]).map(K + 1)
 
-    variables = variable_layout(K)
+    variables = variable_layout(K, free_angles)
     x, blocks = variables.symbols("x")
     z = blocks["segments"]
     knots = ca.horzcat(z[SEGMENT_ROWS["q"], :], blocks["q_last"])
@@ -302,7 +371,21 @@ def build_weld_nlp(
 
     delta = arc[1:] - arc[:-1]
     on_seam = tcp(knots) - par["points"]
-    orientation = ca.mtimes(par["A"], knots) - ca.repmat(par["b"], 1, K + 1)
+    orientation_rows_values = [ca.mtimes(par["A"], knots) - par["b"]]
+    direction_rates = par["direction_rates"]
+    angle_rows: list[ca.MX] = []
+    if free_angles:
+        angles = blocks["angles"]
+        slopes = (angles[:, 1:] - angles[:, :-1]) / ca.repmat(delta, 2, 1)
+        inner = [0.5 * (slopes[:, :-1] + slopes[:, 1:])] if K > 1 else []
+        knot_slopes = ca.horzcat(slopes[:, 0], *inner, slopes[:, K - 1])
+        turned, direction_rates = _free_torch(
+            knots, angles, knot_slopes, par["frames"], par["angle_references"]
+        )
+        orientation_rows_values.append(turned)
+        reach_angle = ca.repmat(par["angle_bounds"], 1, K) * ca.repmat(delta, 2, 1)
+        change_angle = angles[:, 1:] - angles[:, :-1]
+        angle_rows = [ca.vec(change_angle - reach_angle), ca.vec(-change_angle - reach_angle)]
     motion = ca.repmat(delta, 6, 1) * rates - ca.repmat(speed, 6, 1) * (
         knots[:, 1:] - knots[:, :-1]
     )
@@ -318,17 +401,22 @@ def build_weld_nlp(
     # but the instantaneous rates at the knots inside the box (two-sided rows)
     if free_speed:
         chain = ca.vec(speed[1:] - speed[:-1])
-        vertical = orientation_rows == 2
-        knot_rates = _knot_rates(geometry, vertical, knots, rates, speed, par["tangents"])
+        knot_rates = _knot_rates(
+            geometry, orientation, vertical, knots, rates, speed, par["tangents"], direction_rates
+        )
         rate_rows = [ca.vec(knot_rates)]
     else:
         chain = ca.vec(mu[1:] - mu[:-1])
         rate_rows = [ca.vec(margin_upper), ca.vec(margin_lower)]
     # knot 0 is fixed (the start): its rows would hold no variable
     equalities = ca.vertcat(
-        ca.vec(on_seam[:, 1:]), ca.vec(orientation[:, 1:]), ca.vec(motion), chain
+        ca.vec(on_seam[:, 1:]),
+        *(ca.vec(rows[:, 1:]) for rows in orientation_rows_values),
+        ca.vec(motion),
+        chain,
     )
-    inequalities = ca.vertcat(ca.vec(accel_upper), ca.vec(accel_lower), *rate_rows)
+    # the rate rows of min_time are two-sided and come last (nlp_inputs sets their box)
+    inequalities = ca.vertcat(ca.vec(accel_upper), ca.vec(accel_lower), *angle_rows, *rate_rows)
 
     normalised = rates / ca.repmat(par["velocity_scale"], 1, K)
     smooth = step_speed * change / reach  # rate change over what the acceleration allows
@@ -364,28 +452,71 @@ def build_weld_nlp(
         int(equalities.shape[0]),
         free_speed,
         time.perf_counter() - started,
+        free_angles,
     )
 
 
+def _free_torch(
+    knots: ca.MX, angles: ca.MX, slopes: ca.MX, frames: ca.MX, references: ca.MX
+) -> tuple[ca.MX, ca.MX]:
+    """(rows (2, K+1), direction rates (3, K+1)) of a torch at free angles α_k, β_k.
+
+    rows: θ1_k and φ_k minus those that put the torch along d(σ_k; α_k, β_k)
+    (:func:`mwr_opt.kinematics.torch_angles`, near ``references`` (2, K+1)); the
+    direction's rate d'(σ_k) with the angles' rates ``slopes`` (2, K+1) [rad/m],
+    from the seam frame and its rate ``frames`` (18, K+1).
+    """
+    q, angle, slope = ca.SX.sym("q", 6), ca.SX.sym("angle", 2), ca.SX.sym("slope", 2)
+    frame, reference = ca.SX.sym("frame", 18), ca.SX.sym("reference", 2)
+    axes = tuple(frame[3 * i : 3 * i + 3] for i in range(6))
+    d = torch_direction(SYMBOLIC_OPS, axes[0], axes[1], axes[2], angle[0], angle[1])
+    theta1, phi = torch_angles(SYMBOLIC_OPS, d, reference[0], reference[1])
+    rows = ca.vertcat(q[1] - theta1, q[2] + q[3] + q[4] - phi)
+    rate = torch_direction_rate(SYMBOLIC_OPS, axes, angle[0], angle[1], slope[0], slope[1])
+    function = ca.Function("free_torch", [q, angle, slope, frame, reference], [rows, rate])
+    mapped = function.map(knots.shape[1])
+    turned, direction_rates = mapped(knots, angles, slopes, frames, references)
+    return turned, direction_rates
+
+
 def _knot_rates(
-    geometry: Geometry, vertical: bool, knots: ca.MX, rates: ca.MX, speed: ca.MX, tangents: ca.MX
+    geometry: Geometry,
+    orientation: str,
+    vertical: bool,
+    knots: ca.MX,
+    rates: ca.MX,
+    speed: ca.MX,
+    tangents: ca.MX,
+    direction_rates: ca.MX,
 ) -> ca.MX:
     """(6, K+1) instantaneous joint rates at the knots (6, K+1) for the weld speed there.
 
-    The screw model's closed form (:func:`mwr_opt.screw.linear_rates_expr`) at
-    TCP velocity s·p'(σ) (tangents (3, K+1)), with a vertical torch for the θ1 rate the neighbouring
-    segments (rates (6, K), speed (1, K)) give the knot (their mean inside, the
-    one segment at either end), as the tracker will run it.
+    The screw model's closed form (:func:`mwr_opt.screw.path_rates_expr`) at TCP
+    velocity s·p'(σ) (tangents (3, K+1)) and, with orientation "seam", the torch
+    turning at s·d'(σ) (direction_rates (3, K+1)); with a vertical torch for the θ1
+    rate the neighbouring segments (rates (6, K), speed (1, K)) give the knot
+    (their mean inside, the one segment at either end), as the tracker will run it.
     """
     K = rates.shape[1]
     q, v, omega1 = ca.SX.sym("q", 6), ca.SX.sym("v", 3), ca.SX.sym("omega1")
-    closed_form = linear_rates_expr(geometry, q, v, omega1 if vertical else None)
-    at_knots = ca.Function("knot_rates", [q, v, omega1], [closed_form]).map(K + 1)
+    ddot = ca.SX.sym("ddot", 3)
+    if orientation == "hold":
+        closed_form = linear_rates_expr(geometry, q, v, omega1 if vertical else None)
+    else:
+        closed_form = path_rates_expr(geometry, orientation, q, v, ddot, omega1)
+    at_knots = ca.Function("knot_rates", [q, v, ddot, omega1], [closed_form]).map(K + 1)
     theta1 = rates[1, :]
     inner = [0.5 * (theta1[:-1] + theta1[1:])] if K > 1 else []
-    knot_theta1 = ca.horzcat(theta1[0], *inner, theta1[K - 1])
+    knot_theta1 = (
+        ca.horzcat(theta1[0], *inner, theta1[K - 1]) if vertical else ca.MX.zeros(1, K + 1)
+    )
     knot_speed = ca.horzcat(speed, speed[K - 1])
-    return at_knots(knots, tangents * ca.repmat(knot_speed, 3, 1), knot_theta1)
+    return at_knots(
+        knots,
+        tangents * ca.repmat(knot_speed, 3, 1),
+        direction_rates * ca.repmat(knot_speed, 3, 1),
+        knot_theta1,
+    )
 
 
 @dataclass(frozen=True)
@@ -407,16 +538,19 @@ def nlp_inputs(
     built: WeldNLP,
     arc: np.ndarray,
     knots: np.ndarray,
+    orientation: Orientation,
 ) -> NLPInputs:
     """Parameters, bounds and start point of the weld NLP at the knots ``arc`` (K+1,) [m].
 
     knots: (K+1, 6) the guess path's configurations there (knot 0 is the start);
     speed: the requested weld speed [m/s] (``track`` holds it, ``min_time`` starts
-    from the fastest speed the guess path allows).
+    from the fastest speed the guess path allows); orientation: the torch's hold
+    (:func:`orientation_of`).
     """
     limits = problem.limits
+    start_q = problem.start_q
+    assert start_q is not None  # plan() has found the start
     segments, track = built.segments, not built.free_speed
-    rows, targets, _ = _orientation_rows(problem.start_q, problem.planner.theta1_redundancy)
     delta = np.diff(arc)
     guess_rates = speed * np.diff(knots, axis=0) / delta[:, None]
     lo, hi = limits.velocity_min, limits.velocity_max
@@ -430,12 +564,22 @@ def nlp_inputs(
         if track
         else [1e-6 * w.effort, 1e-6 * w.vehicle, 1e-6 * w.smoothness, 0.0, 1.0, 1e-6 * w.theta1]
     )
+    frames = (
+        np.hstack(path.frame(arc)).T
+        if isinstance(path, CurvePath) and path.orientation == "seam"
+        else np.zeros((18, len(arc)))
+    )
+    torch = problem.torch
     parameters = built.parameters.pack(
         points=path.position(arc).T,
         tangents=path.tangent(arc).T,
+        direction_rates=path.direction_rate(arc).T,
+        frames=frames,
+        angle_references=np.vstack([knots[:, 1], knots[:, 2] + knots[:, 3] + knots[:, 4]]),
+        angle_bounds=np.full((2, 1), torch.max_angle_rate),
         arc=arc[None, :],
-        A=rows,
-        b=targets[:, None],
+        A=orientation.rows,
+        b=orientation.targets,
         acceleration=limits.acceleration[:, None],
         velocity_scale=scale[:, None],
         margin_lo=np.where(lo < 0, lo, 0.0)[:, None],
@@ -446,7 +590,7 @@ def nlp_inputs(
     # the NLP uses instantaneous rates, a little off the segments' mean rates
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * (1 - VELOCITY_HEADROOM)
     speed_bounds = (speed, speed) if track else (1e-9, np.inf)
-    branch_lower, branch_upper = _branch_bounds(problem.start_q)
+    branch_lower, branch_upper = _branch_bounds(start_q)
     knot_lower = np.maximum(limits.position_min, branch_lower)
     knot_upper = np.minimum(limits.position_max, branch_upper)
 
@@ -461,9 +605,21 @@ def nlp_inputs(
 
     z_lower = per_segment(knot_lower, centre - half, speed_bounds[0], 0.0)
     z_upper = per_segment(knot_upper, centre + half, speed_bounds[1], np.inf if track else 0.0)
-    z_lower[SEGMENT_ROWS["q"], 0] = z_upper[SEGMENT_ROWS["q"], 0] = problem.start_q
-    lbx = built.variables.pack(segments=z_lower, q_last=knot_lower[:, None])
-    ubx = built.variables.pack(segments=z_upper, q_last=knot_upper[:, None])
+    z_lower[SEGMENT_ROWS["q"], 0] = z_upper[SEGMENT_ROWS["q"], 0] = start_q
+    angles: dict[str, np.ndarray] = {}
+    if built.free_angles:
+        assert isinstance(path, CurvePath)
+        nominal = np.vstack(path.angles_at(arc)[:2])
+        tolerance = np.array([[torch.travel_angle_tolerance], [torch.work_angle_tolerance]])
+        low, high = nominal - tolerance, nominal + tolerance
+        low[:, 0] = high[:, 0] = nominal[:, 0]  # the start's torch: the nominal angles
+        angles = {"low": low, "high": high, "guess": nominal}
+    lbx = built.variables.pack(
+        segments=z_lower, q_last=knot_lower[:, None], **_angle_block(angles, "low")
+    )
+    ubx = built.variables.pack(
+        segments=z_upper, q_last=knot_upper[:, None], **_angle_block(angles, "high")
+    )
     utilisation = np.max(np.abs(guess_rates) / scale) if track and limits_speed_up.any() else 0.0
     start_speed = speed
     if not track:  # start from the fastest speed the guess path itself allows
@@ -475,6 +631,7 @@ def nlp_inputs(
     x0 = built.variables.pack(
         segments=per_segment(knots[:-1], np.clip(guess_rates, lo, hi), start_speed, utilisation),
         q_last=knots[-1][:, None],
+        **_angle_block(angles, "guess"),
     )
     n_eq = built.equalities
     n_g = built.solver.size1_out("g")
@@ -485,6 +642,11 @@ def nlp_inputs(
         lbg[n_g - knot_rows :] = np.tile(centre - half, segments + 1)
         ubg[n_g - knot_rows :] = np.tile(centre + half, segments + 1)
     return NLPInputs(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+
+
+def _angle_block(angles: dict[str, np.ndarray], which: str) -> dict[str, np.ndarray]:
+    """The ``angles`` block of the variables (``which``: low, high or guess), if it has one."""
+    return {"angles": angles[which]} if angles else {}
 
 
 def solve_weld_nlp(
@@ -511,11 +673,18 @@ def solve_weld_nlp(
     index = np.unique(np.round(np.linspace(0, samples - 1, segments + 1)).astype(int))
     segments = len(index) - 1
     arc, knots = guess_arc[index], guess_q[index]
-    rows, _, _ = _orientation_rows(problem.start_q, problem.planner.theta1_redundancy)
+    orientation = orientation_of(problem, path, arc, knots)
     built = build_weld_nlp(
-        problem.geometry, segments, len(rows), objective == "min_time", MAX_ITERATIONS
+        problem.geometry,
+        segments,
+        len(orientation.rows),
+        objective == "min_time",
+        MAX_ITERATIONS,
+        path.orientation,
+        orientation.vertical,
+        orientation.free_angles,
     )
-    inputs = nlp_inputs(problem, path, speed, built, arc, knots)
+    inputs = nlp_inputs(problem, path, speed, built, arc, knots, orientation)
     started = time.perf_counter()
     result = built.solver(
         x0=inputs.x0, p=inputs.p, lbx=inputs.lbx, ubx=inputs.ubx, lbg=inputs.lbg, ubg=inputs.ubg
@@ -545,6 +714,7 @@ def solve_weld_nlp(
     nlp_speed = float(z[SEGMENT_ROWS["speed"], 0][0])
     lo, hi = problem.limits.velocity_min, problem.limits.velocity_max
     margin, binding, side = segment_margins(qd, nlp_speed, lo, hi)
+    angles = built.variables.unpack(x, "angles") if built.free_angles else None
     return NLPResult(
         status=status,
         success=True,
@@ -559,4 +729,6 @@ def solve_weld_nlp(
         margin=margin,
         binding=binding,
         binding_side=side,
+        angles=angles,
+        theta1_free=orientation.vertical,
     )

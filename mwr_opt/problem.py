@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import contextvars
 import dataclasses
-import difflib
-import json
 import math
 import os
 import re
@@ -25,6 +23,35 @@ import numpy as np
 
 from mwr_opt.errors import InputError, ProblemError, SingularityError
 from mwr_opt.files import FileProblem, regular_file_size
+from mwr_opt.problem_values import (
+    VALID_RANGES,
+)
+from mwr_opt.problem_values import ValueEquality as _ValueEquality
+from mwr_opt.problem_values import choice as _choice
+from mwr_opt.problem_values import count as _count
+from mwr_opt.problem_values import did_you_mean as _did_you_mean
+from mwr_opt.problem_values import fail as _fail
+from mwr_opt.problem_values import frozen_array as _frozen_array
+from mwr_opt.problem_values import joint_array as _joint_array
+from mwr_opt.problem_values import number as _number
+from mwr_opt.problem_values import required as _required
+from mwr_opt.problem_values import required_table as _required_table
+from mwr_opt.problem_values import table_of as _table
+from mwr_opt.problem_values import text_value as _text
+from mwr_opt.problem_values import vector as _vector
+from mwr_opt.seam_spec import (
+    SHAPE_KEYS,
+    START_OPTION_KEYS,
+    SeamShape,
+    StartOptions,
+    Torch,
+    load_shape,
+    load_start_options,
+    load_torch,
+    shape_mapping,
+    start_options_mapping,
+    torch_mapping,
+)
 from mwr_opt.singularity import check_not_singular
 
 __all__ = [
@@ -35,6 +62,9 @@ __all__ = [
     "PlannerSettings",
     "Problem",
     "Seam",
+    "SeamShape",
+    "StartOptions",
+    "Torch",
     "Weights",
     "load_problem",
     "problem_from_mapping",
@@ -45,50 +75,6 @@ __all__ = [
 STRATEGIES = ("optimal", "ik", "screw", "hybrid")
 OBJECTIVES = ("track", "min_time")
 REDUNDANCY_CHOICES = ("use", "fixed")
-
-
-def _frozen_array(values: object, shape: tuple[int, ...]) -> np.ndarray:
-    array = np.array(values, dtype=float).reshape(shape)
-    array.setflags(write=False)
-    return array
-
-
-class _ValueEquality:
-    """``==`` and ``hash`` by value for frozen dataclasses that hold numpy arrays.
-
-    Arrays compare by shape and values (``-0.0`` equals ``0.0`` and hashes alike);
-    other fields by ``==``. Two loads of the same file are equal and hash alike.
-    """
-
-    def __eq__(self, other: object) -> bool:
-        if type(other) is not type(self):
-            return NotImplemented
-        return all(
-            _same(getattr(self, item.name), getattr(other, item.name))
-            for item in dataclasses.fields(self)  # type: ignore[arg-type]
-        )
-
-    def __hash__(self) -> int:
-        return hash(
-            tuple(_hash_key(getattr(self, item.name)) for item in dataclasses.fields(self))  # type: ignore[arg-type]
-        )
-
-
-def _same(a: object, b: object) -> bool:
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return bool(
-            isinstance(a, np.ndarray)
-            and isinstance(b, np.ndarray)
-            and a.shape == b.shape
-            and np.array_equal(a, b)
-        )
-    return bool(a == b)
-
-
-def _hash_key(value: object) -> object:
-    if isinstance(value, np.ndarray):
-        return value.shape, (value + 0.0).tobytes()
-    return value
 
 
 @dataclass(frozen=True)
@@ -171,6 +157,8 @@ class PlannerSettings:
     strategy: "optimal" (NLP, hybrid tracking, TOPP-RA, Ruckig), or the paper's
     "ik", "screw" or "hybrid"; step: step time [s]; error_threshold:
     TCP distance to the ideal seam point that triggers an IK correction [m];
+    angle_threshold: with ``torch.orientation = "seam"``, the angle between the
+    torch and its direction d(s) that triggers one too [rad];
     max_step_angle: largest θ2/θ3 change in one step [rad], smaller steps are
     taken where it would be exceeded; servo_period: servo sample time [s];
     objective: "track" (hold the seam speed) or "min_time" (the fastest
@@ -186,6 +174,7 @@ class PlannerSettings:
     strategy: str = "optimal"
     step: float = 0.1
     error_threshold: float = 5e-6
+    angle_threshold: float = 1e-6
     max_step_angle: float = 0.01
     servo_period: float = 1e-3
     objective: str = "track"
@@ -214,10 +203,12 @@ class Problem(_ValueEquality):
     description: str
     geometry: Geometry
     limits: Limits
-    start_q: np.ndarray
-    seam: Seam
+    start_q: np.ndarray | None
+    seam: Seam | SeamShape
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     source: str = "<mapping>"
+    torch: Torch = field(default_factory=Torch)
+    start: StartOptions = field(default_factory=StartOptions)
 
     def __post_init__(self) -> None:
         if _LOADING.get():
@@ -241,6 +232,21 @@ class Problem(_ValueEquality):
         """This problem with entries changed, validated again: see :func:`with_values`."""
         return with_values(self, assignments)
 
+    def starting_at(self, q: np.ndarray) -> Problem:
+        """This problem with the start ``q`` (6,) [m, rad] the planner found by IK.
+
+        The start options (which found it) are then spent: the result holds the
+        default ones. ``q`` must already be checked (:mod:`mwr_opt.start` puts it on
+        the seam, inside the position limits, off the singular sets).
+        """
+        token = _LOADING.set(True)
+        try:
+            return dataclasses.replace(
+                self, start_q=_frozen_array(q, (_N_COORDS,)), start=StartOptions()
+            )
+        finally:
+            _LOADING.reset(token)
+
 
 # --- loading -------------------------------------------------------------------------------
 
@@ -251,7 +257,7 @@ _N_COORDS = 6  # (y, θ1..θ5)
 _FILE_KEY = "<file>"
 _ROOT_KEY = "<root>"
 
-_TOP_KEYS = ("name", "description", "robot", "limits", "start", "seam", "planner")
+_TOP_KEYS = ("name", "description", "robot", "limits", "start", "seam", "torch", "planner")
 _LINK_KEYS = ("a1", "a2", "a3", "d5")
 _ROBOT_KEYS = (*_LINK_KEYS, "base_offset")
 _LIMIT_KEYS = (
@@ -263,11 +269,13 @@ _LIMIT_KEYS = (
     "position_min",
     "position_max",
 )
-_START_KEYS = ("q", "q_deg")
-_SEAM_KEYS = ("velocity", "duration", "length")
+_START_KEYS = ("q", "q_deg", *START_OPTION_KEYS)
+_PAPER_SEAM_KEYS = ("velocity", "duration", "length")
+_SEAM_KEYS = (*_PAPER_SEAM_KEYS, *SHAPE_KEYS)
 _PLANNER_UNITS = {
     "step": "[s]",
     "error_threshold": "[m]",
+    "angle_threshold": "[rad]",
     "max_step_angle": "[rad]",
     "servo_period": "[s]",
 }
@@ -286,7 +294,6 @@ _PLANNER_KEYS = (
     "weights",
 )
 _WEIGHT_KEYS = ("effort", "vehicle", "theta1", "smoothness", "margin")
-MAX_NLP_STEPS = 100_000
 SEAM_SPEED_MIN = 1e-6
 """Slowest weld speed |seam.velocity| [m/s] accepted."""
 
@@ -328,8 +335,38 @@ def problem_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> 
     )
     robot = _geometry(_required_table(root, "robot", source, _ROBOT_KEYS), source)
     limits = _limits(_required_table(root, "limits", source, _LIMIT_KEYS), source)
-    start_q = _start_q(_required_table(root, "start", source, _START_KEYS), limits, source)
-    seam = _seam(_required_table(root, "seam", source, _SEAM_KEYS), source)
+    seam_table = _required_table(root, "seam", source, _SEAM_KEYS)
+    paper = "velocity" in seam_table or (
+        "kind" not in seam_table and any(key in seam_table for key in _PAPER_SEAM_KEYS)
+    )
+    torch = load_torch(root.get("torch"), source, "hold" if paper else "seam")
+    if paper and torch.orientation == "seam":
+        raise _fail(
+            source,
+            "torch.orientation",
+            "seam",
+            "'hold' with the paper's form of a seam (seam.velocity, from start.q); to weld "
+            "at torch angles give the seam by its geometry (seam.kind = 'line', start, end, "
+            "speed)",
+        )
+    if paper:
+        start_table = _required_table(root, "start", source, _START_KEYS)
+    else:
+        start_table = _table(root.get("start", {}), "start", source, _START_KEYS)
+    start_q = _start_q(start_table, limits, source, required=paper)
+    options = load_start_options(start_table, source)
+    if start_q is not None:
+        _no_start_options(start_table, source)
+    elif torch.orientation == "hold":
+        raise _fail(
+            source,
+            "start.q",
+            None,
+            "6 numbers (y, θ1..θ5) [m, rad] with torch.orientation = 'hold' (the start's "
+            "orientation is kept along the seam); or set torch.orientation = 'seam' with "
+            "travel and work angles, and the planner finds the start by IK",
+        )
+    seam = _seam(seam_table, source) if paper else load_shape(seam_table, source, torch.orientation)
     planner = _planner(root, source)
     token = _LOADING.set(True)
     try:
@@ -338,10 +375,12 @@ def problem_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> 
             description=description,
             geometry=robot,
             limits=limits,
-            start_q=_frozen_array(start_q, (_N_COORDS,)),
+            start_q=None if start_q is None else _frozen_array(start_q, (_N_COORDS,)),
             seam=seam,
             planner=planner,
             source=source,
+            torch=torch,
+            start=options,
         )
     finally:
         _LOADING.reset(token)
@@ -361,6 +400,8 @@ _OTHER_FORMS = (
     "limits.velocity_min",
     "limits.velocity_max",
     "seam.length",
+    "seam.duration",
+    "seam.speed",
     "start.q_deg",
     "planner.nlp_steps",
 )
@@ -399,15 +440,25 @@ def problem_to_mapping(problem: Problem) -> dict[str, Any]:
             "position_min": _plain(limits.position_min),
             "position_max": _plain(limits.position_max),
         },
-        "start": {"q": _plain(problem.start_q)},
-        "seam": {
-            "velocity": _plain(problem.seam.velocity),
-            "duration": _plain(problem.seam.duration),
-        },
+        "start": (
+            {"q": _plain(problem.start_q)}
+            if problem.start_q is not None
+            else start_options_mapping(problem.start)
+        ),
+        "seam": (
+            shape_mapping(problem.seam)
+            if isinstance(problem.seam, SeamShape)
+            else {
+                "velocity": _plain(problem.seam.velocity),
+                "duration": _plain(problem.seam.duration),
+            }
+        ),
+        "torch": torch_mapping(problem.torch),
         "planner": {
             "strategy": planner.strategy,
             "step": _plain(planner.step),
             "error_threshold": _plain(planner.error_threshold),
+            "angle_threshold": _plain(planner.angle_threshold),
             "max_step_angle": _plain(planner.max_step_angle),
             "servo_period": _plain(planner.servo_period),
             "objective": planner.objective,
@@ -438,9 +489,10 @@ def with_values(problem: Problem, assignments: Mapping[str, object]) -> Problem:
     entry of :func:`problem_to_mapping` (a table, an array or, with ``[i]``, one
     array element), or the other form of one: ``limits.velocity_min``/``velocity_max``
     (symmetric limits become a min/max pair), ``seam.length`` [m] (replaces the
-    duration: the seam keeps its length when its velocity changes) and
-    ``start.q_deg`` [m, deg]. Assignments apply in order; the result keeps
-    ``problem.source``.
+    duration), ``seam.speed`` [m/s] of a seam given by its velocity (the velocity
+    scaled, its direction kept) and ``start.q_deg`` [m, deg]. A seam keeps its
+    length when its velocity or speed changes: the speed is not the geometry.
+    Assignments apply in order; the result keeps ``problem.source``.
 
     Raises:
         ProblemError: a path names no entry (key ``"<key path>"``, the path as the
@@ -473,8 +525,12 @@ def _assign(data: dict[str, Any], path: object, value: object, source: str) -> N
     for name in names[:-1]:
         table = table.get(name) if isinstance(table, dict) else None
     last = names[-1]
-    if not (isinstance(table, dict) and last in table):
+    paper_speed = path == "seam.speed" and isinstance(table, dict) and "velocity" in table
+    if not (isinstance(table, dict) and (last in table or paper_speed)):
         raise _unknown_path(data, path, source)
+    if index is None and path == "seam.speed" and "velocity" in table:
+        table["velocity"] = _paper_velocity(table["velocity"], value, source)
+        return
     if index is None:
         table[last] = value
         return
@@ -520,6 +576,13 @@ def _use_form(
     elif key == "seam.length" and "length" not in table:
         table.pop("duration", None)
         table["length"] = None
+    elif key == "seam.duration" and "duration" not in table and "velocity" in table:
+        table.pop("length", None)
+        table["duration"] = None
+    elif key in ("seam.velocity", "seam.speed") and "velocity" in table and "duration" in table:
+        # the speed is not the geometry: a seam keeps its length when its velocity changes
+        velocity, duration = table["velocity"], table.pop("duration")
+        table["length"] = math.hypot(*velocity) * duration
     elif key == "planner.nlp_steps" and "nlp_steps" not in table:
         table["nlp_steps"] = table.pop("nlp_segments", None)
     elif key == "start.q_deg" and "q_deg" not in table:
@@ -527,6 +590,13 @@ def _use_form(
         table["q_deg"] = (
             [q[0], *(math.degrees(angle) for angle in q[1:])] if isinstance(q, list) else None
         )
+
+
+def _paper_velocity(velocity: list[float], speed: object, source: str) -> list[float]:
+    """The paper seam's velocity at weld speed ``speed`` [m/s], in the same direction."""
+    checked = _number(speed, "seam.speed", source, positive=True, unit="[m/s]")
+    size = math.hypot(*velocity)
+    return [component * checked / size for component in velocity]
 
 
 def _unknown_path(data: Mapping[str, Any], path: str, source: str) -> ProblemError:
@@ -719,8 +789,14 @@ def _check_ordered(low: tuple[float, ...], high: tuple[float, ...], name: str, s
             )
 
 
-def _start_q(table: Mapping[str, Any], limits: Limits, source: str) -> tuple[float, ...]:
-    """[start]: q [m, rad] or q_deg [m, deg], within the position limits and not singular."""
+def _start_q(
+    table: Mapping[str, Any], limits: Limits, source: str, *, required: bool
+) -> tuple[float, ...] | None:
+    """[start]: q [m, rad] or q_deg [m, deg], within the position limits and not singular.
+
+    required: the paper form of a seam starts at the TCP of start.q; a seam given by
+    its geometry may leave it out (the planner then finds the start by IK).
+    """
     if "q" in table and "q_deg" in table:
         raise _fail(
             source,
@@ -729,11 +805,14 @@ def _start_q(table: Mapping[str, Any], limits: Limits, source: str) -> tuple[flo
             "either start.q [m, rad] or start.q_deg [m, deg], not both",
         )
     if "q" not in table and "q_deg" not in table:
+        if not required:
+            return None
         raise _fail(
             source,
             "start.q",
             None,
-            "6 numbers (y, θ1..θ5) [m, rad], or start.q_deg [m, deg] (required)",
+            "6 numbers (y, θ1..θ5) [m, rad], or start.q_deg [m, deg]: the seam given by "
+            "seam.velocity starts at the TCP of start.q (required)",
         )
     in_degrees = "q_deg" in table
     key = "start.q_deg" if in_degrees else "start.q"
@@ -746,6 +825,19 @@ def _start_q(table: Mapping[str, Any], limits: Limits, source: str) -> tuple[flo
     except SingularityError as error:
         raise _fail(source, key, list(given), f"a non-singular start: {error}") from error
     return q
+
+
+def _no_start_options(table: Mapping[str, Any], source: str) -> None:
+    """With start.q given, the options that would find a start by IK do not apply."""
+    for key in START_OPTION_KEYS:
+        if key in table:
+            raise _fail(
+                source,
+                f"start.{key}",
+                table[key],
+                "no IK option with start.q given (start.q is the start); leave start.q out "
+                "for the planner to find the start, or leave this option out",
+            )
 
 
 def _check_within_limits(
@@ -777,7 +869,17 @@ def _check_within_limits(
 
 
 def _seam(table: Mapping[str, Any], source: str) -> Seam:
-    """[seam]: world TCP velocity [m/s] (finite, non-zero) and duration [s] or length [m]."""
+    """[seam] in the paper's form: world TCP velocity [m/s] and duration [s] or length [m]."""
+    for key in table:
+        if key not in _PAPER_SEAM_KEYS:
+            what = (
+                "either seam.speed or seam.velocity, not both (velocity is the paper's form: "
+                "a line from the TCP of start.q)"
+                if key == "speed"
+                else f"no seam.{key} with seam.velocity (the paper's form: a line from the TCP "
+                "of start.q); give seam.kind with its geometry and seam.speed instead"
+            )
+            raise _fail(source, f"seam.{key}", table[key], what)
     velocity = _vector(
         _required(table, "velocity", "seam", source, "3 numbers [m/s]"),
         "seam.velocity",
@@ -862,190 +964,3 @@ def _planner(root: Mapping[str, Any], source: str) -> PlannerSettings:
                 values[name] = value
         settings["weights"] = Weights(**values)
     return PlannerSettings(**settings)
-
-
-# --- values --------------------------------------------------------------------------------
-
-
-def _required_table(
-    root: Mapping[str, Any], name: str, source: str, allowed: tuple[str, ...]
-) -> Mapping[str, Any]:
-    """The top-level table ``[name]``, which must exist and hold only ``allowed`` keys."""
-    value = _required(root, name, "", source, f"a [{name}] table with keys {', '.join(allowed)}")
-    return _table(value, name, source, allowed)
-
-
-def _required(table: Mapping[str, Any], name: str, path: str, source: str, expected: str) -> Any:
-    """``table[name]``, or ProblemError (value None) naming ``path.name`` when it is missing."""
-    if name not in table:
-        raise _fail(source, _join(path, name), None, f"{expected} (required)")
-    return table[name]
-
-
-def _table(value: object, path: str, source: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
-    """``value`` as a table whose keys are all in ``allowed`` (unknown keys get a suggestion)."""
-    if not isinstance(value, Mapping):
-        where = f"[{path}] " if path else ""
-        raise _fail(
-            source, path or _ROOT_KEY, value, f"a {where}table with keys {', '.join(allowed)}"
-        )
-    for key, item in value.items():
-        if not (isinstance(key, str) and key in allowed):
-            raise _fail(
-                source,
-                _join(path, key),
-                item,
-                f"a known key, one of: {', '.join(allowed)}{_did_you_mean(key, allowed)}",
-            )
-    return value
-
-
-def _vector(
-    value: object, key: str, source: str, length: int, *, positive: bool = False, unit: str
-) -> tuple[float, ...]:
-    """An array of ``length`` finite numbers (each > 0 if ``positive``) as floats."""
-    if isinstance(value, np.ndarray) and value.shape == (length,):
-        value = value.tolist()
-    kind = "positive finite numbers" if positive else "finite numbers"
-    if not isinstance(value, list | tuple) or len(value) != length:
-        raise _fail(source, key, value, f"an array of {length} {kind} {unit}")
-    return tuple(
-        _number(item, f"{key}[{index}]", source, positive=positive, unit=unit)
-        for index, item in enumerate(value)
-    )
-
-
-def _joint_array(
-    table: Mapping[str, Any], name: str, source: str, *, positive: bool = False, unit: str
-) -> tuple[float, ...]:
-    """``limits.<name>``: required, 6 numbers in the order (y, θ1..θ5)."""
-    kind = "positive numbers" if positive else "numbers"
-    value = _required(table, name, "limits", source, f"{_N_COORDS} {kind} {unit}")
-    return _vector(value, f"limits.{name}", source, _N_COORDS, positive=positive, unit=unit)
-
-
-@dataclass(frozen=True)
-class ValidRange:
-    """The values a problem entry may take [its unit]: ``low <= value <= high`` and, with
-    ``tiny``, |value| either 0 or at least ``tiny``; ``why`` says where the range comes from."""
-
-    low: float
-    high: float
-    why: str
-    tiny: float | None = None
-
-    def holds(self, value: float) -> bool:
-        """Whether ``value`` lies in the range."""
-        if not self.low <= value <= self.high:
-            return False
-        return self.tiny is None or value == 0 or abs(value) >= self.tiny
-
-    def text(self, unit: str) -> str:
-        """The range in words, e.g. ``"from 0.001 to 10 [m]"``."""
-        words = f"from {self.low:g} to {self.high:g} {unit}"
-        if self.tiny is not None:
-            words += f", either 0 or at least {self.tiny:g} away from it"
-        return f"{words} ({self.why})"
-
-
-_ARM = "an arm of 1 mm to 10 m links"
-VALID_RANGES: dict[str, ValidRange] = {
-    **{f"robot.{name}": ValidRange(1e-3, 10.0, _ARM) for name in _LINK_KEYS},
-    "robot.base_offset": ValidRange(-100.0, 100.0, "a base within 100 m of the vehicle", 1e-9),
-    "limits.velocity": ValidRange(1e-6, 100.0, "joint speeds of 1 µm/s (µrad/s) to 100 m/s"),
-    "limits.velocity_min": ValidRange(-100.0, 100.0, "joint speeds up to 100 m/s", 1e-6),
-    "limits.velocity_max": ValidRange(-100.0, 100.0, "joint speeds up to 100 m/s", 1e-6),
-    "limits.acceleration": ValidRange(1e-4, 1e4, "what drives reach, 0.1 mm/s² to 10 km/s²"),
-    "limits.jerk": ValidRange(1e-3, 1e6, "what drives reach"),
-    "limits.position_min": ValidRange(-1e4, 1e4, "travel within 10 km, angles any turns", 1e-12),
-    "limits.position_max": ValidRange(-1e4, 1e4, "travel within 10 km, angles any turns", 1e-12),
-    "start.q": ValidRange(-1e4, 1e4, "travel within 10 km", 1e-12),
-    "seam.velocity": ValidRange(-10.0, 10.0, "weld and travel speeds up to 10 m/s", 1e-12),
-    "seam.duration": ValidRange(1e-6, 1e7, "a seam welded in 1 µs to 4 months"),
-    "seam.length": ValidRange(1e-6, 1e3, "seams of a micrometre to a kilometre"),
-    "planner.step": ValidRange(1e-6, 1e4, "steps of a microsecond to hours"),
-    "planner.error_threshold": ValidRange(1e-12, 1e-2, "a picometre to a centimetre"),
-    "planner.max_step_angle": ValidRange(1e-6, 3.2, "a microradian to half a turn"),
-    "planner.servo_period": ValidRange(1e-5, 0.1, "servo rates of 10 Hz to 100 kHz"),
-    **{
-        f"planner.weights.{name}": ValidRange(0.0, 1e6, "relative weights", 1e-12)
-        for name in _WEIGHT_KEYS
-    },
-}
-"""The valid range of every number of a problem file, by key path (array elements share
-their array's range). A mobile welding robot, a seam of micrometres to hundreds of metres:
-the solvers work inside these ranges, and values outside them are refused at loading."""
-
-_INDEX = re.compile(r"\[\d+\]$")
-
-
-def _number(value: object, key: str, source: str, *, positive: bool = False, unit: str) -> float:
-    """A finite real number (not a bool, not a string) as float; > 0 if ``positive``; inside
-    the key's :data:`VALID_RANGES` entry."""
-    expected = f"{'a positive' if positive else 'a'} finite number {unit}"
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise _fail(source, key, value, f"{expected} (got {type(value).__name__})")
-    try:
-        number = float(value)
-    except OverflowError:
-        raise _fail(source, key, value, f"{expected} (too large for a float)") from None
-    if not math.isfinite(number) or (positive and not number > 0):
-        raise _fail(source, key, value, expected)
-    valid = VALID_RANGES.get(_INDEX.sub("", key))
-    if valid is not None and not valid.holds(number):
-        raise _fail(source, key, value, f"a number {valid.text(unit)}")
-    return number
-
-
-def _count(value: object, key: str, source: str) -> int:
-    """A whole number in 1..MAX_NLP_STEPS (not a bool, not a float)."""
-    expected = f"a whole number from 1 to {MAX_NLP_STEPS}"
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise _fail(source, key, value, f"{expected} (got {type(value).__name__})")
-    if not 1 <= value <= MAX_NLP_STEPS:
-        raise _fail(source, key, value, expected)
-    return int(value)
-
-
-def _text(value: object, key: str, source: str, *, nonempty: bool = False) -> str:
-    """A string (with visible characters if ``nonempty``)."""
-    if not isinstance(value, str) or (nonempty and not value.strip()):
-        raise _fail(source, key, value, "a non-empty string" if nonempty else "a string")
-    return value
-
-
-def _choice(value: object, key: str, source: str, choices: tuple[str, ...]) -> str:
-    """One of ``choices`` (a suggestion is offered for a near miss)."""
-    if not (isinstance(value, str) and value in choices):
-        listed = ", ".join(repr(choice) for choice in choices)
-        raise _fail(source, key, value, f"one of {listed}{_did_you_mean(value, choices)}")
-    return value
-
-
-# --- messages ------------------------------------------------------------------------------
-
-
-def _fail(source: str, key: str, value: object, expected: str) -> ProblemError:
-    """A ProblemError whose message is one line (arrays shown as lists)."""
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    return ProblemError(source, key, value, " ".join(expected.split()))
-
-
-def _join(path: str, key: object) -> str:
-    """Key path ``path.key``; keys that are not bare TOML keys are shown quoted."""
-    if isinstance(key, str) and _BARE_KEY.fullmatch(key):
-        text = key
-    elif isinstance(key, str):
-        text = json.dumps(key[:80])
-    else:
-        text = " ".join(repr(key)[:80].split())
-    return f"{path}.{text}" if path else text
-
-
-def _did_you_mean(word: object, choices: tuple[str, ...]) -> str:
-    """`` (did you mean 'x'?)`` for the closest choice, or ``""``."""
-    if not isinstance(word, str):
-        return ""
-    matches = difflib.get_close_matches(word[:100], choices, n=1)
-    return f" (did you mean {matches[0]!r}?)" if matches else ""

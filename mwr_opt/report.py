@@ -13,13 +13,14 @@ sweep rows all read this one summary; quantities are written by
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
 from mwr_opt import text
-from mwr_opt.solution import Solution
+from mwr_opt.solution import Solution, StartSummary
 
-__all__ = ["Intermediate", "PlanSummary", "plan_summary", "report_lines"]
+__all__ = ["Intermediate", "PlanSummary", "plan_summary", "report_lines", "start_text"]
 
 
 @dataclass(frozen=True)
@@ -63,7 +64,7 @@ class PlanSummary:
     the seam's tool orientation; ik_calls, corrections, max_correction_jump_m:
     the IK of the step loop (for optimal: of its tracking stage, whose knots are
     then put on the seam exactly); intermediate: the optimal stages (None
-    otherwise).
+    otherwise); start: how the IK found the start (None when the problem gives it).
     """
 
     problem: str
@@ -83,6 +84,7 @@ class PlanSummary:
     compute_time_s: float
     phase_times_s: dict[str, float]
     intermediate: Intermediate | None
+    start: StartSummary | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready data (``null`` where a number is unknown)."""
@@ -98,11 +100,15 @@ def _finite(value: Any) -> Any:
     return value
 
 
-def plan_summary(solution: Solution, seam_speed: float) -> PlanSummary:
+def plan_summary(
+    solution: Solution, seam_speed: float, where: Callable[[float], str] | None = None
+) -> PlanSummary:
     """The headline of ``solution``; seam_speed: the problem's weld speed [m/s] (the speed
-    the paper strategies' samples move at)."""
+    the paper strategies' samples move at); where: a place along the seam in words from
+    s [m] (the seam path's ``where``: the segment of a polyline, say)."""
     s = solution.stats
     common: dict[str, Any] = {
+        "start": solution.start,
         "problem": solution.problem_name,
         "strategy": solution.strategy,
         "status": solution.status.value,
@@ -124,7 +130,7 @@ def plan_summary(solution: Solution, seam_speed: float) -> PlanSummary:
             tracked_speed_m_s=weld.speed_m_s,
             eq4_fastest_speed_m_s=weld.eq4_fastest_speed_m_s,
             speed_headroom=1.0 + nlp.min_margin,
-            binding=nlp.binding_text,
+            binding=nlp.binding_text if where is None else _binding(nlp, where),
             nlp_status=nlp.status,
             nlp_iterations=nlp.iterations,
             nlp_segments=nlp.segments,
@@ -159,6 +165,34 @@ def plan_summary(solution: Solution, seam_speed: float) -> PlanSummary:
     )
 
 
+def _binding(nlp: Any, where: Callable[[float], str]) -> str:
+    """The limit that stops a faster weld and its place along the seam, in words."""
+    k = nlp.binding_segment
+    side = "max" if nlp.binding_max[k] else "min"
+    middle = 0.5 * (nlp.arc[k] + nlp.arc[k + 1])
+    return f"{text.limit_name(int(nlp.binding[k]), side)} at {where(middle)}"
+
+
+def start_text(start: StartSummary) -> str:
+    """How the start was found, e.g. ``found by IK: θ1 branch azimuth, elbow up (auto: Eq. 4
+    allows 12.3 mm/s along the seam on it, 8.1 mm/s on the opposite branch)``."""
+    words = f"found by IK: θ1 branch {start.theta1_branch}, elbow {start.elbow}"
+    if not start.chosen_automatically:
+        return words + " (as start.theta1_branch asks)"
+    other = "opposite" if start.theta1_branch == "azimuth" else "azimuth"
+    if start.eq4_fastest_speed_m_s is None:
+        return (
+            f"{words} (auto: no branch holds the whole seam; the {other} branch: "
+            f"{start.other_branch_reason})"
+        )
+    mine = f"Eq. 4 allows {text.speed(start.eq4_fastest_speed_m_s)} along the seam on it"
+    if start.other_branch_fastest_m_s is not None:
+        theirs = f"{text.speed(start.other_branch_fastest_m_s)} on the {other} branch"
+    else:
+        theirs = f"the {other} branch does not hold the seam: {start.other_branch_reason}"
+    return f"{words} (auto: {mine}, {theirs})"
+
+
 def report_lines(summary: PlanSummary) -> list[str]:
     """The text report of one plan (``mwr-opt plan``), headline first."""
     status = summary.status + ("" if summary.status == "complete" else f": {summary.message}")
@@ -167,6 +201,8 @@ def report_lines(summary: PlanSummary) -> list[str]:
     if i is not None:
         strategy += f"  (objective {i.objective})"
     lines = [f"strategy  {strategy}", f"status    {status}"]
+    if summary.start is not None:
+        lines.append(f"start     {start_text(summary.start)}")
     lines += _weld_lines(summary)
     lines.append(
         f"on seam   TCP within {text.length(summary.max_position_error_m)} of the seam, "

@@ -72,10 +72,10 @@ def _jerk_feasible_ends(arc: np.ndarray, first: np.ndarray, limits: Limits) -> n
     is the inverse. The joint limits map onto σ through q'(σ), with the
     retiming's safety factor.
     """
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # a joint at rest: no bound (inf)
         scale = 1.0 / np.abs(first)
-    jerk = SAFETY * float((limits.jerk * scale).min())
-    acceleration = SAFETY * float((limits.acceleration * scale).min())
+        jerk = SAFETY * float((limits.jerk * scale).min())
+        acceleration = SAFETY * float((limits.acceleration * scale).min())
     top = np.sqrt(2 * acceleration * (arc[-1] - arc[0])) + acceleration**2 / jerk
     speed = np.linspace(0.0, top, 2000)
     short = speed <= acceleration**2 / jerk

@@ -38,6 +38,7 @@ __all__ = [
     "dh_forward_kinematics",
     "dh_table",
     "fixed_xyz_angles",
+    "orientation_errors",
     "robot_model",
 ]
 
@@ -88,6 +89,24 @@ def contract_points(geometry: Geometry, q: np.ndarray) -> dict[str, np.ndarray]:
 def contract_tool_rotation(q: np.ndarray) -> np.ndarray:
     """(3, 3) or (N, 3, 3) tool orientation ``Rz(θ1)·Ry(θ2+θ3+θ4)·Ry(π)·Rz(θ5)``."""
     return kinematics.tool_rotation(q)
+
+
+def orientation_errors(rotations: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """(N,) rotation angle [rad] between each of (N, 3, 3) ``rotations`` and ``reference``.
+
+    reference: (3, 3), or (N, 3, 3) one per rotation.
+    """
+    relative = np.matmul(np.swapaxes(reference, -1, -2), rotations)
+    skew = np.stack(
+        [
+            relative[:, 2, 1] - relative[:, 1, 2],
+            relative[:, 0, 2] - relative[:, 2, 0],
+            relative[:, 1, 0] - relative[:, 0, 1],
+        ],
+        axis=-1,
+    )
+    cosine = (np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0
+    return np.arctan2(np.linalg.norm(skew, axis=1) / 2.0, cosine)
 
 
 def contract_tcp_pose(geometry: Geometry, q: np.ndarray) -> np.ndarray:

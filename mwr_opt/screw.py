@@ -36,12 +36,16 @@ Symbolic = Any
 __all__ = [
     "Binding",
     "SpeedInterval",
+    "direction_rates_expr",
+    "direction_rates_function",
     "end_twist_function",
     "joint_screws",
     "joint_screws_function",
     "linear_rates",
     "linear_rates_expr",
     "linear_rates_function",
+    "path_rates_expr",
+    "path_rates_function",
     "speed_interval",
     "tcp_position_expr",
 ]
@@ -129,21 +133,127 @@ def linear_rates_expr(
     plane's normal). Given ω1, the rest of v is made by the θ1-fixed rates.
     Meaningless for a tilted torch (it would turn the torch).
     """
-    t1, t2, t3 = q[1], q[2], q[3]
+    t1 = q[1]
     if omega1 is not None:
         points = _symbolic_points(geometry, q)
         radial = ca.dot(points["tcp"] - points["base"], ca.vertcat(ca.cos(t1), ca.sin(t1), 0))
         v = v - omega1 * radial * points["n"]
-    radial_rate = v[0] / ca.cos(t1)
-    vertical_rate = v[2]
-    vehicle_rate = v[1] - radial_rate * ca.sin(t1)
-    s3 = ca.sin(t3)
-    omega2 = (ca.sin(t2 + t3) * radial_rate + ca.cos(t2 + t3) * vertical_rate) / (geometry.a2 * s3)
-    omega23 = -(ca.sin(t2) * radial_rate + ca.cos(t2) * vertical_rate) / (geometry.a3 * s3)
+    vehicle_rate, omega2, omega23 = _arm_plane_rates(geometry, q, v)
     if omega1 is None:
         return ca.vertcat(vehicle_rate, 0, omega2, omega23 - omega2, -omega23, 0)
     roll = ca.cos(q[2] + q[3] + q[4]) * omega1
     return ca.vertcat(vehicle_rate, omega1, omega2, omega23 - omega2, -omega23, roll)
+
+
+def _arm_plane_rates(geometry: Geometry, q: Symbolic, w: Symbolic) -> tuple[Symbolic, ...]:
+    """(vehicle rate, ω2, ω2 + ω3) that move the wrist with world velocity w (3,), θ1 fixed.
+
+    The arm plane holds the wrist's radius R and height Z: Ṙ = w_x / cos θ1, the
+    vehicle makes up the rest along y, v_wl = w_y − Ṙ·sin θ1, Ż = w_z, and the
+    2×2 in-plane system [Ṙ; Ż] = [[a2·c2, a3·c23], [−a2·s2, −a3·s23]]·[ω2; ω2 + ω3]
+    (determinant −a2·a3·sin θ3) gives the rest.
+    """
+    t1, t2, t3 = q[1], q[2], q[3]
+    radial_rate = w[0] / ca.cos(t1)
+    vertical_rate = w[2]
+    vehicle_rate = w[1] - radial_rate * ca.sin(t1)
+    s3 = ca.sin(t3)
+    omega2 = (ca.sin(t2 + t3) * radial_rate + ca.cos(t2 + t3) * vertical_rate) / (geometry.a2 * s3)
+    omega23 = -(ca.sin(t2) * radial_rate + ca.cos(t2) * vertical_rate) / (geometry.a3 * s3)
+    return vehicle_rate, omega2, omega23
+
+
+VERTICAL_SINE = 1e-9
+"""|sin φ| below which the torch counts as vertical in the rates (θ1 is then a free choice)."""
+
+
+def direction_rates_expr(
+    geometry: Geometry,
+    q: Symbolic,
+    v: Symbolic,
+    direction_rate: Symbolic,
+    omega1: Symbolic = 0.0,
+) -> Symbolic:
+    """(6,) joint rates moving the TCP with velocity v (3,) [m/s] while the torch direction
+    turns at ``direction_rate`` ḋ (3,) [1/s], θ5 held (the roll about the torch is free).
+
+    The torch direction is t = −u(φ, θ1) with φ = θ2+θ3+θ4, so
+    u̇ = φ̇·e_φ + θ̇1·sin φ·n with e_φ = (cos φ·cos θ1, cos φ·sin θ1, −sin φ) and
+    n the arm plane's normal: φ̇ = u̇·e_φ and θ̇1 = u̇·n / sin φ for u̇ = −ḋ. The
+    wrist p4 = TCP − d5·t then moves at v − d5·ḋ, of which θ1 carries
+    θ̇1·R·n (R the wrist's radius from the J1 axis); the arm plane and the vehicle
+    the rest (:func:`_arm_plane_rates`), and ω4 = φ̇ − ω2 − ω3, ω5 = 0.
+
+    With ḋ = 0 these are :func:`linear_rates_expr`'s rates (θ1 fixed). Singular
+    at cos θ1 = 0 and sin θ3 = 0. At a vertical torch (|sin φ| < :data:`VERTICAL_SINE`,
+    J1 ∥ J5) ḋ·n must be 0 and θ1 is a free choice: its rate is then ``omega1``
+    [rad/s] (the optimal pipeline's use of the redundancy; 0 keeps θ1).
+    """
+    t1 = q[1]
+    phi = q[2] + q[3] + q[4]
+    c1, s1, c_phi, s_phi = ca.cos(t1), ca.sin(t1), ca.cos(phi), ca.sin(phi)
+    u_rate = -direction_rate
+    phi_rate = c_phi * (u_rate[0] * c1 + u_rate[1] * s1) - s_phi * u_rate[2]
+    vertical = ca.fabs(s_phi) < VERTICAL_SINE
+    lean_rate = (-u_rate[0] * s1 + u_rate[1] * c1) / ca.if_else(vertical, 1.0, s_phi)
+    theta1_rate = ca.if_else(vertical, omega1, lean_rate)
+    points = _symbolic_points(geometry, q)
+    wrist_radius = ca.dot(points["p4"] - points["base"], ca.vertcat(c1, s1, 0))
+    w = v - geometry.d5 * direction_rate - theta1_rate * wrist_radius * points["n"]
+    vehicle_rate, omega2, omega23 = _arm_plane_rates(geometry, q, w)
+    return ca.vertcat(vehicle_rate, theta1_rate, omega2, omega23 - omega2, phi_rate - omega23, 0)
+
+
+@functools.lru_cache(maxsize=32)
+def direction_rates_function(geometry: Geometry) -> ca.Function:
+    """``direction_rates(q[6], v[3], ddot[3]) -> qdot[6]``: see :func:`direction_rates_expr`
+    (θ1 kept where the torch is vertical)."""
+    q = ca.SX.sym("q", 6)
+    v = ca.SX.sym("v", 3)
+    ddot = ca.SX.sym("ddot", 3)
+    return ca.Function(
+        "direction_rates",
+        [q, v, ddot],
+        [direction_rates_expr(geometry, q, v, ddot)],
+        ["q", "v", "ddot"],
+        ["qdot"],
+    )
+
+
+def path_rates_expr(
+    geometry: Geometry,
+    orientation: str,
+    q: Symbolic,
+    v: Symbolic,
+    direction_rate: Symbolic,
+    omega1: Symbolic,
+) -> Symbolic:
+    """The joint rates that follow a seam path: TCP velocity v (3,) [m/s], the torch turning
+    at ``direction_rate`` (3,) [1/s], ``omega1`` the θ1 rate a vertical torch may take.
+
+    orientation "hold" (the tool orientation held, ω = 0: :func:`linear_rates_expr`,
+    the direction rate is 0) or "seam" (the direction followed, the roll free:
+    :func:`direction_rates_expr`).
+    """
+    if orientation == "hold":
+        return linear_rates_expr(geometry, q, v, omega1)
+    return direction_rates_expr(geometry, q, v, direction_rate, omega1)
+
+
+@functools.lru_cache(maxsize=32)
+def path_rates_function(geometry: Geometry, orientation: str) -> ca.Function:
+    """``path_rates(q[6], v[3], ddot[3], omega1) -> qdot[6]``: see :func:`path_rates_expr`."""
+    q = ca.SX.sym("q", 6)
+    v = ca.SX.sym("v", 3)
+    ddot = ca.SX.sym("ddot", 3)
+    omega1 = ca.SX.sym("omega1")
+    return ca.Function(
+        "path_rates",
+        [q, v, ddot, omega1],
+        [ca.densify(path_rates_expr(geometry, orientation, q, v, ddot, omega1))],
+        ["q", "v", "ddot", "omega1"],
+        ["qdot"],
+    )
 
 
 @functools.lru_cache(maxsize=32)
@@ -242,11 +352,15 @@ def speed_interval(
     velocity_min: np.ndarray,
     velocity_max: np.ndarray,
     tolerance: float = SINGULAR_TOLERANCE,
+    direction_rate: np.ndarray | None = None,
 ) -> SpeedInterval:
     """Interval of feasible speeds along ``direction`` (3,) at q under the velocity box.
 
     One row of the vectorised Eq. 4 (:func:`mwr_opt.feasibility.speed_profile`)
-    with the screw model's rates per unit speed, qdot = s·r(q, d).
+    with the screw model's rates per unit speed, qdot = s·r(q, d): with the tool
+    orientation held (:func:`linear_rates`), or, given ``direction_rate`` (3,) (the
+    torch direction's turn per unit of the same speed [1/m]), with the torch
+    following its direction and θ5 held (:func:`direction_rates_expr`).
 
     Raises:
         SingularityError: the configuration is singular (see :func:`linear_rates`).
@@ -262,7 +376,14 @@ def speed_interval(
         )
     velocity_min = check_array(velocity_min, "velocity_min", ((6,),), finite="no_nan")
     velocity_max = check_array(velocity_max, "velocity_max", ((6,),), finite="no_nan")
-    rates = linear_rates(geometry, q, direction / norm, tolerance)
+    if direction_rate is None:
+        rates = linear_rates(geometry, q, direction / norm, tolerance)
+    else:
+        turn = check_array(direction_rate, "direction_rate", ((3,),))
+        q = check_array(q, "q", ((6,),))
+        check_not_singular(q, tolerance)
+        function = direction_rates_function(geometry)
+        rates = np.asarray(function(q, direction / norm, turn / norm), dtype=float).ravel()
     row = speed_profile(np.zeros(1), np.zeros(1), rates[None, :], velocity_min, velocity_max)
     rates.setflags(write=False)
     lower, upper = float(row.lower[0]), float(row.upper[0])

@@ -33,7 +33,12 @@ from mwr_opt.arguments import check_array
 from mwr_opt.errors import MwrError
 from mwr_opt.feasibility import first_minimum
 from mwr_opt.fingerprint import planner_settings, problem_hash
-from mwr_opt.robot import contract_points, contract_tool_rotation, fixed_xyz_angles
+from mwr_opt.robot import (
+    contract_points,
+    contract_tool_rotation,
+    fixed_xyz_angles,
+    orientation_errors,
+)
 
 if TYPE_CHECKING:
     from mwr_opt.path import SeamPath
@@ -51,6 +56,7 @@ __all__ = [
     "Solution",
     "SolutionError",
     "SolutionStats",
+    "StartSummary",
     "WeldSummary",
     "build_solution",
     "load_solution",
@@ -219,6 +225,27 @@ class WeldSummary:
 
 
 @dataclass(frozen=True)
+class StartSummary:
+    """How the planner found the start by IK (``start.q`` left out; docs/model.md).
+
+    theta1_branch: "azimuth" (θ1 at the azimuth of the torch's lean) or "opposite"
+    (that + π); elbow: "up" (θ3 > 0) or "down"; chosen_automatically: whether
+    ``theta1_branch = "auto"`` chose it; eq4_fastest_speed_m_s: the fastest constant
+    weld speed Eq. 4 allows along the whole seam on this branch [m/s] (None when
+    the branch was given, not chosen); other_branch_fastest_m_s: the same for the
+    other branch (None when it does not hold the whole seam or was not tried);
+    other_branch_reason: why it does not ("" when it does or was not tried).
+    """
+
+    theta1_branch: str = field(metadata=compared("exact"))
+    elbow: str = field(metadata=compared("exact"))
+    chosen_automatically: bool = field(metadata=compared("exact"))
+    eq4_fastest_speed_m_s: float | None = field(default=None, metadata=compared("speed"))
+    other_branch_fastest_m_s: float | None = field(default=None, metadata=compared("speed"))
+    other_branch_reason: str = field(default="", metadata=compared("exact"))
+
+
+@dataclass(frozen=True)
 class RetimedSummary:
     """TOPP-RA's time-optimal motion through the knots: its duration [s], ramps included."""
 
@@ -312,8 +339,7 @@ def servo_samples(
         position = max(
             position, float(np.linalg.norm(tcp - path.position(arc[block]), axis=1).max())
         )
-        rotations = contract_tool_rotation(q[block])
-        angle = orientation_errors(rotations, path.rotation(arc[block]))
+        angle = path.orientation_error(contract_tool_rotation(q[block]), arc[block])
         orientation = max(orientation, float(angle.max()))
     return ServoSamples.of(
         t,
@@ -359,6 +385,7 @@ SAMPLE_ARRAYS: dict[str, tuple[tuple[int, ...], type]] = {
 """The per-sample arrays of a Solution: name → (shape after the sample axis, dtype)."""
 
 PARTS: dict[str, type] = {
+    "start": StartSummary,
     "weld": WeldSummary,
     "nlp": NLPSummary,
     "retimed": RetimedSummary,
@@ -378,7 +405,9 @@ class Solution:
     the seam's tool orientation; ik_corrections: the IK corrections (one row
     each; :attr:`corrections` gives them as objects).
 
-    The ``optimal`` strategy also fills ``weld`` (:class:`WeldSummary`), ``nlp``
+    ``start`` (:class:`StartSummary`) says how the start was found where the
+    planner found it by IK (None when the problem gives ``start.q``). The
+    ``optimal`` strategy also fills ``weld`` (:class:`WeldSummary`), ``nlp``
     (:class:`NLPSummary`), ``retimed`` (:class:`RetimedSummary`) and ``servo``
     (:class:`ServoSamples`, the Ruckig servo-rate trajectory); they are None for
     the paper's strategies and for a plan that stopped before that stage.
@@ -402,6 +431,7 @@ class Solution:
     ik_corrections: Corrections
     stats: SolutionStats
     metadata: dict[str, Any] = field(default_factory=dict)
+    start: StartSummary | None = None
     weld: WeldSummary | None = None
     nlp: NLPSummary | None = None
     retimed: RetimedSummary | None = None
@@ -526,24 +556,6 @@ def load_solution(path: str | Path) -> Solution:
 # --------------------------------------------------------------------------- metrics
 
 
-def orientation_errors(rotations: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """(N,) rotation angle [rad] between each of (N, 3, 3) ``rotations`` and ``reference``.
-
-    reference: (3, 3), or (N, 3, 3) one per rotation.
-    """
-    relative = np.matmul(np.swapaxes(reference, -1, -2), rotations)
-    skew = np.stack(
-        [
-            relative[:, 2, 1] - relative[:, 1, 2],
-            relative[:, 0, 2] - relative[:, 2, 0],
-            relative[:, 1, 0] - relative[:, 0, 1],
-        ],
-        axis=-1,
-    )
-    cosine = (np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0
-    return np.arctan2(np.linalg.norm(skew, axis=1) / 2.0, cosine)
-
-
 def build_solution(
     problem: Problem,
     path: SeamPath,
@@ -578,7 +590,7 @@ def build_solution(
     rotations = contract_tool_rotation(q)
     ideal_position = path.position(arc)
     position_error = np.linalg.norm(tcp - ideal_position, axis=1)
-    orientation_error = orientation_errors(rotations, path.rotation(arc))
+    orientation_error = path.orientation_error(rotations, arc)
     phase = np.full(len(t), PHASES.index("seam"), dtype=np.int8)
     seam = phase == PHASES.index("seam")
     seam_errors = position_error[seam] if seam.any() else np.zeros(1)

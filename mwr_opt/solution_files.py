@@ -47,6 +47,7 @@ from mwr_opt.solution import (
     Solution,
     SolutionError,
     SolutionStats,
+    StartSummary,
     WeldSummary,
 )
 
@@ -96,6 +97,7 @@ _PART_ARRAYS: dict[str, dict[str, _ArraySpec]] = {
         "q_end": ("six", (), float),
         "qd_max_abs": ("six", (), float),
     },
+    "start": {},
     "weld": {},
     "retimed": {},
 }
@@ -408,6 +410,14 @@ def _read_corrections(
 
 _SCALARS: dict[str, dict[str, tuple[type, str]]] = {
     # field → (type, rule): rule "text", "count" (int >= 0), "positive", "nonnegative", "flag"
+    "start": {
+        "theta1_branch": (str, "branch"),
+        "elbow": (str, "elbow"),
+        "chosen_automatically": (bool, "flag"),
+        "eq4_fastest_speed_m_s": (float, "optional"),
+        "other_branch_fastest_m_s": (float, "optional"),
+        "other_branch_reason": (str, "text"),
+    },
     "weld": {
         "objective": (str, "objective"),
         "requested_speed_m_s": (float, "positive"),
@@ -448,7 +458,7 @@ def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError])
     values: dict[str, Any] = {}
     for key, (wanted, rule) in _SCALARS[name].items():
         if key not in value:
-            if key == "fallback" or rule == "optional":
+            if key in ("fallback", "other_branch_reason") or rule == "optional":
                 continue
             raise fail(f"{name}.{key}", "a value (missing)")
         if rule == "optional" and value[key] is None:
@@ -465,6 +475,8 @@ def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError])
         if np.any((nlp.binding < 0) | (nlp.binding > 5)):
             raise fail("nlp.binding", "joint indices 0..5")
         return nlp
+    if name == "start":
+        return StartSummary(**values)
     return WeldSummary(**values) if name == "weld" else RetimedSummary(**values)
 
 
@@ -489,7 +501,12 @@ def _scalar(
     value: Any, wanted: type, rule: str, key: str, fail: Callable[[str, str], SolutionError]
 ) -> Any:
     if wanted is str:
-        choices = {"objective": ("track", "min_time"), "fallback": ("", "min_time")}.get(rule)
+        choices = {
+            "objective": ("track", "min_time"),
+            "fallback": ("", "min_time"),
+            "branch": ("azimuth", "opposite"),
+            "elbow": ("up", "down"),
+        }.get(rule)
         if not isinstance(value, str) or (choices is not None and value not in choices):
             raise fail(
                 key, f"{'one of ' + repr(choices) if choices else 'a string'}, got {_short(value)}"

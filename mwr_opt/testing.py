@@ -264,7 +264,8 @@ def _metadata_differences(a: Solution, g: Solution) -> list[Difference]:
 
         flat_a, flat_g = _flatten(actual_settings), _flatten(golden_settings)
         defaults = _flatten(default_settings())
-        for key in (path.removeprefix("planner.") for path in LATER_FIELDS):
+        later = [p.removeprefix("planner.") for p in LATER_FIELDS if p.startswith("planner.")]
+        for key in later:
             for flat in (flat_a, flat_g):  # a file from before the field: its default
                 flat.setdefault(key, defaults[key])
         for key in sorted(flat_a.keys() | flat_g.keys()):

@@ -147,7 +147,7 @@ def test_the_line_path_is_the_paper_form_of_the_seam(path):
     held = contract_tool_rotation(problem.start_q)
     np.testing.assert_allclose(line.rotation(s), np.broadcast_to(held, (7, 3, 3)), atol=0)
     np.testing.assert_allclose(line.direction(s), np.tile(held[:, 2], (7, 1)), atol=0)
-    assert np.all(line.angular_rate(s) == 0) and line.orientation == "hold"
+    assert np.all(line.direction_rate(s) == 0) and line.orientation == "hold"
 
 
 def test_a_problem_changed_by_dataclasses_replace_is_validated():

@@ -211,8 +211,8 @@ def test_metadata_names_the_problem_the_strategy_and_the_settings():
     assert solution.metadata["strategy"] == "optimal"
     assert solution.metadata["solver_settings"] == planner_settings(problem.planner)
     assert set(solution.metadata["solver_settings"]) == {
-        "strategy", "step", "error_threshold", "max_step_angle", "servo_period", "objective",
-        "theta1_redundancy", "nlp_steps", "weights",
+        "strategy", "step", "error_threshold", "angle_threshold", "max_step_angle",
+        "servo_period", "objective", "theta1_redundancy", "nlp_steps", "weights",
     }  # fmt: skip
 
 

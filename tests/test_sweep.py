@@ -224,7 +224,8 @@ def test_with_values_sets_each_path(paper: Problem) -> None:
     )
     assert changed.limits.velocity_max[3] == 0.2 and changed.limits.velocity_min[3] == -0.2
     assert changed.planner.step == 0.05 and changed.planner.objective == "min_time"
-    assert changed.seam.velocity[0] == 0.002 and changed.seam.duration == paper.seam.duration
+    # the speed is not the geometry: the seam keeps its length
+    assert changed.seam.velocity[0] == 0.002 and changed.seam.length == paper.seam.length
     assert changed.planner.weights.vehicle == 2.0 and changed.source == paper.source
     assert paper.limits.velocity_max[3] == 0.5  # the original is untouched
 

@@ -14,9 +14,10 @@ import time
 from collections.abc import Callable
 
 from mwr_opt.errors import InputError, ProblemError
-from mwr_opt.path import SeamPath, seam_path
+from mwr_opt.path import SeamPath
 from mwr_opt.problem import OBJECTIVES, STRATEGIES, Problem
 from mwr_opt.solution import Solution, build_solution
+from mwr_opt.start import started
 from mwr_opt.strategies.results import PlanOptions, StrategyResult
 
 __all__ = ["STRATEGY_FUNCTIONS", "UNUSED_ENTRIES", "Strategy", "plan", "unused_entry"]
@@ -87,8 +88,12 @@ def plan(
     "optimal" (default: the problem's ``planner.objective``).
     progress: optional callback receiving the planned fraction of the seam (0..1).
 
+    A seam given by its geometry without ``start.q`` starts where the IK puts the
+    torch on it (:mod:`mwr_opt.start`); the Solution's ``start`` part says how.
+
     Raises:
         InfeasibleError: ("optimal") the limits cannot hold the requested speed.
+        StartError: no configuration puts the torch on the seam start.
         ProblemError: ``strategy`` or ``objective`` is not one of the choices.
         InputError: ``problem`` is not a :class:`~mwr_opt.problem.Problem`, or
             ``progress`` is neither None nor callable.
@@ -121,13 +126,18 @@ def plan(
             f"no objective with strategy {strategy!r}: only 'optimal' optimises (track or "
             "min_time); leave the objective out, or plan with strategy 'optimal'",
         )
-    started = time.perf_counter()
-    path = seam_path(problem)
-    result = strategy_function(strategy)(problem, path, PlanOptions(progress, objective))
+    begun = time.perf_counter()
+    ready = started(problem)
+    path = ready.path
+    result = strategy_function(strategy)(ready.problem, path, PlanOptions(progress, objective))
     samples = result.samples
+    parts, phase_times = dict(result.parts), dict(result.phase_times_s)
+    if ready.summary is not None:
+        parts = {"start": ready.summary, **parts}
+        phase_times = {"start": ready.time_s, **phase_times}
     return build_solution(
         problem,
-        path,
+        path if result.path is None else result.path,
         strategy,
         status=samples.status,
         message=samples.message,
@@ -138,8 +148,8 @@ def plan(
         qdd=samples.qdd,
         ik_used=samples.ik_used,
         corrections=samples.corrections,
-        started=started,
-        phase_times_s=result.phase_times_s,
+        started=begun,
+        phase_times_s=phase_times,
         ik_calls=result.ik_calls,
-        parts=result.parts,
+        parts=parts,
     )

@@ -24,6 +24,10 @@ __all__ = [
     "too_much_work",
 ]
 
+SLIVER = 1e-6
+"""A last step shorter than this fraction of the step is no step: the one before takes it
+(two samples a few picometres apart would leave no spline through them)."""
+
 MAX_STEPS = 2_000_000
 """Most steps a step loop takes along one seam (its split steps included)."""
 
@@ -57,7 +61,7 @@ def step_times(duration: float, step: float) -> np.ndarray:
     """Sample times [s] from 0 to ``duration`` every ``step``; the last step may be shorter."""
     full = math.floor(duration / step * (1 + 1e-12))
     times = np.arange(full + 1) * step
-    if duration - times[-1] > 1e-9 * step:
+    if not full or duration - times[-1] > SLIVER * step:  # a sliver: the last full step takes it
         times = np.append(times, duration)
     else:
         times[-1] = duration

@@ -6,7 +6,9 @@ at the points come from finite differences of the IK solutions (second order),
 as a point-to-point planner without a velocity model would have them; the
 quintic polynomials through (q, q̇, q̈) at the points interpolate between them
 (:meth:`mwr_opt.solution.Solution.interpolate`). No screw model is used.
-The points and the tool orientation at them come from the seam path.
+The points and the tool orientation at them come from the seam path; with
+``orientation = "seam"`` the orientation is the one along the torch direction
+that keeps θ5 (the roll about the torch is free).
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ import time
 import numpy as np
 
 from mwr_opt.ik import IKStatus, solve_ik
+from mwr_opt.kinematics import tool_rotation, torch_angles
+from mwr_opt.ops import FLOAT_OPS
 from mwr_opt.path import SeamPath
 from mwr_opt.problem import Problem
 from mwr_opt.solution import Corrections, PlanStatus
@@ -42,15 +46,17 @@ def plan_by_ik(problem: Problem, path: SeamPath, options: PlanOptions) -> Strate
     duration = path.length / speed
     times = step_times(duration, problem.planner.step)
     arc = speed * times
-    points, rotations = path.position(arc), path.rotation(arc)
+    points = path.position(arc)
+    held = path.rotation(arc) if path.orientation == "hold" else None
+    directions = path.direction(arc)
     q = np.empty((len(times), 6))
+    assert problem.start_q is not None  # plan() has found the start
     q[0] = problem.start_q
     failure: Violation | None = None
     calls = 0
     for k in range(1, len(times)):
-        result = solve_ik(
-            problem.geometry, points[k], rotations[k], q[k - 1], limits=problem.limits
-        )
+        rotation = held[k] if held is not None else _torch_rotation(directions[k], q[k - 1])
+        result = solve_ik(problem.geometry, points[k], rotation, q[k - 1], limits=problem.limits)
         calls += 1
         if not result.found:
             where = f"at t = {times[k]:.6g} s, {path.where(arc[k])} (sample {k})"
@@ -86,6 +92,18 @@ def plan_by_ik(problem: Problem, path: SeamPath, options: PlanOptions) -> Strate
         ik_calls=calls,
         phase_times_s={"ik": tracked.loop_time_s},
     )
+
+
+def _torch_rotation(direction: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """The tool orientation with its torch axis along ``direction`` and θ5 kept.
+
+    The roll about the torch is free with ``orientation = "seam"``: of the
+    orientations along ``direction``, the one the arm reaches with θ1 and φ nearest
+    the previous sample's and θ5 unchanged (θ1 kept where the torch is vertical).
+    """
+    phi = previous[2] + previous[3] + previous[4]
+    theta1, phi = torch_angles(FLOAT_OPS, direction, previous[1], phi)
+    return tool_rotation(np.array([0.0, theta1, phi, 0.0, 0.0, previous[5]]))
 
 
 def _finite_differences(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

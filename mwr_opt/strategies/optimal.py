@@ -36,10 +36,10 @@ from mwr_opt.feasibility import (
     velocity_use,
 )
 from mwr_opt.interpolate import MAX_SERVO_SAMPLES, interpolate_path, rest_to_rest_duration
-from mwr_opt.kinematics import arm_position_ik
+from mwr_opt.kinematics import arm_position_ik, torch_angles
 from mwr_opt.nlp import NLPError, NLPResult, solve_weld_nlp
 from mwr_opt.ops import ARRAY_OPS
-from mwr_opt.path import SeamPath
+from mwr_opt.path import AngleProfile, CurvePath, SeamPath
 from mwr_opt.problem import Problem
 from mwr_opt.retime import require_rest, retime
 from mwr_opt.solution import RetimedSummary, WeldSummary, servo_samples
@@ -119,6 +119,7 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
     )
     nlp = clock.run("nlp", _weld_nlp, problem, path, speed, reference, objective)
     options.report(0.3)
+    path = _followed(path, nlp.result)
     tracking = clock.run("tracking", _track, problem, path, nlp, reference.profile)
     weld = WeldSummary(
         objective=objective,
@@ -132,7 +133,7 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
     tracked = tracking.tracked
     if not tracked.complete:  # the valid part, and what the NLP found
         return StrategyResult(
-            tracked, tracking.speed * tracked.t, tracked.ik_calls, clock.times, parts
+            tracked, tracking.speed * tracked.t, tracked.ik_calls, clock.times, parts, path
         )
     options.report(0.6)
     arc, q, index = _enough_knots(tracking.speed * tracked.t, tracked.q)
@@ -170,7 +171,15 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
         status=tracked.status,
         message=tracked.message,
     )
-    return StrategyResult(samples, arc, tracked.ik_calls, clock.times, parts)
+    return StrategyResult(samples, arc, tracked.ik_calls, clock.times, parts, path)
+
+
+def _followed(path: SeamPath, nlp: NLPResult) -> SeamPath:
+    """The path the weld follows: with the torch angles the NLP chose, where it chose them."""
+    if nlp.angles is None:
+        return path
+    assert isinstance(path, CurvePath)
+    return path.with_angles(AngleProfile(nlp.arc, nlp.angles[0], nlp.angles[1]))
 
 
 def _check_servo_samples(
@@ -272,14 +281,18 @@ def _onto_seam(problem: Problem, path: SeamPath, arc: np.ndarray, q: np.ndarray)
 
     The hybrid's knots lie within the error threshold, and each IK correction
     leaves a kink: a spline through them would demand accelerations q''·σ̇²
-    far beyond the limits at a fast weld. With θ1, φ and θ5 kept (the NLP's
-    redundancy choice, the torch orientation) and the elbow of each knot, the
-    same closed form as the correction puts every knot on the seam.
+    far beyond the limits at a fast weld. With θ5 and the elbow of each knot,
+    and θ1 and φ kept (orientation "hold": the NLP's redundancy choice, the torch
+    orientation) or turned onto the torch direction d(σ) (orientation "seam",
+    :func:`mwr_opt.kinematics.torch_angles`), the same closed form as the
+    correction puts every knot on the seam.
     """
     points = path.position(arc)
-    phi = q[:, 2] + q[:, 3] + q[:, 4]
+    theta1, phi = q[:, 1], q[:, 2] + q[:, 3] + q[:, 4]
+    if path.orientation == "seam":
+        theta1, phi = torch_angles(ARRAY_OPS, path.direction(arc).T, theta1, phi)
     exact = arm_position_ik(
-        ARRAY_OPS, problem.geometry, q[:, 1], phi, q[:, 5], points.T, np.sign(q[:, 3])
+        ARRAY_OPS, problem.geometry, theta1, phi, q[:, 5], points.T, np.sign(q[:, 3])
     )
     return np.column_stack(exact)
 
@@ -305,7 +318,7 @@ def _diagnose(
     try:
         fastest = solve_weld_nlp(problem, path, speed, arc, q, "min_time")
     except NLPError:
-        require_speed(profile, speed)
+        require_speed(profile, speed, path.where)
         return None
     k = first_minimum(fastest.margin)
     fastest_full = fastest.speed * (1 + float(fastest.margin[k]))
@@ -324,6 +337,7 @@ def _diagnose(
         fastest=fastest_full,
         requested=speed,
         fastest_overall=fastest_full,
+        place=path.where(where),
     )
 
 
@@ -371,8 +385,9 @@ def _theta1_rate(speed: float, nlp: NLPResult) -> Theta1Rate | None:
     whose curvature terms made the servo weld of long_seam_y at min_time 1.31×
     TOPP-RA's.)
     """
-    if np.abs(np.diff(nlp.q[:, 1])).max(initial=0.0) <= REDUNDANCY_RADIANS:
-        return None  # θ1 does not turn: the screw model's rates as they are
+    turns = np.abs(np.diff(nlp.q[:, 1])).max(initial=0.0) > REDUNDANCY_RADIANS
+    if not (nlp.theta1_free and turns):
+        return None  # θ1 follows the torch or does not turn: the screw model's rates as they are
     theta1 = PchipInterpolator(nlp.arc, nlp.q[:, 1])  # [rad] over σ [m]
     slope = theta1.derivative()
     first, last = nlp.arc[0], nlp.arc[-1]

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from mwr_opt.path import SeamPath
 from mwr_opt.solution import Corrections, PlanStatus
 
 __all__ = ["PlanOptions", "StrategyResult", "TrackedPath"]
@@ -74,7 +75,9 @@ class StrategyResult:
     samples: the samples the Solution holds; arc: (N,) their arc length along the
     seam [m] (the ideal points are the path's there); ik_calls: IK solves made;
     phase_times_s: compute time by phase [s]; parts: the Solution's optional
-    parts by name (``weld``, ``nlp``, ``retimed``, ``servo``).
+    parts by name (``weld``, ``nlp``, ``retimed``, ``servo``); path: the path the
+    samples follow where the strategy chose one within the torch's tolerances (the
+    NLP's angles), None for the problem's own.
     """
 
     samples: TrackedPath
@@ -82,3 +85,4 @@ class StrategyResult:
     ik_calls: int
     phase_times_s: dict[str, float]
     parts: dict[str, Any] = field(default_factory=dict)
+    path: SeamPath | None = None

@@ -27,16 +27,17 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from mwr_opt.kinematics import arm_position_ik
+from mwr_opt.kinematics import arm_position_ik, torch_angles
 from mwr_opt.ops import SYMBOLIC_OPS
 from mwr_opt.path import SeamPath
 from mwr_opt.problem import Geometry, Limits, Problem
 from mwr_opt.robot import contract_points
-from mwr_opt.screw import linear_rates_expr, tcp_position_expr
+from mwr_opt.screw import path_rates_expr, tcp_position_expr
 from mwr_opt.singularity import SINGULAR_TOLERANCE
 from mwr_opt.solution import Corrections, PlanStatus
 from mwr_opt.strategies.common import (
     MAX_STEPS,
+    SLIVER,
     check_step_count,
     finite_or_zero,
     first_violation,
@@ -53,49 +54,73 @@ CHUNK = 1024
 """Steps per compiled call; progress is reported once per chunk."""
 
 
-@functools.lru_cache(maxsize=32)
-def step_function(geometry: Geometry) -> ca.Function:
-    """``step(x=[q; t], h, v, target, threshold, correct, omega1) -> (x', [q̇; q̈; error; used_ik])``.
+_INPUTS = (
+    "x", "h", "v", "a", "ddot", "dddot", "target", "direction", "threshold",
+    "angle_threshold", "correct", "omega1",
+)  # fmt: skip
+_INFO_ROWS = 15
 
-    v: the TCP velocity [m/s]; target: the seam point after the step [m].
-    q̇ = linear_rates(q, v, omega1) (omega1 carries the NLP's use of the
-    vertical torch's J1/J5 redundancy, zero for the paper's strategies) and q̈ = (∂q̇/∂q)·q̇, the
-    exact acceleration along that flow, are those of the state x before the
-    step; error is the TCP's distance to the ideal point after the screw step,
-    before any correction.
+
+@functools.lru_cache(maxsize=32)
+def step_function(geometry: Geometry, orientation: str = "hold") -> ca.Function:
+    """``step(x=[q; t], h, v, a, ddot, dddot, target, direction, threshold, angle_threshold,
+    correct, omega1) -> (x', [q̇; q̈; error; used_ik; angle_error])``.
+
+    v, a: the TCP velocity [m/s] and acceleration [m/s²] along the path at the step's
+    start; ddot, dddot: the torch direction's rate [1/s] and its rate [1/s²] there;
+    target, direction: the seam point [m] and torch direction after the step.
+    q̇ = path_rates(q, v, ddot, omega1) (:func:`mwr_opt.screw.path_rates_expr`;
+    omega1 carries the NLP's use of the vertical torch's J1/J5 redundancy, zero
+    for the paper's strategies) and q̈ = (∂q̇/∂q)·q̇ + path_rates(q, a, dddot, 0),
+    the exact acceleration along that flow, are those of the state x before the
+    step; error is the TCP's distance to the target after the screw step, before
+    any correction, angle_error (orientation "seam") the torch's angle from the
+    direction. The correction (error > threshold, or angle_error > angle_threshold)
+    keeps θ5 and the elbow; "hold" keeps θ1 and φ (the held orientation), "seam"
+    turns them onto the direction (:func:`mwr_opt.kinematics.torch_angles`).
     """
     state = ca.SX.sym("x", 7)
     q, t = state[:6], state[6]
     h = ca.SX.sym("h")
-    v = ca.SX.sym("v", 3)
-    target = ca.SX.sym("target", 3)
-    threshold = ca.SX.sym("threshold")
-    correct = ca.SX.sym("correct")
-    omega1 = ca.SX.sym("omega1")
-    rates = linear_rates_expr(geometry, q, v, omega1)
-    acceleration = ca.mtimes(ca.jacobian(rates, q), rates)
+    v, a, ddot, dddot = (ca.SX.sym(name, 3) for name in ("v", "a", "ddot", "dddot"))
+    target, direction = ca.SX.sym("target", 3), ca.SX.sym("direction", 3)
+    threshold, angle_threshold = ca.SX.sym("threshold"), ca.SX.sym("angle_threshold")
+    correct, omega1 = ca.SX.sym("correct"), ca.SX.sym("omega1")
+    rates = path_rates_expr(geometry, orientation, q, v, ddot, omega1)
+    acceleration = ca.mtimes(ca.jacobian(rates, q), rates) + path_rates_expr(
+        geometry, orientation, q, a, dddot, 0.0
+    )
     q_euler = q + h * rates
     error = ca.norm_2(tcp_position_expr(geometry, q_euler) - target)
+    phi_euler = q_euler[2] + q_euler[3] + q_euler[4]
+    if orientation == "hold":
+        angle_error = ca.SX(0.0)
+        theta1, phi = q_euler[1], phi_euler
+    else:
+        axis = -ca.vertcat(
+            ca.sin(phi_euler) * ca.cos(q_euler[1]),
+            ca.sin(phi_euler) * ca.sin(q_euler[1]),
+            ca.cos(phi_euler),
+        )
+        angle_error = ca.atan2(ca.norm_2(ca.cross(axis, direction)), ca.dot(axis, direction))
+        theta1, phi = torch_angles(SYMBOLIC_OPS, direction, q_euler[1], phi_euler)
     corrected = arm_position_ik(
-        SYMBOLIC_OPS,
-        geometry,
-        q_euler[1],
-        q_euler[2] + q_euler[3] + q_euler[4],
-        q_euler[5],
-        target,
-        ca.sign(q_euler[3]),
+        SYMBOLIC_OPS, geometry, theta1, phi, q_euler[5], target, ca.sign(q_euler[3])
     )
-    use_ik = ca.logic_and(correct > 0, error > threshold)
+    inputs = [state, h, v, a, ddot, dddot, target, direction, threshold, angle_threshold]
+    inputs += [correct, omega1]
+    off = ca.logic_or(error > threshold, angle_error > angle_threshold)
+    use_ik = ca.logic_and(correct > 0, off)
     q_next = ca.if_else(use_ik, ca.vertcat(*corrected), q_euler)
     return ca.Function(
-        "mwr_step",
-        [state, h, v, target, threshold, correct, omega1],
+        f"mwr_step_{orientation}",
+        inputs,
         # dense outputs: the buffer interface sees nonzeros only, and ω1 = ω5 = 0 are structural
         [
             ca.densify(ca.vertcat(q_next, t + h)),
-            ca.densify(ca.vertcat(rates, acceleration, error, use_ik)),
+            ca.densify(ca.vertcat(rates, acceleration, error, use_ik, angle_error)),
         ],
-        ["x", "h", "v", "target", "threshold", "correct", "omega1"],
+        list(_INPUTS),
         ["x_next", "info"],
         {"cse": True},
     )
@@ -108,25 +133,26 @@ class _ChunkRunner:
     column-major (rows × steps) layout is a row-major (steps × rows) array.
     """
 
-    def __init__(self, geometry: Geometry, steps: int) -> None:
-        function = step_function(geometry).mapaccum("mwr_steps", steps)
+    def __init__(self, geometry: Geometry, orientation: str, steps: int) -> None:
+        function = step_function(geometry, orientation).mapaccum("mwr_steps", steps)
         self.steps = steps
         self.x = np.zeros(7)
         self.h = np.zeros(steps)
-        self.v = np.zeros((steps, 3))
-        self.target = np.zeros((steps, 3))
-        self.threshold = np.zeros(steps)
-        self.correct = np.zeros(steps)
-        self.omega1 = np.zeros(steps)
+        self.v, self.a, self.ddot, self.dddot, self.target, self.direction = (
+            np.zeros((steps, 3)) for _ in range(6)
+        )
+        self.threshold, self.angle_threshold, self.correct, self.omega1 = (
+            np.zeros(steps) for _ in range(4)
+        )
         self.states = np.zeros((steps, 7))
-        self.info = np.zeros((steps, 14))
+        self.info = np.zeros((steps, _INFO_ROWS))
         self._function = function  # the buffer refers to it: keep it alive
         self._buffer, self._evaluate = function.buffer()
         # CasADi's stubs do not know the one-argument (memoryview) overloads
         buffer: Any = self._buffer
-        inputs = (self.x, self.h, self.v, self.target, self.threshold, self.correct, self.omega1)
+        inputs = [getattr(self, name) for name in _INPUTS]
         for i, array in enumerate(inputs):
-            buffer.set_arg(i, memoryview(array))  # type: ignore[arg-type]
+            buffer.set_arg(i, memoryview(array))
         buffer.set_res(0, memoryview(self.states))  # type: ignore[arg-type]
         buffer.set_res(1, memoryview(self.info))  # type: ignore[arg-type]
 
@@ -136,12 +162,13 @@ class _ChunkRunner:
         h: float,
         path: SeamPath,
         speed: float,
-        threshold: float,
+        thresholds: tuple[float, float],
         correct: bool,
         theta1_rate: Theta1Rate | None = None,
     ) -> dict[str, np.ndarray]:
         """Steps from state x = [q; t] along ``path`` at ``speed`` [m/s]; per-step arrays.
 
+        thresholds: (position [m], angle [rad]) errors that trigger the correction.
         The arrays are copies, one row per step. theta1_rate: the mean θ1 rate over
         each step (h = 0: at the time), see :data:`Theta1Rate`.
         """
@@ -151,9 +178,14 @@ class _ChunkRunner:
         self.h[:] = h
         # the step's start and end times as the loop accumulates them, t ← t + h
         clock = np.add.accumulate(np.concatenate([[x[6]], np.full(self.steps, h)]))
-        self.v[:] = path.tangent(speed * clock[:-1]) * speed
-        self.target[:] = path.position(speed * clock[1:])
-        self.threshold[:] = threshold
+        start, end = speed * clock[:-1], speed * clock[1:]
+        self.v[:] = path.tangent(start) * speed
+        self.a[:] = path.curvature(start) * speed**2
+        self.ddot[:] = path.direction_rate(start) * speed
+        self.dddot[:] = path.direction_acceleration(start) * speed**2
+        self.target[:] = path.position(end)
+        self.direction[:] = path.direction(end)
+        self.threshold[:], self.angle_threshold[:] = thresholds
         self.correct[:] = float(correct)
         self._evaluate()
         info = self.info.copy()
@@ -163,13 +195,14 @@ class _ChunkRunner:
             "qdd": info[:, 6:12],
             "error": info[:, 12],
             "used_ik": info[:, 13] > 0.5,
+            "angle_error": info[:, 14],
             "h": np.full(self.steps, h),
         }
 
 
 @functools.lru_cache(maxsize=64)
-def _runner(geometry: Geometry, steps: int) -> _ChunkRunner:
-    return _ChunkRunner(geometry, steps)
+def _runner(geometry: Geometry, orientation: str, steps: int) -> _ChunkRunner:
+    return _ChunkRunner(geometry, orientation, steps)
 
 
 def _chunk_within_limits(
@@ -196,6 +229,8 @@ def _chunk_within_limits(
 def _chunk_plan(remaining: float, step: float) -> tuple[int, float]:
     """(number of steps, step time) for the next chunk; a last short step ends the seam."""
     full = math.floor(remaining / step * (1 + 1e-12))
+    if full and 0.0 < remaining - full * step < SLIVER * step:  # the last full step takes it
+        return (1, remaining) if full == 1 else (min(CHUNK, full - 1), step)
     return (min(CHUNK, full), step) if full else (1, remaining)
 
 
@@ -248,17 +283,21 @@ def track_steps(
     geometry, settings, limits = problem.geometry, problem.planner, problem.limits
     check_step_count(problem, path, speed, step)
     duration = path.length / speed
-    threshold = settings.error_threshold if correct else math.inf
+    thresholds = (
+        (settings.error_threshold, settings.angle_threshold) if correct else (math.inf, math.inf)
+    )
+    orientation = path.orientation
+    assert problem.start_q is not None  # plan() has found the start
     x = np.append(problem.start_q, 0.0)
     chunks: list[dict[str, np.ndarray]] = []
     taken = 0
 
     def run(runner: _ChunkRunner, state: np.ndarray, h: float) -> dict[str, np.ndarray]:
-        return runner.run(state, h, path, speed, threshold, correct, theta1_rate)
+        return runner.run(state, h, path, speed, thresholds, correct, theta1_rate)
 
-    while duration - x[6] > 1e-9 * step:
+    while duration - x[6] > 1e-9 * step:  # (a sliver was taken by the step before)
         steps, h = _chunk_plan(duration - x[6], step)
-        chunk = run(_runner(geometry, steps), x, h)
+        chunk = run(_runner(geometry, orientation, steps), x, h)
         # step (2): no θ2/θ3 increment may exceed max_step_angle. Steps before the
         # first one that would are kept; from there, one nominal step is split.
         with np.errstate(invalid="ignore"):
@@ -272,7 +311,7 @@ def track_steps(
                 # near a singularity one step may need very many pieces: run at most
                 # CHUNK of them per pass (the rest of the step is planned next pass)
                 pieces = math.ceil(angles[0] / settings.max_step_angle)
-                chunk = run(_runner(geometry, min(pieces, CHUNK)), x, h / pieces)
+                chunk = run(_runner(geometry, orientation, min(pieces, CHUNK)), x, h / pieces)
             else:  # infinite rates (an exactly singular state): keep the step, stop below
                 chunk = {name: value[:1] for name, value in chunk.items()}
         chunks.append(chunk)
@@ -293,7 +332,9 @@ def track_steps(
             break
 
     states = np.vstack([np.append(problem.start_q, 0.0)[None, :], *(c["x_next"] for c in chunks)])
-    final = _runner(geometry, 1).run(x, 0.0, path, speed, math.inf, False, theta1_rate)
+    final = _runner(geometry, orientation, 1).run(
+        x, 0.0, path, speed, (math.inf, math.inf), False, theta1_rate
+    )
     qd = np.vstack([*(c["qd"] for c in chunks), final["qd"]])
     qdd = np.vstack([*(c["qdd"] for c in chunks), final["qdd"]])
     used = np.concatenate([[False], *(c["used_ik"] for c in chunks)])

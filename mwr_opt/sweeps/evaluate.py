@@ -93,11 +93,12 @@ def _failed_row(point: Point, error: BaseException) -> dict[str, Any]:
 def _feasibility(problem: Problem) -> dict[str, Any]:
     """Eq. 4 along the reference path (the hybrid loop, velocity limits off); no NLP."""
     from mwr_opt.feasibility import InfeasibleError, require_speed
-    from mwr_opt.path import seam_path
     from mwr_opt.robot import contract_points
+    from mwr_opt.start import started
     from mwr_opt.strategies.reference import reference_path
 
-    path = seam_path(problem)
+    ready = started(problem)
+    problem, path = ready.problem, ready.path
     speed = problem.seam.speed
     reference = reference_path(problem, path, speed)
     tracked = reference.tracked
@@ -116,7 +117,7 @@ def _feasibility(problem: Problem) -> dict[str, Any]:
         }
     row.update(_profile_binding(profile))
     try:
-        require_speed(profile, speed)
+        require_speed(profile, speed, path.where)
     except InfeasibleError as error:
         return {**row, "feasible": False, "status": "infeasible", "message": str(error)}
     return {**row, "feasible": True, "status": "feasible"}
