@@ -397,6 +397,8 @@ PATH_ALIASES = {"planner.nlp_steps": "planner.nlp_segments"}
 """Older key paths that name the same entry as a newer one (older name → newer name)."""
 
 _OTHER_FORMS = (
+    "start.q",
+    *(f"start.{option}" for option in START_OPTION_KEYS),
     "limits.velocity_min",
     "limits.velocity_max",
     "seam.length",
@@ -585,6 +587,14 @@ def _use_form(
         table["length"] = math.hypot(*velocity) * duration
     elif key == "planner.nlp_steps" and "nlp_steps" not in table:
         table["nlp_steps"] = table.pop("nlp_segments", None)
+    elif key in ("start.q", "start.q_deg") and not {"q", "q_deg"} & set(table):
+        # a start given where the planner found one: the options that found it are spent
+        for option in START_OPTION_KEYS:
+            table.pop(option, None)
+        table[names[1]] = None
+    elif names[0] == "start" and names[1] in START_OPTION_KEYS and names[1] not in table:
+        if not {"q", "q_deg"} & set(table):  # the planner finds the start: its options
+            table[names[1]] = None
     elif key == "start.q_deg" and "q_deg" not in table:
         q = table.pop("q", None)
         table["q_deg"] = (

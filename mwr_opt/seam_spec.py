@@ -484,8 +484,10 @@ def torch_mapping(torch: Torch) -> dict[str, Any]:
 
 
 def start_options_mapping(options: StartOptions) -> dict[str, Any]:
-    """The options of [start] as plain values (vehicle_y only when set)."""
-    data = {key: getattr(options, key) for key in START_OPTION_KEYS}
-    if options.vehicle_y is None:
-        del data["vehicle_y"]
-    return data
+    """The options of [start] that differ from their defaults, as plain values."""
+    default = StartOptions()
+    return {
+        key: getattr(options, key)
+        for key in START_OPTION_KEYS
+        if getattr(options, key) != getattr(default, key)
+    }
