@@ -3,10 +3,13 @@
 Plans ``problems/paper_line.toml`` with each strategy in one process (one
 warm-up call each, then ``--repeat`` timed calls; the median and the minimum
 of ``stats.compute_time_s`` are reported), then the same problem with a 0.01 s
-step and a 1e-9 m error threshold (5001 points). Prints one table (plain text,
-or Markdown with ``--markdown``), the paper's timings for comparison and the
-targets with a pass/fail word each; ``--save`` also writes the rows as JSON to
-``benchmarks/results/strategies.json``.
+step and a 1e-9 m error threshold (5001 points); then the hybrid strategy on
+the seams given by their geometry (``problems/seams``: a line, arcs, the blended
+polyline, the measured seam), its cost per step and where the time goes (the
+start by IK, the seam path's evaluation, the compiled steps, the FK metrics).
+Prints the tables (plain text, or Markdown with ``--markdown``), the paper's
+timings for comparison and the targets with a pass/fail word each; ``--save``
+also writes the rows as JSON to ``benchmarks/results/strategies.json``.
 
 Usage: ``python benchmarks/strategies.py [--repeat N] [--markdown] [--save]``
 """
@@ -35,6 +38,11 @@ FINE_POINTS = 5001
 
 PAPER_TIMES_S = {"ik": 4.8723, "screw": 1.4029, "hybrid": 1.6356}
 """The paper's compute times for its simulation [s]."""
+
+SEAMS = ("line_y_work_angle", "arc_work_angle", "pipe_half_circle", "l_polyline", "measured_seam")
+"""The hybrid's seam kinds (problems/seams); the first is the line the others compare with."""
+ARC_STEP_TARGET = 1.5  # the hybrid's cost per step on an arc ≤ 1.5 × the line's
+ARC = "arc_work_angle"
 
 HYBRID_RATIO_TARGET = 0.15  # hybrid median ≤ 0.15 × ik median (paper_line)
 FINE_HYBRID_TARGET_S = 11e-3  # 5001-point hybrid median [s]
@@ -120,6 +128,70 @@ def add_ratios(rows: list[dict[str, Any]]) -> None:
     ik = {row["row_set"]: row["median_time_s"] for row in rows if row["strategy"] == "ik"}
     for row in rows:
         row["ratio_to_ik"] = row["median_time_s"] / ik[row["row_set"]]
+
+
+SEAM_HEADER = (
+    "seam",
+    "kind",
+    "torch",
+    "steps",
+    "median [ms]",
+    "per step [µs]",
+    "ratio to the line",
+    "start [ms]",
+    "seam path [ms]",
+    "stepping [ms]",
+    "evaluation [ms]",
+    "max pos. error [µm]",
+    "max torch error [rad]",
+)
+
+
+def measure_seam(name: str, repeat: int) -> dict[str, Any]:
+    """The hybrid on ``problems/seams/<name>.toml``: median time, per step and by phase."""
+    from mwr_opt.problem import load_problem
+    from mwr_opt.strategies import plan
+
+    problem = load_problem(REPO / "problems" / "seams" / f"{name}.toml")
+    plan(problem, "hybrid")
+    solutions = [plan(problem, "hybrid") for _ in range(repeat)]
+    times = [solution.stats.compute_time_s for solution in solutions]
+    middle = sorted(range(repeat), key=lambda k: times[k])[repeat // 2]
+    solution = solutions[middle]
+    steps = solution.stats.samples - 1
+    phases = solution.stats.phase_times_s
+    torch = problem.torch
+    return {
+        "seam": name,
+        "kind": problem.seam.kind,
+        "torch": "vertical"
+        if torch.travel_angle == torch.work_angle == 0.0
+        else f"α {torch.travel_angle:.3g}, β {torch.work_angle:.3g} rad",
+        "status": solution.status.value,
+        "steps": steps,
+        "median_time_s": statistics.median(times),
+        "per_step_s": (phases["seam path"] + phases["stepping"]) / steps,
+        "phases_s": phases,
+        "max_position_error_m": solution.stats.max_position_error_m,
+        "max_orientation_error_rad": solution.stats.max_orientation_error_rad,
+    }
+
+
+def _seam_cells(row: dict[str, Any], line: dict[str, Any]) -> tuple[str, ...]:
+    phases = row["phases_s"]
+    return (
+        row["seam"],
+        row["kind"],
+        row["torch"],
+        str(row["steps"]),
+        f"{row['median_time_s'] * 1e3:.3f}",
+        f"{row['per_step_s'] * 1e6:.3f}",
+        f"{row['per_step_s'] / line['per_step_s']:.3f}",
+        *(f"{phases.get(name, 0.0) * 1e3:.3f}" for name in ("start", "seam path", "stepping")),
+        f"{phases['evaluation'] * 1e3:.3f}",
+        f"{row['max_position_error_m'] * 1e6:.4g}",
+        f"{row['max_orientation_error_rad']:.3g}",
+    )
 
 
 def _cells(row: dict[str, Any]) -> tuple[str, ...]:
@@ -213,6 +285,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     for text, passed, value in targets(rows, coarse_label, fine_label):
         print(f"{bullet}{'PASS' if passed else 'FAIL'}  {text}: measured {value}")
 
+    seam_rows = [measure_seam(name, args.repeat) for name in SEAMS]
+    line, arc = seam_rows[0], next(row for row in seam_rows if row["seam"] == ARC)
+    print()
+    print(
+        "The hybrid on the seams given by their geometry (problems/seams): time per step is "
+        "(seam path + stepping) / steps, of the median call."
+    )
+    print()
+    print(
+        format_table(SEAM_HEADER, [_seam_cells(row, line) for row in seam_rows], 3, args.markdown)
+    )
+    ratio = arc["per_step_s"] / line["per_step_s"]
+    seam_target = (
+        f"hybrid cost per step on an arc ({ARC}) ≤ {ARC_STEP_TARGET:g} × the line's "
+        f"({line['seam']})",
+        arc["status"] == "complete" and ratio <= ARC_STEP_TARGET,
+        f"{ratio:.3f} ×",
+    )
+    print()
+    verdict = "PASS" if seam_target[1] else "FAIL"
+    print(f"{bullet}{verdict}  {seam_target[0]}: measured {seam_target[2]}")
+
     if args.save:
         RESULTS.parent.mkdir(parents=True, exist_ok=True)
         data = {
@@ -228,6 +322,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 for text, passed, value in targets(rows, coarse_label, fine_label)
             ],
             "rows": rows,
+            "seam_rows": seam_rows,
+            "seam_target": {
+                "target": seam_target[0],
+                "passed": seam_target[1],
+                "measured": seam_target[2],
+            },
         }
         RESULTS.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
         print(f"\nwrote {RESULTS.relative_to(REPO)}")

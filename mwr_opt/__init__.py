@@ -1,8 +1,10 @@
 """mwr-opt: welding motion planning for a mobile welding robot.
 
-A screw-theory velocity model (CasADi) moves the torch along a straight seam at
-constant orientation; a D-H / Pinocchio model gives forward kinematics,
-Jacobians and the inverse-kinematics correction. Coordinates everywhere:
+A screw-theory velocity model (CasADi) moves the torch along a seam (a line,
+an arc, a blended polyline or measured points) with its orientation held or
+at travel and work angles relative to the seam; a D-H / Pinocchio model gives
+forward kinematics, Jacobians and the inverse-kinematics correction, and the
+start is found by IK. Coordinates everywhere:
 ``q = (y, θ1, θ2, θ3, θ4, θ5)`` [m, rad].
 
 Public names are imported lazily, so ``import mwr_opt`` stays cheap.
@@ -37,6 +39,10 @@ _EXPORTS = {
     "RobotModel": "mwr_opt.robot",
     "Seam": "mwr_opt.problem",
     "SeamPath": "mwr_opt.path",
+    "SeamShape": "mwr_opt.problem",
+    "StartError": "mwr_opt.start",
+    "StartSummary": "mwr_opt.solution",
+    "Torch": "mwr_opt.problem",
     "SingularityError": "mwr_opt.errors",
     "SpeedInterval": "mwr_opt.screw",
     "SweepError": "mwr_opt.sweeps",
@@ -50,6 +56,7 @@ _EXPORTS = {
     "load_solution": "mwr_opt.solution",
     "plan": "mwr_opt.strategies",
     "solve_ik": "mwr_opt.ik",
+    "with_values": "mwr_opt.problem",
     "speed_profile": "mwr_opt.feasibility",
     "sweep": "mwr_opt.sweeps",
     "problem_from_mapping": "mwr_opt.problem",

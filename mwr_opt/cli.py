@@ -111,6 +111,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     check.add_argument("problem", help="problem file (TOML)")
     check.add_argument("--json", action="store_true", help="print JSON instead of text")
+    check.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="draw the seam in 3D with its torch directions and the Eq. 4 speed margin along "
+        "it to FILE (.png, .pdf, .svg, ...)",
+    )
     _add_set_option(check)
     plan = commands.add_parser(
         "plan",
@@ -200,11 +206,24 @@ def _load_problem(args: argparse.Namespace) -> Problem:
 def _run_check(args: argparse.Namespace) -> int:
     from mwr_opt.check import check_problem
 
-    report = check_problem(_load_problem(args))
+    if args.plot:
+        from mwr_opt.plots import check_figure_path
+
+        check_figure_path(args.plot)
+    problem = _load_problem(args)
+    report = check_problem(problem)
+    notes = sys.stderr if args.json else sys.stdout
     if args.json:
         print(json.dumps(report.to_dict(), indent=2, allow_nan=False))
     else:
         print(report.to_text())
+    if args.plot:
+        from mwr_opt.plots import save_figure, seam_figure
+
+        figure = seam_figure(
+            report.path, report.profile, problem.seam.speed, title=f"The seam of {problem.name}"
+        )
+        print(f"saved     figure: {save_figure(figure, args.plot)}", file=notes)
     return EXIT_OK if report.feasible else EXIT_INFEASIBLE
 
 

@@ -43,6 +43,7 @@ __all__ = [
     "AngleProfile",
     "CurvePath",
     "LinePath",
+    "PathSamples",
     "SeamPath",
     "describe_seam",
     "seam_path",
@@ -102,6 +103,18 @@ def _per_row(value: Any) -> Any:
     return value[..., None] if isinstance(value, np.ndarray) and value.ndim else value
 
 
+@dataclass(frozen=True)
+class PathSamples:
+    """The path at arc lengths s (N,) [m]: position, tangent, curvature (p''), direction and
+    direction_rate (d'), each (N, 3), from one evaluation (:meth:`SeamPath.samples`)."""
+
+    position: np.ndarray
+    tangent: np.ndarray
+    curvature: np.ndarray
+    direction: np.ndarray
+    direction_rate: np.ndarray
+
+
 class SeamPath(abc.ABC):
     """The TCP along a seam by arc length s ∈ [0, ``length``] [m] (see the module docstring)."""
 
@@ -130,6 +143,16 @@ class SeamPath(abc.ABC):
     @abc.abstractmethod
     def direction_rate(self, s: np.ndarray | float) -> np.ndarray:
         """d'(s), the torch direction's rate per unit path speed [1/m]: (3,) or (N, 3)."""
+
+    def samples(self, s: np.ndarray) -> PathSamples:
+        """Everything a step loop reads at arc lengths s (N,) [m], evaluated once."""
+        return PathSamples(
+            self.position(s),
+            self.tangent(s),
+            self.curvature(s),
+            self.direction(s),
+            self.direction_rate(s),
+        )
 
     def direction_acceleration(self, s: np.ndarray | float) -> np.ndarray:
         """d''(s) [1/m²]: (3,) or (N, 3), by central differences of d'(s) inside the seam."""
@@ -193,6 +216,16 @@ class LinePath(SeamPath):
 
     def direction_acceleration(self, s: np.ndarray | float) -> np.ndarray:
         return np.zeros((*np.shape(s), 3))
+
+    def samples(self, s: np.ndarray) -> PathSamples:
+        still = np.zeros((len(s), 3))
+        return PathSamples(
+            self.position(s),
+            self.tangent(s),
+            still,
+            self.direction(s),
+            still,
+        )
 
     def rotation(self, s: np.ndarray | float) -> np.ndarray:
         return np.broadcast_to(self.held_rotation, (*np.shape(s), 3, 3))
@@ -271,6 +304,19 @@ class CurvePath(SeamPath):
         y = np.cross(z_unit, tangent)
         y_rate = np.cross(z_unit_rate, tangent) + np.cross(z_unit, bend)
         return tangent, y, z_unit, bend, y_rate, z_unit_rate
+
+    def samples(self, s: np.ndarray) -> PathSamples:
+        if self.orientation == "hold" or self.vertical:
+            return super().samples(s)
+        frame = self.frame(s)
+        angles = self.angles_at(s)
+        return PathSamples(
+            self.curve.position(s),
+            frame[0],
+            frame[3],
+            torch_direction(ARRAY_OPS, *frame[:3], *angles[:2]),
+            torch_direction_rate(ARRAY_OPS, frame, *angles),
+        )
 
     def _normal(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """The reference normal and its rate at s."""

@@ -22,6 +22,11 @@ limit that sets it, with the executed weld speed dashed; and the executed TCP
 speed of the servo trajectory against time [mm/s] (the jerk-limited ramps and
 the constant-speed weld). Quantities read as :mod:`mwr_opt.text` writes them.
 
+:func:`seam_figure` draws a seam as the planner sees it: in 3D with the torch
+direction d(s) every few centimetres (the executed torch axis too, given a
+plan), each piece of the seam in its own colour; and the fastest speed Eq. 4
+allows at every place along the seam against the weld speed, its margin.
+
 :func:`sweep_figure` draws a sweep (:func:`mwr_opt.sweeps.sweep`): the fastest
 weld speed against one swept parameter, or as a heatmap over two with the
 binding limit of every cell beside it; infeasible and failed points marked.
@@ -45,7 +50,9 @@ from matplotlib.figure import Figure
 from mwr_opt import text
 from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import MwrError
+from mwr_opt.feasibility import SpeedProfile, first_minimum
 from mwr_opt.files import atomic_write
+from mwr_opt.path import CurvePath, SeamPath
 from mwr_opt.problem import Geometry
 from mwr_opt.robot import contract_points
 from mwr_opt.solution import PHASES, NLPSummary, Solution, WeldSummary
@@ -57,6 +64,7 @@ __all__ = [
     "check_figure_path",
     "margin_figure",
     "save_figure",
+    "seam_figure",
     "seam_start",
     "strategy_figure",
     "sweep_figure",
@@ -188,6 +196,152 @@ def margin_figure(solution: Solution, geometry: Geometry | None = None) -> Figur
     for ax in (top, bottom):
         ax.grid(True, linewidth=0.4, alpha=0.5)
     return fig
+
+
+def seam_figure(
+    path: SeamPath,
+    profile: SpeedProfile | None = None,
+    speed: float | None = None,
+    *,
+    solution: Solution | None = None,
+    geometry: Geometry | None = None,
+    title: str = "",
+) -> Figure:
+    """A seam in 3D with its torch directions, and the speed margin along it.
+
+    ``fig.axes[0]`` (3D, [mm]): the seam, one line per piece (labelled with the
+    piece's name, e.g. ``"blend 1 of the polyline"``), the start marked, and the
+    torch direction d(s) every few centimetres as segments from the tip back toward
+    the wrist (label ``"torch d(s)"``); with ``solution`` and ``geometry``, the
+    executed torch axes of its samples (contract FK) at the same places (``"torch
+    planned"``). ``fig.axes[1]``, given the Eq. 4 ``profile`` along the seam and the
+    weld ``speed`` [m/s]: the fastest speed the limits allow at every place [mm/s]
+    (``"Eq. 4 allows"``, the θ1-fixed reference path at the torch's nominal angles),
+    the weld speed dashed (``"weld speed"``), the pieces shaded and the place of the
+    least margin noted; with an ``optimal`` solution also what its NLP's path allows
+    per segment (``"the NLP's path allows (per segment)"``: where it uses the θ1
+    redundancy or the angle tolerances, more).
+    """
+    fig = Figure(figsize=(12.0, 5.5), layout="constrained")
+    space = fig.add_subplot(1, 2, 1, projection="3d")
+    along = fig.add_subplot(1, 2, 2)
+    fig.suptitle(title or "The seam and its torch", fontsize="large")
+    _seam_space(space, path, solution, geometry)
+    _seam_margin(along, path, profile, speed)
+    if solution is not None and solution.nlp is not None:
+        nlp = solution.nlp
+        allowed = nlp.speed_m_s * (1.0 + nlp.margin) * MM_PER_M
+        along.stairs(
+            allowed,
+            nlp.arc * MM_PER_M,
+            color="tab:orange",
+            baseline=None,
+            label="the NLP's path allows (per segment)",
+        )
+        top = max(float(np.max(allowed)), along.get_ylim()[1])
+        along.set_ylim(0.0, 1.05 * top)
+        along.legend(loc="lower right", fontsize="small")
+    return fig
+
+
+def _pieces(path: SeamPath) -> list[tuple[str, float, float]]:
+    """(name, start, end) [m] of the seam's pieces (one for a line of the paper's form)."""
+    if isinstance(path, CurvePath):
+        return [(piece.name, piece.start, piece.end) for piece in path.curve.pieces()]
+    return [("line", 0.0, path.length)]
+
+
+def _seam_space(
+    ax: Any, path: SeamPath, solution: Solution | None, geometry: Geometry | None
+) -> None:
+    """The 3D panel: the pieces, the start, the torch directions (and the planned ones)."""
+    for k, (name, start, end) in enumerate(_pieces(path)):
+        s = np.linspace(start, end, max(2, int(200 * (end - start) / path.length) + 2))
+        points = path.position(s) * MM_PER_M
+        ax.plot(*points.T, color=f"C{k % 10}", linewidth=2.0, label=name)
+    first = path.position(0.0) * MM_PER_M
+    ax.scatter(*first, color="black", s=30, label="start")
+    spacing = max(path.length / 24, 1e-3)
+    s = np.linspace(0.0, path.length, round(path.length / spacing) + 1)
+    tips = path.position(s) * MM_PER_M
+    reach = 0.12 * max(np.ptp(tips, axis=0).max(), 1.0)  # [mm], the drawn length
+    _torch_segments(ax, tips, path.direction(s), reach, "tab:gray", "torch d(s)")
+    extra: list[np.ndarray] = []
+    if solution is not None and geometry is not None and len(solution.t) > 1:
+        base = contract_points(geometry, solution.q[0])
+        foot, shoulder = base["base"] * MM_PER_M, base["p2"] * MM_PER_M
+        extra.append(np.vstack([foot, shoulder]))
+        ax.plot(
+            *np.vstack([foot, shoulder]).T,
+            color="black",
+            linestyle=":",
+            label="J1 axis at the start",
+        )
+        ideal = np.asarray(solution.ideal_position) * MM_PER_M
+        nearest = [int(np.argmin(np.linalg.norm(ideal - tip, axis=1))) for tip in tips]
+        planned = contract_points(geometry, solution.q[nearest])
+        _torch_segments(
+            ax, planned["tcp"] * MM_PER_M, planned["t"], reach * 0.8, "tab:red", "torch planned"
+        )
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_zlabel("z [mm]")
+    _equal_3d(ax, np.vstack([tips, *extra]), reach)
+    ax.legend(loc="upper left", fontsize="small")
+
+
+def _torch_segments(
+    ax: Any, tips: np.ndarray, directions: np.ndarray, reach: float, colour: str, label: str
+) -> None:
+    """Segments from each tip back along −d toward the wrist, ``reach`` [mm] long."""
+    tails = tips - reach * directions
+    for k, (tip, tail) in enumerate(zip(tips, tails, strict=True)):
+        ax.plot(
+            *np.vstack([tail, tip]).T, color=colour, linewidth=1.0, label=label if k == 0 else None
+        )
+
+
+def _equal_3d(ax: Any, points: np.ndarray, reach: float) -> None:
+    """Equal scales on the three axes around ``points`` (and the torch segments' reach)."""
+    low, high = points.min(axis=0) - reach, points.max(axis=0) + reach
+    centre, half = (low + high) / 2, (high - low).max() / 2
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+
+
+def _seam_margin(
+    ax: Axes, path: SeamPath, profile: SpeedProfile | None, speed: float | None
+) -> None:
+    """The margin panel: Eq. 4's fastest speed along s against the weld speed."""
+    ax.set_xlabel("arc length s along the seam [mm]")
+    ax.set_ylabel("speed along the seam [mm/s]")
+    for k, (_, start, end) in enumerate(_pieces(path)):
+        ax.axvspan(start * MM_PER_M, end * MM_PER_M, color=f"C{k % 10}", alpha=0.08, linewidth=0)
+    ax.grid(True, linewidth=0.4, alpha=0.5)
+    if profile is None or speed is None:
+        _note(ax, "Eq. 4 along the seam not evaluated (the seam leaves the workspace)", top=True)
+        return
+    allowed = np.clip(profile.upper, 0.0, None)
+    finite = np.isfinite(allowed)
+    ax.plot(
+        profile.arc[finite] * MM_PER_M,
+        allowed[finite] * MM_PER_M,
+        color="tab:blue",
+        label="Eq. 4 allows",
+    )
+    ax.axhline(speed * MM_PER_M, color="black", linestyle="--", linewidth=1.0, label="weld speed")
+    ax.set_ylim(bottom=0.0)
+    if finite.any():
+        k = first_minimum(np.where(finite, allowed, np.inf))
+        limit = text.limit_name(int(profile.joint_upper[k]), str(profile.side_upper[k]))
+        _note(
+            ax,
+            f"least margin {text.times(allowed[k] / speed)} at {path.where(float(profile.arc[k]))} "
+            f"({limit})",
+            top=True,
+        )
+    ax.legend(loc="lower right", fontsize="small")
 
 
 def check_figure_path(path: str | Path) -> Path:

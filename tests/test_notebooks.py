@@ -23,13 +23,14 @@ def _images(notebook) -> int:
     )
 
 
-def test_the_four_notebooks_exist():
+def test_the_five_notebooks_exist():
     names = {path.stem for path in NOTEBOOKS}
     assert names == {
         "01_paper_reproduction",
         "02_velocity_limit_sweep",
         "03_mobile_long_seam",
         "04_regression_testing",
+        "05_seams_from_geometry",
     }
 
 

@@ -731,3 +731,65 @@ def test_the_speed_is_not_the_geometry():
     quick = with_values(paper, {"seam.velocity[0]": 0.5})
     assert quick.seam.length == pytest.approx(paper.seam.length, rel=1e-15)  # not 25 m
     assert with_values(paper, {"seam.speed": 0.002}).seam.length == pytest.approx(0.05)
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def test_the_seam_figure_draws_every_piece_the_torch_and_the_margin(tmp_path: Path):
+    from mwr_opt.check import check_problem
+    from mwr_opt.plots import save_figure, seam_figure
+
+    file = SEAMS / "l_polyline.toml"
+    problem = _problem(file)
+    report = check_problem(problem)
+    solution = _plan(file, "optimal")
+    figure = seam_figure(
+        report.path,
+        report.profile,
+        problem.seam.speed,
+        solution=solution,
+        geometry=problem.geometry,
+    )
+    space, along = figure.axes
+    labels = [line.get_label() for line in space.get_lines()]
+    assert {
+        "segment 1 of the polyline",
+        "blend 1 of the polyline",
+        "segment 2 of the polyline",
+    } <= set(labels)
+    torch = [line for line in space.get_lines() if line.get_color() == "tab:gray"]
+    assert len(torch) >= 20  # every few centimetres along 0.54 m
+    # each torch segment runs from its tip back along −d(s): vertical here, upward
+    x, y, z = torch[3].get_data_3d()
+    assert x[0] == pytest.approx(x[1]) and y[0] == pytest.approx(y[1]) and z[0] > z[1]
+    (allowed,) = [line for line in along.get_lines() if line.get_label() == "Eq. 4 allows"]
+    assert report.profile is not None
+    np.testing.assert_allclose(allowed.get_ydata(), report.profile.upper * 1e3)
+    assert any(
+        "least margin" in t.get_text() and "of the polyline" in t.get_text() for t in along.texts
+    )
+    assert save_figure(figure, tmp_path / "seam.png").stat().st_size > 10_000
+
+
+def test_check_plot_writes_the_seam_figure(tmp_path: Path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "pipe.png"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mwr_opt.cli",
+            "check",
+            str(SEAMS / "pipe_half_circle.toml"),
+            "--plot",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert out.stat().st_size > 10_000 and f"saved     figure: {out}" in result.stdout

@@ -255,7 +255,9 @@ def _binding(row: Any, at: bool = True) -> str:
     if not row["binding_joint"]:
         return ""
     text = f"{row['binding_joint']} velocity_{row['binding_side']}"
-    if at and math.isfinite(row["binding_s_m"]):
+    if at and row.get("binding_place"):
+        text += f" at {row['binding_place']}"
+    elif at and math.isfinite(row["binding_s_m"]):
         text += f" at s = {row['binding_s_m'] * 1e3:.4g} mm"
     return text
 

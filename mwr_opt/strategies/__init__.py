@@ -37,6 +37,8 @@ STRATEGY_FUNCTIONS: dict[str, str] = {
 UNUSED_ENTRIES: dict[str, dict[str, str]] = {
     "ik": {
         "planner.error_threshold": "it places every point by IK: there is no drift to correct",
+        "planner.angle_threshold": "it places every point by IK: there is no drift to correct",
+        "torch.max_angle_rate": "only 'optimal''s NLP varies the torch angles",
         "planner.max_step_angle": "it has no screw steps to split",
         "planner.servo_period": "only 'optimal' samples at the servo rate",
         "planner.objective": "only 'optimal' optimises",
@@ -51,9 +53,12 @@ UNUSED_ENTRIES: dict[str, dict[str, str]] = {
 UNUSED_ENTRIES["screw"] = {
     **{k: v for k, v in UNUSED_ENTRIES["ik"].items() if k != "planner.max_step_angle"},
     "planner.error_threshold": "it never corrects (that is 'hybrid')",
+    "planner.angle_threshold": "it never corrects (that is 'hybrid')",
 }
 UNUSED_ENTRIES["hybrid"] = {
-    k: v for k, v in UNUSED_ENTRIES["screw"].items() if k != "planner.error_threshold"
+    k: v
+    for k, v in UNUSED_ENTRIES["screw"].items()
+    if k not in ("planner.error_threshold", "planner.angle_threshold")
 }
 UNUSED_ENTRIES["optimal"] = {}
 """Problem entries (key paths, or their tables) a strategy does not read, and why."""

@@ -44,7 +44,8 @@ class TrackedPath:
     t: (N,) [s]; q, qd, qdd: (N, 6) [m, rad, /s, /s²]; ik_used: (N,) whether the IK
     placed the sample; corrections: the IK corrections (for the step loops, the
     screw step each one replaced); status and message: the whole seam, or where
-    and why the loop stopped; loop_time_s: the time spent in the loop [s].
+    and why the loop stopped; loop_time_s: the time spent in the loop [s], of which
+    path_time_s evaluating the seam path (the step loops).
     """
 
     t: np.ndarray
@@ -56,6 +57,7 @@ class TrackedPath:
     status: PlanStatus
     message: str
     loop_time_s: float = 0.0
+    path_time_s: float = 0.0
 
     @property
     def complete(self) -> bool:

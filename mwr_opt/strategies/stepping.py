@@ -146,6 +146,7 @@ class _ChunkRunner:
         )
         self.states = np.zeros((steps, 7))
         self.info = np.zeros((steps, _INFO_ROWS))
+        self.path_time_s = 0.0  # spent evaluating the seam path for the steps [s]
         self._function = function  # the buffer refers to it: keep it alive
         self._buffer, self._evaluate = function.buffer()
         # CasADi's stubs do not know the one-argument (memoryview) overloads
@@ -178,13 +179,20 @@ class _ChunkRunner:
         self.h[:] = h
         # the step's start and end times as the loop accumulates them, t ← t + h
         clock = np.add.accumulate(np.concatenate([[x[6]], np.full(self.steps, h)]))
-        start, end = speed * clock[:-1], speed * clock[1:]
-        self.v[:] = path.tangent(start) * speed
-        self.a[:] = path.curvature(start) * speed**2
-        self.ddot[:] = path.direction_rate(start) * speed
-        self.dddot[:] = path.direction_acceleration(start) * speed**2
-        self.target[:] = path.position(end)
-        self.direction[:] = path.direction(end)
+        arc = speed * clock  # the steps' start (arc[:-1]) and end (arc[1:]) places
+        begun = time.perf_counter()
+        along = path.samples(arc)
+        self.v[:] = along.tangent[:-1] * speed
+        self.a[:] = along.curvature[:-1] * speed**2
+        self.target[:] = along.position[1:]
+        if path.orientation == "seam":  # ("hold": the step reads no direction)
+            self.ddot[:] = along.direction_rate[:-1] * speed
+            if self.steps >= 2:  # d'' from the steps' own d'
+                self.dddot[:] = np.gradient(along.direction_rate, arc, axis=0)[:-1] * speed**2
+            else:
+                self.dddot[:] = path.direction_acceleration(arc[:-1]) * speed**2
+            self.direction[:] = along.direction[1:]
+        self.path_time_s += time.perf_counter() - begun
         self.threshold[:], self.angle_threshold[:] = thresholds
         self.correct[:] = float(correct)
         self._evaluate()
@@ -255,7 +263,10 @@ def _stepping_result(
         samples=tracked,
         arc=speed * tracked.t,
         ik_calls=tracked.ik_calls,
-        phase_times_s={"stepping": tracked.loop_time_s},
+        phase_times_s={
+            "seam path": tracked.path_time_s,
+            "stepping": tracked.loop_time_s - tracked.path_time_s,
+        },
     )
 
 
@@ -292,8 +303,14 @@ def track_steps(
     chunks: list[dict[str, np.ndarray]] = []
     taken = 0
 
+    path_time = 0.0
+
     def run(runner: _ChunkRunner, state: np.ndarray, h: float) -> dict[str, np.ndarray]:
-        return runner.run(state, h, path, speed, thresholds, correct, theta1_rate)
+        nonlocal path_time
+        before = runner.path_time_s
+        chunk = runner.run(state, h, path, speed, thresholds, correct, theta1_rate)
+        path_time += runner.path_time_s - before
+        return chunk
 
     while duration - x[6] > 1e-9 * step:  # (a sliver was taken by the step before)
         steps, h = _chunk_plan(duration - x[6], step)
@@ -354,6 +371,7 @@ def track_steps(
         status=PlanStatus.COMPLETE if violation is None else violation.status,
         message="" if violation is None else violation.message,
         loop_time_s=time.perf_counter() - started,
+        path_time_s=path_time,
     )
 
 

@@ -21,6 +21,7 @@ RESULT_COLUMNS = (
     "binding_joint",
     "binding_side",
     "binding_s_m",
+    "binding_place",
     "solve_time_s",
     "error_type",
     "message",
@@ -45,7 +46,9 @@ largest TCP distance to the seam [m] of the executed trajectory (feasibility
 only: of the reference path at the requested speed); ik_calls: IK corrections;
 binding_joint, binding_side ("min"/"max"), binding_s_m: the velocity limit
 that stops a faster weld and where along the seam [m] (``optimal`` plans: the
-NLP segment with the smallest speed margin, its middle); solve_time_s: wall
+NLP segment with the smallest speed margin, its middle), binding_place: that
+place in words with the seam's piece ("blend 1 of the polyline, s = 390 mm");
+solve_time_s: wall
 time of the point [s]; error_type: the exception's class name when not ok;
 message: the error, or why the point is infeasible.
 
@@ -70,6 +73,7 @@ _TEXT_COLUMNS = (
     "status",
     "binding_joint",
     "binding_side",
+    "binding_place",
     "error_type",
     "message",
 )

@@ -55,6 +55,8 @@ def evaluate_point(problem: Problem, point: Point, settings: PointSettings) -> d
             row.update(_feasibility(changed))
         else:
             row.update(_full_plan(changed, settings))
+        if math.isfinite(row["binding_s_m"]):
+            row["binding_place"] = _place(changed, row["binding_s_m"])
     except Exception as error:
         row = _failed_row(point, error)
     row["solve_time_s"] = time.perf_counter() - started
@@ -74,9 +76,18 @@ def _blank_row(point: Point) -> dict[str, Any]:
         "ik_calls": None,
         "binding_joint": "",
         "binding_side": "",
+        "binding_place": "",
         "error_type": "",
         "message": "",
     }
+
+
+def _place(problem: Problem, s: float) -> str:
+    """The place ``s`` [m] along the seam in words (the kind's piece: "blend 1 of the
+    polyline, s = 390 mm")."""
+    from mwr_opt.path import seam_path
+
+    return seam_path(problem).where(s)
 
 
 def _failed_row(point: Point, error: BaseException) -> dict[str, Any]:
