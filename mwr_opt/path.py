@@ -383,6 +383,11 @@ class CurvePath(SeamPath):
         return dataclasses.replace(self, angles=angles, vertical=False)
 
     def where(self, s: float) -> str:
+        """The place in words: ``"blend 1 of the polyline, s = 390 mm"`` on a seam of several
+        pieces, ``"s = 40 mm along the arc"`` on one of a single piece."""
+        pieces = self.curve.pieces()
+        if len(pieces) == 1:
+            return f"s = {text.length(s)} along the {pieces[0].name}"
         return self.curve.where(s)
 
 
@@ -501,6 +506,15 @@ def describe_seam(problem: Problem) -> str:
     torch = problem.torch
     if torch.orientation == "hold":
         held = "torch held at the start orientation"
+    elif torch_of(CurvePath(curve, seam.normal, "seam"), torch).vertical and (
+        torch.travel_angle_tolerance or torch.work_angle_tolerance
+    ):
+        held = (
+            f"torch held vertical, within its tolerances of travel angle "
+            f"{text.angle(torch.travel_angle)} ± {text.angle(torch.travel_angle_tolerance)} and "
+            f"work angle {text.angle(torch.work_angle)} ± {text.angle(torch.work_angle_tolerance)}"
+            ", its roll free"
+        )
     else:
         held = (
             f"torch at travel angle {text.angle(torch.travel_angle)}, work angle "

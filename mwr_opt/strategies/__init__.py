@@ -131,10 +131,11 @@ def plan(
             f"no objective with strategy {strategy!r}: only 'optimal' optimises (track or "
             "min_time); leave the objective out, or plan with strategy 'optimal'",
         )
+    function = strategy_function(strategy)  # its module imported before the clock starts
     begun = time.perf_counter()
     ready = started(problem)
     path = ready.path
-    result = strategy_function(strategy)(ready.problem, path, PlanOptions(progress, objective))
+    result = function(ready.problem, path, PlanOptions(progress, objective))
     samples = result.samples
     parts, phase_times = dict(result.parts), dict(result.phase_times_s)
     if ready.summary is not None:
