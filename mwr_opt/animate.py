@@ -47,7 +47,7 @@ from mwr_opt.errors import MwrError, _short_repr
 from mwr_opt.files import replacing
 from mwr_opt.problem import Geometry, Problem
 from mwr_opt.robot import contract_points
-from mwr_opt.solution import PHASES, Solution
+from mwr_opt.solution import WELD, Solution
 
 __all__ = [
     "ARM_POINTS",
@@ -209,7 +209,7 @@ class _Scene:
             t, q = t_knots, q_knots
             knot_error = np.linalg.norm(knots_tcp - ideal, axis=1)
 
-        on_seam = np.asarray(solution.phase) == PHASES.index("seam")
+        on_seam = np.asarray(solution.phase) == WELD
         seam = ideal[on_seam] if on_seam.shape == (len(ideal),) and on_seam.any() else ideal
 
         count = len(t)

@@ -357,12 +357,13 @@ def _progress_bar(name: str, enabled: bool) -> Iterator[Callable[[float], None] 
 def _plan_header(problem: Problem) -> str:
     from mwr_opt.path import describe_seam
 
-    return "\n".join(
-        [
-            f"problem   {problem.name}  ({problem.source})",
-            f"seam      {describe_seam(problem)}",
-        ]
-    )
+    lines = [f"problem   {problem.name}  ({problem.source})"]
+    if not problem.later_seams:
+        lines.append(f"seam      {describe_seam(problem)}")
+    else:
+        for k in range(len(problem.seams)):
+            lines.append(f"seam {k + 1:<4} {describe_seam(problem.seam_problem(k))}")
+    return "\n".join(lines)
 
 
 def _has_pipeline(solution: Solution) -> bool:
@@ -372,10 +373,10 @@ def _has_pipeline(solution: Solution) -> bool:
 
 def _plan_report(solution: Solution, problem: Problem) -> str:
     """The report of one plan (:func:`mwr_opt.report.report_lines`)."""
-    from mwr_opt.path import seam_path
+    from mwr_opt.process_path import weld_path
     from mwr_opt.report import plan_summary, report_lines
 
-    where = seam_path(problem).where
+    where = weld_path(problem.seam_problem(0)).where
     return "\n".join(report_lines(plan_summary(solution, problem.seam.speed, where)))
 
 

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from mwr_opt.job_spec import Process
 from mwr_opt.problem import PlannerSettings, Problem, StartOptions, Torch
 
 __all__ = [
@@ -47,6 +48,10 @@ LATER_FIELDS = (
     "planner.angle_threshold",
     "torch",
     "start",
+    "weave",
+    "process",
+    "home",
+    "later_seams",
 )
 """Fields added after the canonical form of HASH_SCHEME was fixed, by their path in it.
 
@@ -62,14 +67,19 @@ def problem_content(problem: Problem) -> dict[str, Any]:
     """
     content = _fields(problem)
     del content["source"]
-    defaults = {
+    defaults: dict[str, Any] = {
         "planner": planner_settings(PlannerSettings()),
         "torch": _fields(Torch()),
         "start": _fields(StartOptions()),
+        "weave": None,
+        "process": _fields(Process()),
+        "home": None,
+        "later_seams": [],
     }
     for path in LATER_FIELDS:
         *tables, name = path.split(".")
-        table, default = content, defaults
+        table: dict[str, Any] = content
+        default: dict[str, Any] = defaults
         for key in tables:
             table, default = table[key], default[key]
         if name in table and table[name] == default[name]:
@@ -115,10 +125,12 @@ def planner_settings(settings: PlannerSettings) -> dict[str, Any]:
 
 
 def _fields(value: Any) -> dict[str, Any]:
-    """The fields of a dataclass instance as a dict of plain values, under their persisted names."""
+    """The fields of a dataclass instance as a dict of plain values, under their persisted names
+    (provenance fields left out: :data:`mwr_opt.problem_values.PROVENANCE`)."""
     return {
         _PERSISTED_NAMES.get(item.name, item.name): _plain(getattr(value, item.name))
         for item in dataclasses.fields(value)
+        if not item.metadata.get("provenance")
     }
 
 

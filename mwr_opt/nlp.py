@@ -54,7 +54,7 @@ from mwr_opt.feasibility import speed_profile
 from mwr_opt.ik import VERTICAL_TOLERANCE
 from mwr_opt.kinematics import torch_angles
 from mwr_opt.ops import ARRAY_OPS, SYMBOLIC_OPS
-from mwr_opt.path import CurvePath, SeamPath, torch_direction, torch_direction_rate
+from mwr_opt.path import SeamPath, torch_direction, torch_direction_rate
 from mwr_opt.problem import Geometry, Problem
 from mwr_opt.screw import linear_rates_expr, path_rates_expr, tcp_position_expr
 from mwr_opt.solution import NLPSummary
@@ -70,6 +70,9 @@ __all__ = [
     "solve_weld_nlp",
 ]
 
+
+SEGMENTS_PER_WAVELENGTH = 8
+"""Fewest NLP segments per wavelength of a woven seam (its rates change within a period)."""
 
 MAX_ITERATIONS = 200
 """IPOPT's iteration limit (``ipopt.max_iter``), read at each solve (in the solver cache key)."""
@@ -218,7 +221,7 @@ def orientation_of(
         else:
             rows = np.array([_THETA1, _PHI, _THETA5])
         return Orientation(rows, np.tile((rows @ start_q)[:, None], count), vertical, False)
-    if isinstance(path, CurvePath) and path.vertical:
+    if path.vertical:
         rows = np.array([_PHI, _THETA5]) if use else np.array([_THETA1, _PHI, _THETA5])
         return Orientation(rows, np.tile((rows @ start_q)[:, None], count), use, False)
     torch = problem.torch
@@ -565,9 +568,7 @@ def nlp_inputs(
         else [1e-6 * w.effort, 1e-6 * w.vehicle, 1e-6 * w.smoothness, 0.0, 1.0, 1e-6 * w.theta1]
     )
     frames = (
-        np.hstack(path.frame(arc)).T
-        if isinstance(path, CurvePath) and path.orientation == "seam"
-        else np.zeros((18, len(arc)))
+        np.hstack(path.frame(arc)).T if path.orientation == "seam" else np.zeros((18, len(arc)))
     )
     torch = problem.torch
     parameters = built.parameters.pack(
@@ -608,7 +609,6 @@ def nlp_inputs(
     z_lower[SEGMENT_ROWS["q"], 0] = z_upper[SEGMENT_ROWS["q"], 0] = start_q
     angles: dict[str, np.ndarray] = {}
     if built.free_angles:
-        assert isinstance(path, CurvePath)
         nominal = np.vstack(path.angles_at(arc)[:2])
         tolerance = np.array([[torch.travel_angle_tolerance], [torch.work_angle_tolerance]])
         low, high = nominal - tolerance, nominal + tolerance
@@ -661,15 +661,20 @@ def solve_weld_nlp(
 
     speed: the requested weld speed [m/s]; guess_arc: (M,) arc length of the guess
     samples [m]; guess_q: (M, 6) a path that follows the seam (e.g. the hybrid
-    strategy's samples). The NLP uses ``planner.nlp_segments`` segments (at most
-    M − 1), knots at guess samples.
+    strategy's samples). The NLP uses ``planner.nlp_segments`` segments, at least
+    :data:`SEGMENTS_PER_WAVELENGTH` per period of a weave (at most M − 1), knots at
+    guess samples.
 
     Raises:
         NLPError: IPOPT did not converge (the raw status is kept).
     """
     objective = problem.planner.objective if objective is None else objective
     samples = len(guess_arc)
-    segments = max(1, min(problem.planner.nlp_segments, samples - 1))
+    wanted = problem.planner.nlp_segments
+    if path.feature_length is not None:  # a woven seam: SEGMENTS_PER_WAVELENGTH per period
+        periods = (guess_arc[-1] - guess_arc[0]) / path.feature_length
+        wanted = max(wanted, math.ceil(SEGMENTS_PER_WAVELENGTH * periods))
+    segments = max(1, min(wanted, samples - 1))
     index = np.unique(np.round(np.linspace(0, samples - 1, segments + 1)).astype(int))
     segments = len(index) - 1
     arc, knots = guess_arc[index], guess_q[index]

@@ -24,6 +24,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import functools
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,7 +32,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from mwr_opt import text
-from mwr_opt.curves import ArcCurve, Curve
+from mwr_opt.curves import ArcCurve, Curve, Piece
 from mwr_opt.errors import ProblemError
 from mwr_opt.ops import ARRAY_OPS
 from mwr_opt.problem import Problem, SeamShape, Torch
@@ -46,6 +47,7 @@ __all__ = [
     "PathSamples",
     "SeamPath",
     "describe_seam",
+    "rotation_along",
     "seam_path",
     "torch_direction",
     "torch_direction_rate",
@@ -96,6 +98,14 @@ def torch_direction_rate(
     by_alpha = ca_ * x - sa * sb * y + sa * cb * z
     by_beta = ca_ * (cb * y + sb * z)
     return turning + _per_row(alpha_rate) * by_alpha + _per_row(beta_rate) * by_beta
+
+
+def rotation_along(direction: np.ndarray, tangent: np.ndarray) -> np.ndarray:
+    """A tool orientation (..., 3, 3) whose z axis is the torch ``direction`` (..., 3), its x
+    axis toward the seam's ``tangent`` (the roll is free: one of the orientations it allows)."""
+    across = np.cross(direction, tangent)  # the tangent is never along d: |α| < 90°
+    across /= np.linalg.norm(across, axis=-1, keepdims=True)
+    return np.stack([np.cross(across, direction), across, direction], axis=-1)
 
 
 def _per_row(value: Any) -> Any:
@@ -187,6 +197,32 @@ class SeamPath(abc.ABC):
         """The place ``s`` [m] in words, e.g. ``"s = 12.5 mm along the seam"``."""
         return f"s = {text.length(s)} along the seam"
 
+    vertical: bool = False
+    """Whether the torch is held exactly vertical (J1 ∥ J5: θ1 a free choice)."""
+
+    @property
+    def feature_length(self) -> float | None:
+        """The shortest length [m] the path's shape repeats over (a weave's wavelength), which
+        the step loops must resolve; None for a seam without one."""
+        return None
+
+    def pieces(self) -> tuple[Piece, ...]:
+        """The seam's pieces (name, start, end [m]) in order: one for a line."""
+        return (Piece("line", 0.0, float(self.length)),)
+
+    def frame(self, s: np.ndarray | float) -> tuple[np.ndarray, ...]:
+        """(x_s, y_s, z_s, x_s', y_s', z_s'): the seam frame (docs/design.md) and its rate."""
+        raise NotImplementedError(f"{type(self).__name__} has no seam frame")
+
+    def angles_at(self, s: np.ndarray | float) -> tuple[np.ndarray, ...]:
+        """(α, β, α', β') at s [rad, rad/m]: the torch angles and their rates (0 by default)."""
+        shape = np.shape(s)
+        return tuple(np.zeros(shape) for _ in range(4))
+
+    def with_angles(self, angles: AngleProfile) -> SeamPath:
+        """This path with the torch angles varying along ``angles`` (the NLP's choice)."""
+        raise TypeError(f"{type(self).__name__} has no torch angles to vary")
+
 
 @dataclass(frozen=True, eq=False)
 class LinePath(SeamPath):
@@ -229,6 +265,23 @@ class LinePath(SeamPath):
 
     def rotation(self, s: np.ndarray | float) -> np.ndarray:
         return np.broadcast_to(self.held_rotation, (*np.shape(s), 3, 3))
+
+    def frame(self, s: np.ndarray | float) -> tuple[np.ndarray, ...]:
+        """The seam frame of the paper's line: the normal +z (constant, no rate).
+
+        Raises:
+            ValueError: the line runs within 5° of vertical (the normal leaves no frame).
+        """
+        tangent = self.tangent_vector
+        up = np.array([0.0, 0.0, 1.0])
+        z = up - (up @ tangent) * tangent
+        if np.linalg.norm(z) < math.sin(math.radians(5.0)):
+            raise ValueError("the seam runs within 5° of vertical: the normal +z leaves no frame")
+        z = z / np.linalg.norm(z)
+        shape = (*np.shape(s), 3)
+        axes = (tangent, np.cross(z, tangent), z)
+        still = np.zeros(shape)
+        return (*(np.broadcast_to(axis, shape) for axis in axes), still, still, still)
 
 
 @dataclass(frozen=True, eq=False)
@@ -372,15 +425,14 @@ class CurvePath(SeamPath):
         if self.orientation == "hold":
             assert self.held_rotation is not None
             return np.broadcast_to(self.held_rotation, (*np.shape(s), 3, 3))
-        d = self.direction(s)
-        x = self.frame(s)[0]
-        across = np.cross(d, x)  # x_s is never along d: |α| < 90°
-        across /= np.linalg.norm(across, axis=-1, keepdims=True)
-        return np.stack([np.cross(across, d), across, d], axis=-1)
+        return rotation_along(self.direction(s), self.frame(s)[0])
 
     def with_angles(self, angles: AngleProfile) -> CurvePath:
         """This path with the torch angles varying along ``angles`` (the NLP's choice)."""
         return dataclasses.replace(self, angles=angles, vertical=False)
+
+    def pieces(self) -> tuple[Piece, ...]:
+        return self.curve.pieces()
 
     def where(self, s: float) -> str:
         """The place in words: ``"blend 1 of the polyline, s = 390 mm"`` on a seam of several
@@ -524,10 +576,29 @@ def describe_seam(problem: Problem) -> str:
         if any(tolerances):
             held += f" (± {text.angle(tolerances[0])}, ± {text.angle(tolerances[1])})"
         held += ", its roll free"
-    return (
+    words = (
         f"{seam.kind}{kinds}, length {text.length(curve.length)}, weld speed "
         f"{text.speed(seam.speed)}, duration {text.duration(seam.duration)}; {held}"
     )
+    weave = problem.weave
+    if weave is not None:
+        words += (
+            f"; weave {weave.pattern} {text.length(weave.amplitude)} amplitude, "
+            f"{text.length(weave.wavelength)} wavelength"
+        )
+    process = problem.process
+    steps = [
+        f"{name} {value}"
+        for name, value, on in (
+            ("approach", text.length(process.approach), process.approach > 0),
+            ("start dwell", text.duration(process.start_dwell), process.start_dwell > 0),
+            ("run-in", text.length(process.run_in), process.run_in > 0),
+            ("run-out", text.length(process.run_out), process.run_out > 0),
+            ("end dwell", text.duration(process.end_dwell), process.end_dwell > 0),
+        )
+        if on
+    ]
+    return words + (f"; {', '.join(steps)}" if steps else "")
 
 
 @functools.lru_cache(maxsize=16)

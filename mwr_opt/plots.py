@@ -52,10 +52,10 @@ from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import MwrError
 from mwr_opt.feasibility import SpeedProfile, first_minimum
 from mwr_opt.files import atomic_write
-from mwr_opt.path import CurvePath, SeamPath
+from mwr_opt.path import SeamPath
 from mwr_opt.problem import Geometry
 from mwr_opt.robot import contract_points
-from mwr_opt.solution import PHASES, NLPSummary, Solution, WeldSummary
+from mwr_opt.solution import WELD, NLPSummary, Solution, WeldSummary
 
 __all__ = [
     "ROWS",
@@ -94,7 +94,7 @@ class PlotError(MwrError, ValueError):
 
 def seam_start(solution: Solution) -> np.ndarray:
     """(3,) ideal TCP position [m] at the first seam sample (the first sample if none)."""
-    seam = np.flatnonzero(solution.phase == PHASES.index("seam"))
+    seam = np.flatnonzero(solution.phase == WELD)
     return np.array(solution.ideal_position[seam[0] if seam.size else 0], dtype=float)
 
 
@@ -246,9 +246,7 @@ def seam_figure(
 
 def _pieces(path: SeamPath) -> list[tuple[str, float, float]]:
     """(name, start, end) [m] of the seam's pieces (one for a line of the paper's form)."""
-    if isinstance(path, CurvePath):
-        return [(piece.name, piece.start, piece.end) for piece in path.curve.pieces()]
-    return [("line", 0.0, path.length)]
+    return [(piece.name, piece.start, piece.end) for piece in path.pieces()]
 
 
 def _seam_space(
@@ -649,7 +647,7 @@ def _limit_error_row(ax: Axes, solutions: Sequence[Solution], threshold: float |
 
 def _shade_phases(ax: Axes, solution: Solution) -> None:
     """Grey background over the approach and retract samples, if any."""
-    seam = PHASES.index("seam")
+    seam = WELD
     outside = np.asarray(solution.phase) != seam
     if not outside.any() or len(solution.t) < 2:
         return

@@ -23,6 +23,15 @@ import numpy as np
 
 from mwr_opt.errors import InputError, ProblemError, SingularityError
 from mwr_opt.files import FileProblem, regular_file_size
+from mwr_opt.job_spec import (
+    PROCESS_KEYS,
+    JobSeam,
+    Process,
+    load_process,
+    load_weave,
+    process_mapping,
+    weave_mapping,
+)
 from mwr_opt.problem_values import (
     VALID_RANGES,
 )
@@ -53,6 +62,7 @@ from mwr_opt.seam_spec import (
     torch_mapping,
 )
 from mwr_opt.singularity import check_not_singular
+from mwr_opt.weave import Weave
 
 __all__ = [
     "PATH_ALIASES",
@@ -197,6 +207,11 @@ class Problem(_ValueEquality):
     (its parts converted to the file's structure and checked), so an invalid
     Problem cannot exist: :class:`~mwr_opt.errors.ProblemError` names the entry.
     Equal problems (same content and source) compare equal and hash alike.
+
+    A weld job (docs/design.md, "The weld as a process"): ``seam``, ``torch``,
+    ``weave`` and ``process`` are those of its first seam, ``later_seams`` the
+    seams welded after it (``[[seams]]``), ``home`` the configuration it starts
+    from and returns to (None: it starts at the first approach point).
     """
 
     name: str
@@ -209,6 +224,10 @@ class Problem(_ValueEquality):
     source: str = "<mapping>"
     torch: Torch = field(default_factory=Torch)
     start: StartOptions = field(default_factory=StartOptions)
+    weave: Weave | None = None
+    process: Process = field(default_factory=Process)
+    home: np.ndarray | None = None
+    later_seams: tuple[JobSeam, ...] = ()
 
     def __post_init__(self) -> None:
         if _LOADING.get():
@@ -227,6 +246,39 @@ class Problem(_ValueEquality):
         checked = problem_from_mapping(data, self.source if isinstance(self.source, str) else "")
         for item in dataclasses.fields(self):
             object.__setattr__(self, item.name, getattr(checked, item.name))
+
+    @property
+    def seams(self) -> tuple[JobSeam, ...]:
+        """Every seam of the job in the order welded (the first one first)."""
+        if not isinstance(self.seam, SeamShape):
+            return ()  # the paper's form: one seam, from start.q (``seam`` itself)
+        return (JobSeam(self.seam, self.torch, self.weave, self.process), *self.later_seams)
+
+    def seam_problem(self, index: int) -> Problem:
+        """The problem of the job's seam ``index`` alone: its seam, torch, weave and process,
+        the file's robot, limits, start options and planner (no home, no other seams)."""
+        seam = self.seams[index] if self.seams else None
+        token = _LOADING.set(True)
+        try:
+            if seam is None:  # the paper's form: one seam
+                return dataclasses.replace(self, home=None, later_seams=())
+            return dataclasses.replace(
+                self,
+                seam=seam.seam,
+                torch=seam.torch,
+                weave=seam.weave,
+                process=seam.process,
+                home=None,
+                later_seams=(),
+            )
+        finally:
+            _LOADING.reset(token)
+
+    @property
+    def is_job(self) -> bool:
+        """Whether the plan is more than one seam's weld: several seams, a home, approach,
+        dwells, run-in or run-out (only the optimal strategy plans those)."""
+        return bool(self.later_seams) or self.home is not None or not self.process.plain
 
     def with_values(self, assignments: Mapping[str, object]) -> Problem:
         """This problem with entries changed, validated again: see :func:`with_values`."""
@@ -257,7 +309,19 @@ _N_COORDS = 6  # (y, θ1..θ5)
 _FILE_KEY = "<file>"
 _ROOT_KEY = "<root>"
 
-_TOP_KEYS = ("name", "description", "robot", "limits", "start", "seam", "torch", "planner")
+_TOP_KEYS = (
+    "name",
+    "description",
+    "robot",
+    "limits",
+    "start",
+    "seam",
+    "seams",
+    "torch",
+    "weave",
+    "process",
+    "planner",
+)
 _LINK_KEYS = ("a1", "a2", "a3", "d5")
 _ROBOT_KEYS = (*_LINK_KEYS, "base_offset")
 _LIMIT_KEYS = (
@@ -335,6 +399,54 @@ def problem_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> 
     )
     robot = _geometry(_required_table(root, "robot", source, _ROBOT_KEYS), source)
     limits = _limits(_required_table(root, "limits", source, _LIMIT_KEYS), source)
+    process_table = _table(root.get("process", {}), "process", source, PROCESS_KEYS)
+    home = _home(process_table, limits, source)
+    file_process = load_process(process_table, "process", source)
+    if "seams" in root:
+        if "seam" in root:
+            raise _fail(
+                source, "seams", "[[seams]]", "either [seam] or [[seams]] (a job), not both"
+            )
+        first, later, options = _job_seams(root, file_process, source)
+        seam: Seam | SeamShape
+        seam, torch, weave, process, start_q = (
+            first.seam,
+            first.torch,
+            first.weave,
+            first.process,
+            None,
+        )
+    else:
+        seam, torch, start_q, options = _single_seam(root, limits, source)
+        weave = load_weave(root.get("weave"), "weave", source)
+        process, later = file_process, ()
+    planner = _planner(root, source)
+    token = _LOADING.set(True)
+    try:
+        return Problem(
+            name=name,
+            description=description,
+            geometry=robot,
+            limits=limits,
+            start_q=None if start_q is None else _frozen_array(start_q, (_N_COORDS,)),
+            seam=seam,
+            planner=planner,
+            source=source,
+            torch=torch,
+            start=options,
+            weave=weave,
+            process=process,
+            home=None if home is None else _frozen_array(home, (_N_COORDS,)),
+            later_seams=later,
+        )
+    finally:
+        _LOADING.reset(token)
+
+
+def _single_seam(
+    root: Mapping[str, Any], limits: Limits, source: str
+) -> tuple[Seam | SeamShape, Torch, tuple[float, ...] | None, StartOptions]:
+    """[seam] (the paper's form or by its geometry), [torch] and [start] of a one-seam file."""
     seam_table = _required_table(root, "seam", source, _SEAM_KEYS)
     paper = "velocity" in seam_table or (
         "kind" not in seam_table and any(key in seam_table for key in _PAPER_SEAM_KEYS)
@@ -367,23 +479,65 @@ def problem_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> 
             "travel and work angles, and the planner finds the start by IK",
         )
     seam = _seam(seam_table, source) if paper else load_shape(seam_table, source, torch.orientation)
-    planner = _planner(root, source)
-    token = _LOADING.set(True)
-    try:
-        return Problem(
-            name=name,
-            description=description,
-            geometry=robot,
-            limits=limits,
-            start_q=None if start_q is None else _frozen_array(start_q, (_N_COORDS,)),
-            seam=seam,
-            planner=planner,
-            source=source,
-            torch=torch,
-            start=options,
+    return seam, torch, start_q, options
+
+
+_JOB_SEAM_KEYS = (*SHAPE_KEYS, "torch", "weave", "process")
+
+
+def _job_seams(
+    root: Mapping[str, Any], file_process: Process, source: str
+) -> tuple[JobSeam, tuple[JobSeam, ...], StartOptions]:
+    """[[seams]]: every seam with its torch, weave and process over the file's; the start
+    options (each seam's start is found by IK)."""
+    entries = root["seams"]
+    if not isinstance(entries, list | tuple) or not entries:
+        raise _fail(source, "seams", entries, "an array of seam tables ([[seams]]), at least one")
+    start_table = _table(root.get("start", {}), "start", source, _START_KEYS)
+    for key in ("q", "q_deg"):
+        if key in start_table:
+            raise _fail(
+                source,
+                f"start.{key}",
+                start_table[key],
+                "no start.q in a job of [[seams]]: the planner finds each seam's start by IK "
+                "(the start options apply to every seam); plan a single [seam] to give its start",
+            )
+    options = load_start_options(start_table, source)
+    file_torch = load_torch(root.get("torch"), source, "seam")
+    file_weave = load_weave(root.get("weave"), "weave", source)
+    seams = []
+    for index, entry in enumerate(entries):
+        prefix = f"seams[{index}]"
+        entry = _table(entry, prefix, source, _JOB_SEAM_KEYS)
+        torch = load_torch(entry.get("torch"), source, "seam", f"{prefix}.torch", file_torch)
+        if torch.orientation == "hold":
+            raise _fail(
+                source,
+                f"{prefix}.torch.orientation",
+                "hold",
+                "'seam' in a job of [[seams]]: 'hold' keeps the orientation of a given start.q, "
+                "and each seam of a job starts where the IK puts it",
+            )
+        shape = {key: value for key, value in entry.items() if key in SHAPE_KEYS}
+        seams.append(
+            JobSeam(
+                load_shape(shape, source, torch.orientation, prefix),
+                torch,
+                load_weave(entry.get("weave"), f"{prefix}.weave", source, file_weave),
+                load_process(entry.get("process"), f"{prefix}.process", source, file_process),
+            )
         )
-    finally:
-        _LOADING.reset(token)
+    return seams[0], tuple(seams[1:]), options
+
+
+def _home(table: Mapping[str, Any], limits: Limits, source: str) -> tuple[float, ...] | None:
+    """process.home: the configuration the job starts from and returns to, inside the limits."""
+    if "home" not in table:
+        return None
+    home = _vector(table["home"], "process.home", source, _N_COORDS, unit="[m, rad]")
+    _check_within_limits(home, home, "process.home", limits, source, in_degrees=False)
+    return home
 
 
 # --- back to a mapping; changed values -----------------------------------------------------
@@ -391,7 +545,8 @@ def problem_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> 
 _PATH_KEY = "<key path>"
 """The key of a ProblemError whose value is a key path that names no entry of the problem."""
 
-_KEY_PATH = re.compile(r"([A-Za-z0-9_-]+(?:\.[A-Za-z0-9_-]+)*)(?:\[(\d+)\])?")
+_KEY_PATH = re.compile(r"[A-Za-z0-9_-]+(?:\[\d+\])?(?:\.[A-Za-z0-9_-]+(?:\[\d+\])?)*")
+_SEGMENT = re.compile(r"([A-Za-z0-9_-]+)(?:\[(\d+)\])?")
 _PATH_EXAMPLES = "e.g. limits.velocity[3], planner.step, seam.velocity[0], planner.weights.vehicle"
 PATH_ALIASES = {"planner.nlp_steps": "planner.nlp_segments"}
 """Older key paths that name the same entry as a newer one (older name → newer name)."""
@@ -428,7 +583,7 @@ def problem_to_mapping(problem: Problem) -> dict[str, Any]:
         velocity = {"velocity": velocity_max}
     else:
         velocity = {"velocity_min": velocity_min, "velocity_max": velocity_max}
-    return {
+    data: dict[str, Any] = {
         "name": problem.name,
         "description": problem.description,
         "robot": {
@@ -469,6 +624,29 @@ def problem_to_mapping(problem: Problem) -> dict[str, Any]:
             "weights": {name: _plain(getattr(planner.weights, name)) for name in _WEIGHT_KEYS},
         },
     }
+    process = process_mapping(problem.process)
+    if problem.home is not None:
+        process["home"] = _plain(problem.home)
+    if problem.later_seams:  # a job: every seam with its own torch, weave and process
+        del data["seam"], data["torch"]
+        data["seams"] = [_job_seam_mapping(seam) for seam in problem.seams]
+        process = {"home": process["home"]} if "home" in process else {}
+    elif problem.weave is not None:
+        data["weave"] = weave_mapping(problem.weave)
+    if process:
+        data["process"] = process
+    return data
+
+
+def _job_seam_mapping(seam: JobSeam) -> dict[str, Any]:
+    """One seam of ``[[seams]]`` as plain values, its torch, weave and process with it."""
+    data: dict[str, Any] = {**shape_mapping(seam.seam), "torch": torch_mapping(seam.torch)}
+    if seam.weave is not None:
+        data["weave"] = weave_mapping(seam.weave)
+    process = process_mapping(seam.process)
+    if process:
+        data["process"] = process
+    return data
 
 
 def _plain(value: Any) -> Any:
@@ -517,36 +695,45 @@ def with_values(problem: Problem, assignments: Mapping[str, object]) -> Problem:
 
 
 def _assign(data: dict[str, Any], path: object, value: object, source: str) -> None:
-    """Set ``value`` at key path ``path`` of the mapping ``data`` (in place)."""
-    match = _KEY_PATH.fullmatch(path) if isinstance(path, str) else None
-    if match is None or not isinstance(path, str):
+    """Set ``value`` at key path ``path`` of the mapping ``data`` (in place).
+
+    A path is names joined by dots, each optionally indexed: ``limits.velocity[3]``,
+    ``seams[1].speed``, ``seams[0].torch.work_angle``.
+    """
+    if not (isinstance(path, str) and _KEY_PATH.fullmatch(path)):
         raise _fail(source, _PATH_KEY, path, f"a key path ({_PATH_EXAMPLES})")
-    names, index = match.group(1).split("."), match.group(2)
-    _use_form(data, names, path, index is not None, source)
+    segments = [(match.group(1), match.group(2)) for match in _SEGMENT.finditer(path)]
+    names = [name for name, _ in segments]
+    index = segments[-1][1]
+    if all(inner is None for _, inner in segments[:-1]):
+        _use_form(data, names, path, index is not None, source)
     table: object = data
-    for name in names[:-1]:
+    for depth, (name, inner) in enumerate(segments[:-1]):
         table = table.get(name) if isinstance(table, dict) else None
+        if inner is not None:
+            table = _element(table, int(inner), path, ".".join(names[: depth + 1]), source)
     last = names[-1]
     paper_speed = path == "seam.speed" and isinstance(table, dict) and "velocity" in table
     if not (isinstance(table, dict) and (last in table or paper_speed)):
         raise _unknown_path(data, path, source)
-    if index is None and path == "seam.speed" and "velocity" in table:
+    if index is None and paper_speed:
+        assert isinstance(table, dict)
         table["velocity"] = _paper_velocity(table["velocity"], value, source)
         return
     if index is None:
         table[last] = value
         return
-    array = table[last]
+    _element(table[last], int(index), path, ".".join(names), source)
+    table[last][int(index)] = value
+
+
+def _element(array: object, index: int, path: str, name: str, source: str) -> Any:
+    """``array[index]`` of a key path, or ProblemError naming the valid indices."""
     if not isinstance(array, list):
-        raise _fail(source, _PATH_KEY, path, f"a key path; {match.group(1)} is not an array")
-    if int(index) >= len(array):
-        raise _fail(
-            source,
-            _PATH_KEY,
-            path,
-            f"an index from 0 to {len(array) - 1} into {match.group(1)}",
-        )
-    array[int(index)] = value
+        raise _fail(source, _PATH_KEY, path, f"a key path; {name} is not an array")
+    if index >= len(array):
+        raise _fail(source, _PATH_KEY, path, f"an index from 0 to {len(array) - 1} into {name}")
+    return array[index]
 
 
 def _use_form(
@@ -629,7 +816,10 @@ def _key_paths(table: Mapping[str, Any], prefix: str) -> list[str]:
         if isinstance(value, Mapping):
             paths.extend(_key_paths(value, f"{path}."))
         elif isinstance(value, list):
-            paths.extend(f"{path}[{index}]" for index in range(len(value)))
+            for index, item in enumerate(value):
+                paths.append(f"{path}[{index}]")
+                if isinstance(item, Mapping):  # a seam of [[seams]]
+                    paths.extend(_key_paths(item, f"{path}[{index}]."))
     return paths
 
 

@@ -25,6 +25,7 @@ from mwr_opt.errors import ProblemError
 __all__ = [
     "MAX_NLP_STEPS",
     "N_COORDS",
+    "PROVENANCE",
     "ROOT_KEY",
     "VALID_RANGES",
     "ValidRange",
@@ -34,9 +35,11 @@ __all__ = [
     "did_you_mean",
     "fail",
     "frozen_array",
+    "identity_fields",
     "join_key",
     "joint_array",
     "number",
+    "range_key",
     "required",
     "required_table",
     "table_of",
@@ -70,13 +73,25 @@ class ValueEquality:
             return NotImplemented
         return all(
             _same(getattr(self, item.name), getattr(other, item.name))
-            for item in dataclasses.fields(self)  # type: ignore[arg-type]
+            for item in identity_fields(self)
         )
 
     def __hash__(self) -> int:
-        return hash(
-            tuple(_hash_key(getattr(self, item.name)) for item in dataclasses.fields(self))  # type: ignore[arg-type]
-        )
+        return hash(tuple(_hash_key(getattr(self, item.name)) for item in identity_fields(self)))
+
+
+PROVENANCE = {"provenance": True}
+"""Field metadata of an entry that says where a value came from, not what it is (the CSV a
+seam's points were read from): it takes no part in equality, hashes or fingerprints."""
+
+
+def identity_fields(value: object) -> list[dataclasses.Field[Any]]:
+    """The dataclass fields of ``value`` that make its identity (all but provenance)."""
+    return [
+        item
+        for item in dataclasses.fields(value)  # type: ignore[arg-type]
+        if not item.metadata.get("provenance")
+    ]
 
 
 def _same(a: object, b: object) -> bool:
@@ -208,6 +223,16 @@ VALID_RANGES: dict[str, ValidRange] = {
     "seam.blend_radius": ValidRange(0.0, 100.0, "blends of up to 100 m", 1e-9),
     "seam.fit_tolerance": ValidRange(1e-9, 0.1, "a nanometre to 10 cm"),
     "seam.normal": ValidRange(-1e6, 1e6, "a direction", 1e-12),
+    "process.home": ValidRange(-1e4, 1e4, "travel within 10 km", 1e-12),
+    "process.start_dwell": ValidRange(0.0, 3600.0, "dwells up to an hour"),
+    "process.end_dwell": ValidRange(0.0, 3600.0, "dwells up to an hour"),
+    "process.run_in": ValidRange(0.0, 10.0, "up to 10 m", 1e-9),
+    "process.run_out": ValidRange(0.0, 10.0, "up to 10 m", 1e-9),
+    "process.approach": ValidRange(0.0, 5.0, "up to 5 m", 1e-9),
+    "weave.amplitude": ValidRange(1e-6, 0.1, "a micrometre to 10 cm"),
+    "weave.wavelength": ValidRange(1e-5, 10.0, "10 µm to 10 m"),
+    "weave.edge_hold": ValidRange(0.0, 0.499, "a fraction of the period below one half"),
+    "weave.corner_tolerance": ValidRange(1e-9, 0.01, "a nanometre to a centimetre"),
     "torch.travel_angle": ValidRange(-1.5, 1.5, "a torch tilted less than 86° from the normal"),
     "torch.work_angle": ValidRange(-1.5, 1.5, "a torch tilted less than 86° from the normal"),
     "torch.travel_angle_tolerance": ValidRange(0.0, 0.8, "up to 45°"),
@@ -224,7 +249,15 @@ VALID_RANGES: dict[str, ValidRange] = {
 their array's range). A mobile welding robot, a seam of micrometres to hundreds of metres:
 the solvers work inside these ranges, and values outside them are refused at loading."""
 
-_INDEX = re.compile(r"(\[\d+\])+$")
+_INDEX = re.compile(r"\[\d+\]")
+_SEAM_TABLE = re.compile(r"^seams\.(?:(torch|weave|process)\.)?")
+
+
+def range_key(key: str) -> str:
+    """The :data:`VALID_RANGES` key of an entry: indices dropped, and a seam of a job's
+    ``[[seams]]`` read as ``[seam]`` (its own ``torch``, ``weave``, ``process`` as the file's)."""
+    plain = _INDEX.sub("", key)
+    return _SEAM_TABLE.sub(lambda match: f"{match.group(1) or 'seam'}.", plain)
 
 
 def number(value: object, key: str, source: str, *, positive: bool = False, unit: str) -> float:
@@ -239,7 +272,7 @@ def number(value: object, key: str, source: str, *, positive: bool = False, unit
         raise fail(source, key, value, f"{expected} (too large for a float)") from None
     if not math.isfinite(number) or (positive and not number > 0):
         raise fail(source, key, value, expected)
-    valid = VALID_RANGES.get(_INDEX.sub("", key))
+    valid = VALID_RANGES.get(range_key(key))
     if valid is not None and not valid.holds(number):
         raise fail(source, key, value, f"a number {valid.text(unit)}")
     return number

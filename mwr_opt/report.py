@@ -17,8 +17,10 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
+import numpy as np
+
 from mwr_opt import text
-from mwr_opt.solution import Solution, StartSummary
+from mwr_opt.solution import PHASES, JobSummary, Solution, StartSummary
 
 __all__ = ["Intermediate", "PlanSummary", "plan_summary", "report_lines", "start_text"]
 
@@ -64,7 +66,8 @@ class PlanSummary:
     the seam's tool orientation; ik_calls, corrections, max_correction_jump_m:
     the IK of the step loop (for optimal: of its tracking stage, whose knots are
     then put on the seam exactly); intermediate: the optimal stages (None
-    otherwise); start: how the IK found the start (None when the problem gives it).
+    otherwise); start: how the IK found the start (None when the problem gives it);
+    job: a weld job's seams and phases (None for one seam's weld).
     """
 
     problem: str
@@ -85,6 +88,7 @@ class PlanSummary:
     phase_times_s: dict[str, float]
     intermediate: Intermediate | None
     start: StartSummary | None = None
+    job: JobSummary | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready data (``null`` where a number is unknown)."""
@@ -95,6 +99,10 @@ class PlanSummary:
 def _finite(value: Any) -> Any:
     if isinstance(value, dict):
         return {key: _finite(item) for key, item in value.items()}
+    if isinstance(value, np.ndarray):
+        return _finite(value.tolist())
+    if isinstance(value, list):
+        return [_finite(item) for item in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
@@ -109,6 +117,7 @@ def plan_summary(
     s = solution.stats
     common: dict[str, Any] = {
         "start": solution.start,
+        "job": solution.job,
         "problem": solution.problem_name,
         "strategy": solution.strategy,
         "status": solution.status.value,
@@ -203,7 +212,7 @@ def report_lines(summary: PlanSummary) -> list[str]:
     lines = [f"strategy  {strategy}", f"status    {status}"]
     if summary.start is not None:
         lines.append(f"start     {start_text(summary.start)}")
-    lines += _weld_lines(summary)
+    lines += _weld_lines(summary) if summary.job is None else _job_lines(summary, summary.job)
     lines.append(
         f"on seam   TCP within {text.length(summary.max_position_error_m)} of the seam, "
         f"torch orientation within {text.angle(summary.max_orientation_error_rad)}"
@@ -213,7 +222,12 @@ def report_lines(summary: PlanSummary) -> list[str]:
         f"{text.count(summary.corrections, 'correction')} "
         f"(max jump {text.length(summary.max_correction_jump_m)})"
     )
-    if summary.executed == "servo":
+    if summary.job is not None:
+        ik = (
+            f"tracking  {text.count(summary.ik_calls, 'IK correction')} in the seams' tracking, "
+            "the knots then put on the seams exactly (intermediate)"
+        )
+    elif summary.executed == "servo":
         ik = (
             f"tracking  {text.count(summary.corrections, 'IK correction')} (max jump "
             f"{text.length(summary.max_correction_jump_m)}), the knots then put on the seam "
@@ -253,6 +267,45 @@ def _weld_lines(summary: PlanSummary) -> list[str]:
         f"speed ({text.speed(allowed)}), bound first by {i.binding}; requested "
         f"{text.speed(i.requested_speed_m_s)}"
     )
+    return lines
+
+
+def _job_lines(summary: PlanSummary, job: JobSummary) -> list[str]:
+    """A weld job: its time by phase, and each seam's bead, arc-on time, weave and speeds."""
+    period = summary.sample_period_s
+    every = f" every {text.duration(period)}" if period is not None else ""
+    phases = ", ".join(
+        f"{name} {text.duration(float(seconds))}"
+        for name, seconds in zip(PHASES, job.phase_time_s, strict=True)
+        if seconds > 0
+    )
+    lines = [
+        f"job       {text.count(job.seams, 'seam')} in {text.duration(summary.duration_s)} "
+        f"({summary.samples} servo samples{every}): {phases}"
+    ]
+    for k in range(job.seams):
+        ramps = [
+            f"{text.length(float(length))} {side}"
+            for length, side in ((job.ramp_in_m[k], "in"), (job.ramp_out_m[k], "out"))
+            if length > 0
+        ]
+        ramp = f" after the ramps ({', '.join(ramps)})" if ramps else " (the whole bead)"
+        words = (
+            f"seam {k + 1:<4} bead {text.length(float(job.bead_length_m[k]))}: "
+            f"{text.length(float(job.bead_at_speed_m[k]))} at "
+            f"{text.speed(float(job.weld_speed_m_s[k]))}{ramp}; arc on "
+            f"{text.duration(float(job.arc_on_s[k]))}"
+        )
+        if job.weave_wavelength_m[k] > 0:
+            words += (
+                f"; weave {text.length(float(job.weave_amplitude_m[k]))} amplitude, "
+                f"{text.length(float(job.weave_wavelength_m[k]))} wavelength (measured); Eq. 4 "
+                f"allows {text.speed(float(job.fastest_speed_m_s[k]))} woven, "
+                f"{text.speed(float(job.fastest_unwoven_m_s[k]))} without"
+            )
+        else:
+            words += f"; Eq. 4 allows {text.speed(float(job.fastest_speed_m_s[k]))}"
+        lines.append(words)
     return lines
 
 

@@ -42,6 +42,7 @@ from mwr_opt.curves import (
 )
 from mwr_opt.files import FileProblem, regular_file_size
 from mwr_opt.problem_values import (
+    PROVENANCE,
     ValueEquality,
     choice,
     fail,
@@ -111,7 +112,8 @@ class SeamShape(ValueEquality):
     kind: one of :data:`SEAM_KINDS`; speed: the weld (travel) speed along the seam
     [m/s]; length: the seam's arc length [m] (from the geometry); start, end, via:
     (3,) points; vertices: (M, 3); blend_radius; points: (M, 3) measured points
-    (from ``file``, which is kept as given); fit_tolerance; normal: (3,) unit
+    (from ``file``, kept as given for provenance: two shapes with the same points are
+    equal whatever file they came from); fit_tolerance; normal: (3,) unit
     vector, or "outward"/"inward" for an arc.
     """
 
@@ -124,7 +126,7 @@ class SeamShape(ValueEquality):
     vertices: np.ndarray | None = None
     blend_radius: float = 0.0
     points: np.ndarray | None = None
-    file: str | None = None
+    file: str | None = field(default=None, metadata=PROVENANCE)
     fit_tolerance: float = 2e-4
     normal: np.ndarray | str = field(default_factory=_up)
 
@@ -214,13 +216,15 @@ def seam_curve(shape: SeamShape) -> Curve:
 # --------------------------------------------------------------------------- loading
 
 
-def load_shape(table: Mapping[str, Any], source: str, orientation: str) -> SeamShape:
+def load_shape(
+    table: Mapping[str, Any], source: str, orientation: str, prefix: str = "seam"
+) -> SeamShape:
     """[seam] of a seam given by its geometry; ProblemError names the entry.
 
     orientation: the torch's (the normal must then not run along the seam).
     """
     kind = choice(
-        required(table, "kind", "seam", source, "a seam kind"), "seam.kind", source, SEAM_KINDS
+        required(table, "kind", prefix, source, "a seam kind"), f"{prefix}.kind", source, SEAM_KINDS
     )
     allowed = {
         "line": ("start", "end"),
@@ -241,13 +245,13 @@ def load_shape(table: Mapping[str, Any], source: str, orientation: str) -> SeamS
         if key in table and key not in allowed:
             raise fail(
                 source,
-                f"seam.{key}",
+                f"{prefix}.{key}",
                 table[key],
                 f"no {key} for a {kind} seam (it takes {', '.join(allowed)})",
             )
     speed = number(
-        required(table, "speed", "seam", source, "the weld speed [m/s]"),
-        "seam.speed",
+        required(table, "speed", prefix, source, "the weld speed [m/s]"),
+        f"{prefix}.speed",
         source,
         positive=True,
         unit="[m/s]",
@@ -256,8 +260,8 @@ def load_shape(table: Mapping[str, Any], source: str, orientation: str) -> SeamS
     for key in ("start", "end", "via"):
         if key in allowed:
             point = vector(
-                required(table, key, "seam", source, "3 numbers [m]"),
-                f"seam.{key}",
+                required(table, key, prefix, source, "3 numbers [m]"),
+                f"{prefix}.{key}",
                 source,
                 3,
                 unit="[m]",
@@ -265,17 +269,17 @@ def load_shape(table: Mapping[str, Any], source: str, orientation: str) -> SeamS
             values[key] = frozen_array(point, (3,))
     if kind == "polyline":
         values["vertices"] = _points(
-            required(table, "vertices", "seam", source, "at least 2 vertices [m]"),
-            "seam.vertices",
+            required(table, "vertices", prefix, source, "at least 2 vertices [m]"),
+            f"{prefix}.vertices",
             source,
         )
         if "blend_radius" in table:
             values["blend_radius"] = number(
-                table["blend_radius"], "seam.blend_radius", source, unit="[m]"
+                table["blend_radius"], f"{prefix}.blend_radius", source, unit="[m]"
             )
     if kind == "points":
-        values.update(_measured(table, source))
-    values["normal"] = _normal(table, kind, source)
+        values.update(_measured(table, source, prefix))
+    values["normal"] = _normal(table, kind, source, prefix)
     try:
         curve = build_curve(
             kind,
@@ -284,14 +288,15 @@ def load_shape(table: Mapping[str, Any], source: str, orientation: str) -> SeamS
             fit_tolerance=values.get("fit_tolerance", 2e-4),
         )
     except CurveError as error:
-        key = {"line": "seam.end", "arc": "seam.via", "polyline": "seam.vertices"}.get(
-            kind, "seam.file" if "file" in table else "seam.points"
+        name = {"line": "end", "arc": "via", "polyline": "vertices"}.get(
+            kind, "file" if "file" in table else "points"
         )
+        key = f"{prefix}.{name}"
         if error.index is not None and kind in ("polyline", "points"):
-            key = f"{key}[{error.index}]" if key != "seam.file" else key
-        raise fail(source, key, table.get(key.split(".")[1].split("[")[0]), str(error)) from None
+            key = f"{key}[{error.index}]" if name != "file" else key
+        raise fail(source, key, table.get(name), str(error)) from None
     if orientation == "seam":
-        _check_normal(curve, values["normal"], source)
+        _check_normal(curve, values["normal"], source, prefix)
     return SeamShape(length=float(curve.length), **values)
 
 
@@ -307,29 +312,27 @@ def _points(value: object, key: str, source: str) -> np.ndarray:
     return frozen_array(rows, (len(rows), 3))
 
 
-def _measured(table: Mapping[str, Any], source: str) -> dict[str, Any]:
+def _measured(table: Mapping[str, Any], source: str, prefix: str) -> dict[str, Any]:
     """``file`` (a CSV of x,y,z rows [m], relative to the problem file) or ``points`` inline."""
     if "file" in table and "points" in table:
-        raise fail(
-            source, "seam.points", table["points"], "either seam.file or seam.points, not both"
-        )
+        raise fail(source, f"{prefix}.points", table["points"], "either a file or points, not both")
     values: dict[str, Any] = {}
     if "fit_tolerance" in table:
         values["fit_tolerance"] = number(
-            table["fit_tolerance"], "seam.fit_tolerance", source, positive=True, unit="[m]"
+            table["fit_tolerance"], f"{prefix}.fit_tolerance", source, positive=True, unit="[m]"
         )
     if "points" in table:
-        values["points"] = _points(table["points"], "seam.points", source)
+        values["points"] = _points(table["points"], f"{prefix}.points", source)
         return values
-    name = required(table, "file", "seam", source, "a CSV file of measured x,y,z rows [m]")
+    name = required(table, "file", prefix, source, "a CSV file of measured x,y,z rows [m]")
     if not isinstance(name, str) or not name.strip():
-        raise fail(source, "seam.file", name, "a CSV file name (relative to the problem file)")
+        raise fail(source, f"{prefix}.file", name, "a CSV file name (relative to the problem file)")
     values["file"] = name
-    values["points"] = _read_csv(name, source)
+    values["points"] = _read_csv(name, source, prefix)
     return values
 
 
-def _read_csv(name: str, source: str) -> np.ndarray:
+def _read_csv(name: str, source: str, prefix: str) -> np.ndarray:
     """The measured points of the CSV ``name`` (relative to the problem file ``source``)."""
     folder = Path(source).parent if not source.startswith("<") else Path.cwd()
     path = Path(name) if os.path.isabs(name) else folder / name
@@ -338,10 +341,12 @@ def _read_csv(name: str, source: str) -> np.ndarray:
         with open(path, encoding="utf-8") as stream:
             text = stream.read()
     except FileNotFoundError:
-        raise fail(source, "seam.file", name, f"an existing CSV file (looked for {path})") from None
+        raise fail(
+            source, f"{prefix}.file", name, f"an existing CSV file (looked for {path})"
+        ) from None
     except (FileProblem, OSError, UnicodeDecodeError) as error:
         raise fail(
-            source, "seam.file", name, f"a readable CSV file of x,y,z rows ({error})"
+            source, f"{prefix}.file", name, f"a readable CSV file of x,y,z rows ({error})"
         ) from None
     rows: list[list[float]] = []
     header_seen = False
@@ -356,22 +361,22 @@ def _read_csv(name: str, source: str) -> np.ndarray:
                 header_seen = True
                 continue  # a header line (x,y,z) before the first row
             raise fail(
-                source, "seam.file", name, f"x,y,z numbers on line {number_}: {line[:80]!r}"
+                source, f"{prefix}.file", name, f"x,y,z numbers on line {number_}: {line[:80]!r}"
             ) from None
         if len(row) != 3 or not all(math.isfinite(value) for value in row):
             raise fail(
                 source,
-                "seam.file",
+                f"{prefix}.file",
                 name,
                 f"3 finite numbers x,y,z [m] on line {number_}: {line[:80]!r}",
             )
         rows.append(row)
     if len(rows) < 2:
-        raise fail(source, "seam.file", name, f"at least 2 points (it has {len(rows)})")
+        raise fail(source, f"{prefix}.file", name, f"at least 2 points (it has {len(rows)})")
     return frozen_array(rows, (len(rows), 3))
 
 
-def _normal(table: Mapping[str, Any], kind: str, source: str) -> np.ndarray | str:
+def _normal(table: Mapping[str, Any], kind: str, source: str, prefix: str) -> np.ndarray | str:
     """``normal``: a non-zero vector (normalised), or "outward"/"inward" for an arc."""
     if "normal" not in table:
         return _up()
@@ -379,16 +384,16 @@ def _normal(table: Mapping[str, Any], kind: str, source: str) -> np.ndarray | st
     if isinstance(value, str):
         if kind != "arc" or value not in NORMAL_WORDS:
             words = " or 'outward'/'inward' (an arc's radial direction)" if kind == "arc" else ""
-            raise fail(source, "seam.normal", value, f"3 numbers, a direction{words}")
+            raise fail(source, f"{prefix}.normal", value, f"3 numbers, a direction{words}")
         return value
-    direction = np.array(vector(value, "seam.normal", source, 3, unit="(a direction)"))
+    direction = np.array(vector(value, f"{prefix}.normal", source, 3, unit="(a direction)"))
     size = float(np.linalg.norm(direction))
     if not size > 1e-9:
-        raise fail(source, "seam.normal", list(direction), "a non-zero direction")
+        raise fail(source, f"{prefix}.normal", list(direction), "a non-zero direction")
     return frozen_array(direction / size, (3,))
 
 
-def _check_normal(curve: Curve, normal: np.ndarray | str, source: str) -> None:
+def _check_normal(curve: Curve, normal: np.ndarray | str, source: str, prefix: str) -> None:
     """A normal within NORMAL_CLEARANCE of the tangent leaves no seam frame: name the place."""
     if isinstance(normal, str):
         return  # radial: perpendicular to an arc's tangent everywhere
@@ -399,26 +404,35 @@ def _check_normal(curve: Curve, normal: np.ndarray | str, source: str) -> None:
         angle = math.degrees(math.acos(min(1.0, float(along[k]))))
         raise fail(
             source,
-            "seam.normal",
+            f"{prefix}.normal",
             normal.tolist(),
             f"a normal at least 5° from the seam's tangent; it is {angle:.3g}° from it at "
             f"{curve.where(float(s[k]))} (give the plate's normal, or for a fillet the bisector)",
         )
 
 
-def load_torch(table: Mapping[str, Any] | None, source: str, default: str) -> Torch:
-    """[torch] (optional); ``default``: the orientation when the table leaves it out."""
+def load_torch(
+    table: Mapping[str, Any] | None,
+    source: str,
+    default: str,
+    prefix: str = "torch",
+    base: Torch | None = None,
+) -> Torch:
+    """[torch] (optional); ``default``: the orientation when the table leaves it out;
+    ``base``: the file's torch for a seam of ``[[seams]]`` (its table overrides entries)."""
     if table is None:
-        return Torch(orientation=default)
-    table = table_of(table, "torch", source, TORCH_KEYS)
+        return Torch(orientation=default) if base is None else base
+    table = table_of(table, prefix, source, TORCH_KEYS)
     values: dict[str, Any] = {"orientation": default}
+    if base is not None:
+        values = {key: getattr(base, key) for key in TORCH_KEYS}
     if "orientation" in table:
         values["orientation"] = choice(
-            table["orientation"], "torch.orientation", source, ORIENTATIONS
+            table["orientation"], f"{prefix}.orientation", source, ORIENTATIONS
         )
     for key in TORCH_KEYS[1:]:
         if key in table:
-            values[key] = number(table[key], f"torch.{key}", source, unit=_TORCH_UNITS[key])
+            values[key] = number(table[key], f"{prefix}.{key}", source, unit=_TORCH_UNITS[key])
     torch = Torch(**values)
     if torch.orientation == "hold" and any(
         getattr(torch, key) != getattr(Torch(), key) for key in TORCH_KEYS[1:]
@@ -426,7 +440,7 @@ def load_torch(table: Mapping[str, Any] | None, source: str, default: str) -> To
         key = next(k for k in TORCH_KEYS[1:] if getattr(torch, k) != getattr(Torch(), k))
         raise fail(
             source,
-            f"torch.{key}",
+            f"{prefix}.{key}",
             getattr(torch, key),
             "no torch angles with orientation = 'hold' (the start's orientation is kept); "
             "set torch.orientation = 'seam' to weld at these angles",

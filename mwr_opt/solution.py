@@ -22,6 +22,7 @@ import dataclasses
 import enum
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -45,13 +46,18 @@ if TYPE_CHECKING:
     from mwr_opt.problem import Geometry, Problem
 
 __all__ = [
+    "ARC_ON",
     "FORMAT_VERSION",
+    "LEGACY_PHASES",
     "PHASES",
+    "WELD",
     "Correction",
     "Corrections",
+    "JobSummary",
     "NLPSummary",
     "PlanStatus",
     "RetimedSummary",
+    "SamplePiece",
     "ServoSamples",
     "Solution",
     "SolutionError",
@@ -68,8 +74,18 @@ FORMAT_VERSION = 2
 """Version of the solution file layout; bumped when a field changes meaning (1: flat
 ``servo_*``/``step_*`` arrays and ``metadata["pipeline"]``; 2: typed parts)."""
 
-PHASES = ("approach", "seam", "retract")
-"""Names of the values of :attr:`Solution.phase`."""
+PHASES = ("approach", "run-in", "dwell", "weld", "run-out", "retract", "transit")
+"""Names of the values of :attr:`Solution.phase` and of the servo samples' ``phase``: the
+arc burns in "dwell" and "weld" (docs/design.md, "The weld as a process")."""
+
+WELD = PHASES.index("weld")
+"""The code of the weld phase (arc on, travelling along the seam)."""
+
+LEGACY_PHASES = ("approach", "seam", "retract")
+"""The phase names of files without ``phase_names`` (before weld jobs): "seam" is "weld"."""
+
+ARC_ON = frozenset({PHASES.index("dwell"), WELD})
+"""The phases with the arc on."""
 
 
 class SolutionError(MwrError, ValueError):
@@ -99,7 +115,7 @@ def compared(kind: str, joint_vector: bool = False) -> dict[str, object]:
     return {"compare": kind, "joint_vector": joint_vector}
 
 
-def _frozen(*arrays: np.ndarray) -> None:
+def _frozen(*arrays: np.ndarray | None) -> None:
     for array in arrays:
         if isinstance(array, np.ndarray):
             array.setflags(write=False)
@@ -245,6 +261,55 @@ class StartSummary:
     other_branch_reason: str = field(default="", metadata=compared("exact"))
 
 
+@dataclass(frozen=True, eq=False)
+class JobSummary:
+    """What a weld job does, seam by seam (K seams) and phase by phase (docs/design.md).
+
+    Per seam (K,): bead_length_m, the seam's length [m]; bead_at_speed_m, how much of
+    it the servo trajectory welds at the weld speed (within 0.1 %) [m]; ramp_in_m,
+    ramp_out_m, the bead inside the jerk-limited ramps (0 with a run-in, run-out) [m];
+    arc_on_s, the time with the arc on (dwells and weld) [s]; weld_speed_m_s, the
+    weld speed [m/s]; fastest_speed_m_s, the fastest constant speed Eq. 4 allows
+    along the seam's (woven) reference path [m/s]; fastest_unwoven_m_s, the same
+    without its weave; weave_amplitude_m, weave_wavelength_m, the weave as the servo
+    trajectory welds it (0 without one) [m]. phase_time_s: (len(PHASES),) the job's
+    time in each phase [s], in the order of :data:`PHASES`.
+    """
+
+    bead_length_m: np.ndarray = field(metadata=compared("position"))
+    bead_at_speed_m: np.ndarray = field(metadata=compared("position"))
+    ramp_in_m: np.ndarray = field(metadata=compared("position"))
+    ramp_out_m: np.ndarray = field(metadata=compared("position"))
+    arc_on_s: np.ndarray = field(metadata=compared("time"))
+    weld_speed_m_s: np.ndarray = field(metadata=compared("speed"))
+    fastest_speed_m_s: np.ndarray = field(metadata=compared("speed"))
+    fastest_unwoven_m_s: np.ndarray = field(metadata=compared("speed"))
+    weave_amplitude_m: np.ndarray = field(metadata=compared("position"))
+    weave_wavelength_m: np.ndarray = field(metadata=compared("position"))
+    phase_time_s: np.ndarray = field(metadata=compared("time"))
+
+    def __post_init__(self) -> None:
+        _frozen(*(getattr(self, item.name) for item in dataclasses.fields(self)))
+
+    @classmethod
+    def of(cls, seams: Sequence[Any], phase_time_s: dict[str, float]) -> JobSummary:
+        """From one record per seam (with these fields' names) and the time by phase name."""
+        names = [item.name for item in dataclasses.fields(cls) if item.name != "phase_time_s"]
+        columns = {name: np.array([getattr(seam, name) for seam in seams]) for name in names}
+        times = np.array([phase_time_s.get(name, 0.0) for name in PHASES])
+        return cls(**columns, phase_time_s=times)
+
+    @property
+    def seams(self) -> int:
+        """The number of seams K."""
+        return len(self.bead_length_m)
+
+    @property
+    def duration_s(self) -> float:
+        """The job's duration [s], every phase."""
+        return float(self.phase_time_s.sum())
+
+
 @dataclass(frozen=True)
 class RetimedSummary:
     """TOPP-RA's time-optimal motion through the knots: its duration [s], ramps included."""
@@ -264,7 +329,9 @@ class ServoSamples:
     peak_speed_m_s, its fastest speed along the seam [m/s]; max_position_error_m,
     the largest distance of its TCP from the seam point of its path coordinate
     [m]; max_orientation_error_rad, the largest angle of its tool orientation
-    from the seam's there [rad].
+    from the seam's there [rad]. phase: (S,) each sample's phase (an index into
+    :data:`PHASES`) and seam: (S,) the index of its seam in a weld job, or None for
+    one seam's weld (every sample "weld" of seam 0).
     """
 
     t: np.ndarray = field(metadata=compared("time"))
@@ -278,15 +345,19 @@ class ServoSamples:
     peak_speed_m_s: float | None = field(default=None, metadata=compared("speed"))
     max_position_error_m: float | None = field(default=None, metadata=compared("position"))
     max_orientation_error_rad: float | None = field(default=None, metadata=compared("q"))
+    phase: np.ndarray | None = field(default=None, metadata=compared("exact"))
+    seam: np.ndarray | None = field(default=None, metadata=compared("exact"))
 
     def __post_init__(self) -> None:
         _frozen(self.t, self.q, self.qd, self.qdd, self.q_end, self.qd_max_abs)
+        _frozen(self.phase, self.seam)
 
     @classmethod
     def of(
-        cls, t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, **along: float | None
+        cls, t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, **along: Any
     ) -> ServoSamples:
-        """The samples with their summary computed (``along``: the along-the-seam numbers)."""
+        """The samples with their summary computed (``along``: the along-the-seam numbers,
+        and a job's ``phase`` and ``seam`` arrays)."""
         return cls(
             t=t,
             q=q,
@@ -307,8 +378,20 @@ class ServoSamples:
     def without_samples(self) -> ServoSamples:
         """The summary only: empty sample arrays."""
         return dataclasses.replace(
-            self, t=np.zeros(0), q=np.zeros((0, 6)), qd=np.zeros((0, 6)), qdd=np.zeros((0, 6))
+            self,
+            t=np.zeros(0),
+            q=np.zeros((0, 6)),
+            qd=np.zeros((0, 6)),
+            qdd=np.zeros((0, 6)),
+            phase=None,
+            seam=None,
         )
+
+    def phases(self) -> np.ndarray:
+        """(S,) each sample's phase code (:data:`PHASES`): "weld" for one seam's weld."""
+        if self.phase is None:
+            return np.full(len(self.t), WELD, dtype=np.int8)
+        return self.phase
 
 
 _BLOCK = 65536
@@ -386,6 +469,7 @@ SAMPLE_ARRAYS: dict[str, tuple[tuple[int, ...], type]] = {
 
 PARTS: dict[str, type] = {
     "start": StartSummary,
+    "job": JobSummary,
     "weld": WeldSummary,
     "nlp": NLPSummary,
     "retimed": RetimedSummary,
@@ -432,6 +516,7 @@ class Solution:
     stats: SolutionStats
     metadata: dict[str, Any] = field(default_factory=dict)
     start: StartSummary | None = None
+    job: JobSummary | None = None
     weld: WeldSummary | None = None
     nlp: NLPSummary | None = None
     retimed: RetimedSummary | None = None
@@ -556,6 +641,17 @@ def load_solution(path: str | Path) -> Solution:
 # --------------------------------------------------------------------------- metrics
 
 
+@dataclass(frozen=True)
+class SamplePiece:
+    """A run of a plan's samples that shares a reference: samples up to ``stop`` (exclusive)
+    of ``phase`` (a name of :data:`PHASES`), ideally on ``path`` at their arc length (None:
+    a free-space move, which has no ideal place)."""
+
+    stop: int
+    phase: str
+    path: SeamPath | None
+
+
 def build_solution(
     problem: Problem,
     path: SeamPath,
@@ -574,6 +670,7 @@ def build_solution(
     phase_times_s: dict[str, float],
     ik_calls: int,
     parts: dict[str, Any] | None = None,
+    pieces: Sequence[SamplePiece] | None = None,
 ) -> Solution:
     """Evaluate the TCP at every sample (contract FK) and assemble the :class:`Solution`.
 
@@ -582,17 +679,29 @@ def build_solution(
     ``path.position(arc)``, the ideal orientation ``path.rotation(arc)``);
     started: ``time.perf_counter()`` when the plan started (the compute time runs
     from there, this evaluation included, as phase ``evaluation``); parts: the
-    optional typed parts (``weld``, ``nlp``, ``retimed``, ``servo``).
+    optional typed parts (``weld``, ``nlp``, ``retimed``, ``servo``, ``job``); pieces:
+    for a weld job, the runs of samples and their phase and reference (default: every
+    sample a "weld" sample on ``path``). The position and orientation errors in the
+    stats are those of the weld samples.
     """
     evaluation_started = time.perf_counter()
     geometry = problem.geometry
     tcp = contract_points(geometry, q)["tcp"]
     rotations = contract_tool_rotation(q)
-    ideal_position = path.position(arc)
+    pieces = [SamplePiece(len(t), "weld", path)] if pieces is None else list(pieces)
+    ideal_position = np.array(tcp, dtype=float)
+    orientation_error = np.zeros(len(t))
+    phase = np.empty(len(t), dtype=np.int8)
+    begin = 0
+    for piece in pieces:
+        block = slice(begin, piece.stop)
+        phase[block] = PHASES.index(piece.phase)
+        if piece.path is not None:
+            ideal_position[block] = piece.path.position(arc[block])
+            orientation_error[block] = piece.path.orientation_error(rotations[block], arc[block])
+        begin = piece.stop
     position_error = np.linalg.norm(tcp - ideal_position, axis=1)
-    orientation_error = path.orientation_error(rotations, arc)
-    phase = np.full(len(t), PHASES.index("seam"), dtype=np.int8)
-    seam = phase == PHASES.index("seam")
+    seam = phase == WELD
     seam_errors = position_error[seam] if seam.any() else np.zeros(1)
     limits = problem.limits
     position_margin = np.minimum(q - limits.position_min, limits.position_max - q).min(axis=0)

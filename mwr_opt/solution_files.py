@@ -19,6 +19,7 @@ shape- and range-checked, unknown fields refused in both formats alike.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -36,10 +37,12 @@ from mwr_opt.errors import InputError
 from mwr_opt.files import FileProblem, atomic_write, regular_file_size
 from mwr_opt.solution import (
     FORMAT_VERSION,
+    LEGACY_PHASES,
     PARTS,
     PHASES,
     SAMPLE_ARRAYS,
     Corrections,
+    JobSummary,
     NLPSummary,
     PlanStatus,
     RetimedSummary,
@@ -63,6 +66,7 @@ SUFFIXES = (".json", ".npz")
 
 _TOP_FIELDS = (
     "format_version",
+    "phase_names",
     "problem_name",
     "strategy",
     "status",
@@ -96,12 +100,35 @@ _PART_ARRAYS: dict[str, dict[str, _ArraySpec]] = {
         "qdd": ("servo samples", (6,), float),
         "q_end": ("six", (), float),
         "qd_max_abs": ("six", (), float),
+        "phase": ("servo samples", (), np.int8),
+        "seam": ("servo samples", (), np.int16),
     },
     "start": {},
+    "job": {
+        **{
+            name: ("seams", (), float)
+            for name in (
+                "bead_length_m",
+                "bead_at_speed_m",
+                "ramp_in_m",
+                "ramp_out_m",
+                "arc_on_s",
+                "weld_speed_m_s",
+                "fastest_speed_m_s",
+                "fastest_unwoven_m_s",
+                "weave_amplitude_m",
+                "weave_wavelength_m",
+            )
+        },
+        "phase_time_s": ("phases", (), float),
+    },
     "weld": {},
     "retimed": {},
 }
 _PART_TYPES: dict[str, type] = {"ik_corrections": Corrections, **PARTS}
+
+OPTIONAL_ARRAYS = frozenset({"servo.phase", "servo.seam"})
+"""Arrays a file may leave out (null in JSON, no member in NPZ): the part's default."""
 
 _HEX = re.compile(r"[0-9a-f]{64}")
 
@@ -117,6 +144,7 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
     """The file format's plain JSON-ready data of ``solution`` (lists, numbers, text)."""
     data: dict[str, Any] = {
         "format_version": FORMAT_VERSION,
+        "phase_names": list(PHASES),
         "problem_name": solution.problem_name,
         "strategy": solution.strategy,
         "status": solution.status.value,
@@ -195,8 +223,9 @@ def _write_npz(handle: IO[bytes], solution: Solution) -> None:
         if part is None:
             continue
         for name in specs:
-            header[part_name].pop(name)
-            arrays[f"{part_name}.{name}"] = getattr(part, name)
+            value = header[part_name].pop(name)
+            if value is not None:  # an optional array left out (the servo phases of one seam)
+                arrays[f"{part_name}.{name}"] = getattr(part, name)
     np.savez(handle, header=np.array(json.dumps(header, allow_nan=False)), **arrays)
 
 
@@ -295,7 +324,8 @@ def _declared_rows(header: dict[str, Any]) -> dict[str, int]:
     servo = header.get("servo")
     servo_count = servo.get("samples") if isinstance(servo, dict) else None
     if isinstance(servo_count, int) and 0 <= servo_count <= MAX_SAMPLES:
-        rows.update({f"servo.{name}": servo_count for name in ("t", "q", "qd", "qdd")})
+        names = ("t", "q", "qd", "qdd", "phase", "seam")
+        rows.update({f"servo.{name}": servo_count for name in names})
     rows.update({f"ik_corrections.{name}": count for name in _PART_ARRAYS["ik_corrections"]})
     return rows
 
@@ -359,8 +389,8 @@ def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
         raise fail("t", "at least one sample")
     if np.any(np.diff(samples["t"]) <= 0):
         raise fail("t", "strictly increasing time stamps")
-    if np.any((samples["phase"] < 0) | (samples["phase"] >= len(PHASES))):
-        raise fail("phase", f"values 0..{len(PHASES) - 1}")
+    names = _phase_names(data.get("phase_names", list(LEGACY_PHASES)), fail)
+    samples["phase"] = _phase_codes(samples["phase"], names, "phase", fail)
     try:
         status = PlanStatus(data["status"])
     except (KeyError, TypeError, ValueError):
@@ -380,6 +410,11 @@ def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
         for name in PARTS
         if name in data and data[name] is not None
     }
+    servo = parts.get("servo")
+    if servo is not None and servo.phase is not None:
+        parts["servo"] = dataclasses.replace(
+            servo, phase=_phase_codes(servo.phase, names, "servo.phase", fail)
+        )
     return Solution(
         problem_name=texts["problem_name"],
         strategy=texts["strategy"],
@@ -391,6 +426,30 @@ def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
         metadata=metadata,
         **parts,
     )
+
+
+def _phase_names(value: Any, fail: Callable[[str, str], SolutionError]) -> list[str]:
+    """The file's phase names: each one of :data:`PHASES` (or "seam", an older file's weld)."""
+    known = (*PHASES, "seam")
+    if not (
+        isinstance(value, list)
+        and 0 < len(value) <= 64
+        and all(isinstance(name, str) and name in known for name in value)
+    ):
+        raise fail("phase_names", f"a list of phase names, each one of {', '.join(known)}")
+    return value
+
+
+def _phase_codes(
+    codes: np.ndarray, names: list[str], key: str, fail: Callable[[str, str], SolutionError]
+) -> np.ndarray:
+    """A file's phase codes (indices into its ``names``) as codes of :data:`PHASES`."""
+    if np.any((codes < 0) | (codes >= len(names))):
+        raise fail(key, f"values 0..{len(names) - 1} (indices into phase_names)")
+    table = np.array([PHASES.index("weld" if name == "seam" else name) for name in names])
+    result = table[codes].astype(np.int8)
+    result.setflags(write=False)
+    return result
 
 
 def _read_corrections(
@@ -409,6 +468,7 @@ def _read_corrections(
 
 
 _SCALARS: dict[str, dict[str, tuple[type, str]]] = {
+    "job": {},
     # field → (type, rule): rule "text", "count" (int >= 0), "positive", "nonnegative", "flag"
     "start": {
         "theta1_branch": (str, "branch"),
@@ -451,7 +511,9 @@ def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError])
         raise fail(name, f"an object with {', '.join(names)}")
     _no_unknown(value, names, name, fail)
     arrays = (
-        _read_arrays(value, _PART_ARRAYS[name], fail, f"{name}.", fixed={"six": 6})
+        _read_arrays(
+            value, _PART_ARRAYS[name], fail, f"{name}.", fixed={"six": 6, "phases": len(PHASES)}
+        )
         if _PART_ARRAYS[name]
         else {}
     )
@@ -477,6 +539,11 @@ def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError])
         return nlp
     if name == "start":
         return StartSummary(**values)
+    if name == "job":
+        job = JobSummary(**arrays)
+        if len(job.phase_time_s) != len(PHASES):
+            raise fail("job.phase_time_s", f"{len(PHASES)} times, one per phase of phase_names")
+        return job
     return WeldSummary(**values) if name == "weld" else RetimedSummary(**values)
 
 
@@ -484,6 +551,8 @@ def _checked_servo(servo: ServoSamples, fail: Callable[[str, str], SolutionError
     """The servo summary must describe its samples (when they are kept)."""
     if np.any(servo.qd_max_abs < 0):
         raise fail("servo.qd_max_abs", "magnitudes >= 0")
+    if servo.seam is not None and np.any(servo.seam < 0):
+        raise fail("servo.seam", "seam indices >= 0")
     if servo.omitted:
         return servo
     if servo.samples != len(servo.t):
@@ -633,6 +702,8 @@ def _read_arrays(
     arrays: dict[str, np.ndarray] = {}
     for name, (count_name, tail, dtype) in specs.items():
         key = f"{prefix}{name}"
+        if f"{prefix}{name}" in OPTIONAL_ARRAYS and data.get(name) is None:
+            continue  # left out: the part's default (the servo samples of one seam's weld)
         if name not in data:
             raise fail(key, "an array (missing)")
         try:

@@ -38,8 +38,9 @@ from mwr_opt.errors import MwrError, ProblemError
 from mwr_opt.feasibility import speed_profile
 from mwr_opt.kinematics import arm_position_ik, torch_angles, wrist_in_arm_plane
 from mwr_opt.ops import ARRAY_OPS, FLOAT_OPS
-from mwr_opt.path import VERTICAL_TOLERANCE, CurvePath, SeamPath, seam_path
+from mwr_opt.path import VERTICAL_TOLERANCE, SeamPath
 from mwr_opt.problem import Problem
+from mwr_opt.process_path import weld_path
 from mwr_opt.screw import path_rates_function
 from mwr_opt.singularity import SINGULAR_TOLERANCE
 from mwr_opt.solution import StartSummary
@@ -120,7 +121,7 @@ def started(problem: Problem) -> Started:
             (:func:`~mwr_opt.path.seam_path`).
         StartError: no configuration puts the torch on the seam start.
     """
-    path = seam_path(problem)
+    path = weld_path(problem)
     begun = time.perf_counter()
     q, summary = start_of(problem, path)
     working = problem if summary is None else problem.starting_at(q)
@@ -322,7 +323,5 @@ def _along_seam(problem: Problem, path: SeamPath, q0: np.ndarray) -> tuple[float
 def _places(path: SeamPath) -> np.ndarray:
     """EQ4_SAMPLES places along the seam, and the ends of a curve's pieces."""
     s = np.linspace(0.0, path.length, EQ4_SAMPLES)
-    if isinstance(path, CurvePath):
-        ends = [v for piece in path.curve.pieces() for v in (piece.start, piece.end)]
-        s = np.union1d(s, np.clip(ends, 0.0, path.length))
-    return s
+    ends = [v for piece in path.pieces() for v in (piece.start, piece.end)]
+    return np.union1d(s, np.clip(ends, 0.0, path.length))

@@ -18,7 +18,7 @@ import pytest
 from mwr_opt.check import check_problem
 from mwr_opt.problem import STRATEGIES, Problem, load_problem, with_values
 from mwr_opt.robot import robot_model
-from mwr_opt.solution import PHASES, PlanStatus, Solution, load_solution
+from mwr_opt.solution import WELD, PlanStatus, Solution, load_solution
 from mwr_opt.strategies import plan
 
 PROBLEMS_DIR = Path(__file__).resolve().parents[1] / "problems"
@@ -135,7 +135,7 @@ def test_reloaded_hybrid_solution_matches_pinocchio_fk(path: Path, tmp_path: Pat
     model = robot_model(problem.geometry)
     tcp = np.array([model.tcp_position(q) for q in solution.q])
     ideal = model.tcp_position(problem.start_q) + np.outer(solution.t, problem.seam.velocity)
-    errors = np.linalg.norm(tcp - ideal, axis=1)[solution.phase == PHASES.index("seam")]
+    errors = np.linalg.norm(tcp - ideal, axis=1)[solution.phase == WELD]
     np.testing.assert_allclose(tcp, solution.tcp_position, rtol=0, atol=FK_TOLERANCE)
     assert abs(errors.max() - solution.stats.max_position_error_m) <= FK_TOLERANCE
     rms = float(np.sqrt(np.mean(errors**2)))

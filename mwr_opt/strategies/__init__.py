@@ -131,6 +131,8 @@ def plan(
             f"no objective with strategy {strategy!r}: only 'optimal' optimises (track or "
             "min_time); leave the objective out, or plan with strategy 'optimal'",
         )
+    if problem.is_job:
+        return _plan_job(problem, strategy, PlanOptions(progress, objective))
     function = strategy_function(strategy)  # its module imported before the clock starts
     begun = time.perf_counter()
     ready = started(problem)
@@ -158,4 +160,50 @@ def plan(
         phase_times_s=phase_times,
         ik_calls=result.ik_calls,
         parts=parts,
+        pieces=result.pieces,
     )
+
+
+def _plan_job(problem: Problem, strategy: str, options: PlanOptions) -> Solution:
+    """A weld job (several seams, a home, approach, dwells, run-in or run-out): ``optimal``
+    only (:mod:`mwr_opt.strategies.job`)."""
+    if strategy != "optimal":
+        raise ProblemError(
+            problem.source,
+            "process" if not problem.later_seams else "seams",
+            strategy,
+            f"the 'optimal' strategy for a weld job (approach, dwells, run-in and run-out, "
+            f"several seams, a home are planned at the servo rate); {strategy!r} plans one "
+            "seam's weld: leave the process out, or plan with 'optimal'",
+        )
+    from mwr_opt.strategies.job import plan_job
+
+    begun = time.perf_counter()
+    result = plan_job(problem, options)
+    samples = result.samples
+    return build_solution(
+        problem,
+        result.path if result.path is not None else _first_path(problem),
+        strategy,
+        status=samples.status,
+        message=samples.message,
+        t=samples.t,
+        arc=result.arc,
+        q=samples.q,
+        qd=samples.qd,
+        qdd=samples.qdd,
+        ik_used=samples.ik_used,
+        corrections=samples.corrections,
+        started=begun,
+        phase_times_s=result.phase_times_s,
+        ik_calls=result.ik_calls,
+        parts=result.parts,
+        pieces=result.pieces,
+    )
+
+
+def _first_path(problem: Problem) -> SeamPath:
+    """The weld path of the job's first seam (the reference of a job that stopped there)."""
+    from mwr_opt.process_path import weld_path
+
+    return weld_path(problem.seam_problem(0))

@@ -20,6 +20,7 @@ __all__ = [
     "check_step_count",
     "finite_or_zero",
     "first_violation",
+    "step_of",
     "step_times",
     "too_much_work",
 ]
@@ -55,6 +56,22 @@ def check_step_count(problem: Problem, path: SeamPath, speed: float, step: float
     steps = path.length / speed / step
     if steps > MAX_STEPS:
         raise too_much_work(problem, "planner.step", steps, MAX_STEPS, "steps along the seam")
+
+
+STEPS_PER_WAVELENGTH = 16
+"""Fewest step-loop steps per wavelength of a woven seam: the spline through the knots then
+stays within 1e-7 of an amplitude-2-mm sine (the error falls as the fourth power)."""
+
+
+def step_of(problem: Problem, path: SeamPath, speed: float) -> float:
+    """The step time [s] of the step loops at ``speed`` [m/s]: ``planner.step`` at the
+    problem's speed (the same step length along the seam at any speed), at most
+    1/:data:`STEPS_PER_WAVELENGTH` of a weave's wavelength."""
+    step = problem.planner.step * (problem.seam.speed / speed)
+    feature = path.feature_length
+    if feature is not None:
+        step = min(step, feature / STEPS_PER_WAVELENGTH / speed)
+    return step
 
 
 def step_times(duration: float, step: float) -> np.ndarray:

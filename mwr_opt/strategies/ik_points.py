@@ -23,7 +23,13 @@ from mwr_opt.ops import FLOAT_OPS
 from mwr_opt.path import SeamPath
 from mwr_opt.problem import Problem
 from mwr_opt.solution import Corrections, PlanStatus
-from mwr_opt.strategies.common import Violation, check_step_count, first_violation, step_times
+from mwr_opt.strategies.common import (
+    Violation,
+    check_step_count,
+    first_violation,
+    step_of,
+    step_times,
+)
 from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
 
 __all__ = ["plan_by_ik"]
@@ -42,9 +48,10 @@ def plan_by_ik(problem: Problem, path: SeamPath, options: PlanOptions) -> Strate
     """Plan the seam by IK at every step point; see the module docstring."""
     started = time.perf_counter()
     speed = problem.seam.speed
-    check_step_count(problem, path, speed, problem.planner.step)
+    step = step_of(problem, path, speed)
+    check_step_count(problem, path, speed, step)
     duration = path.length / speed
-    times = step_times(duration, problem.planner.step)
+    times = step_times(duration, step)
     arc = speed * times
     points = path.position(arc)
     held = path.rotation(arc) if path.orientation == "hold" else None

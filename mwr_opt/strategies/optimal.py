@@ -39,11 +39,11 @@ from mwr_opt.interpolate import MAX_SERVO_SAMPLES, interpolate_path, rest_to_res
 from mwr_opt.kinematics import arm_position_ik, torch_angles
 from mwr_opt.nlp import NLPError, NLPResult, solve_weld_nlp
 from mwr_opt.ops import ARRAY_OPS
-from mwr_opt.path import AngleProfile, CurvePath, SeamPath
+from mwr_opt.path import AngleProfile, SeamPath
 from mwr_opt.problem import Problem
 from mwr_opt.retime import require_rest, retime
 from mwr_opt.solution import RetimedSummary, WeldSummary, servo_samples
-from mwr_opt.strategies.common import too_much_work
+from mwr_opt.strategies.common import step_of, too_much_work
 from mwr_opt.strategies.reference import Reference, reference_path
 from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
 from mwr_opt.strategies.stepping import Theta1Rate, track_steps
@@ -111,7 +111,13 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
     reference = clock.run("reference", reference_path, problem, path, speed)
     if reference.profile is None:  # the valid part, velocity limits checked as well
         checked = clock.run(
-            "stepping", track_steps, problem, path, speed, problem.planner.step, correct=True
+            "stepping",
+            track_steps,
+            problem,
+            path,
+            speed,
+            step_of(problem, path, speed),
+            correct=True,
         )
         return StrategyResult(checked, speed * checked.t, checked.ik_calls, clock.times)
     _check_servo_samples(
@@ -171,14 +177,13 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
         status=tracked.status,
         message=tracked.message,
     )
-    return StrategyResult(samples, arc, tracked.ik_calls, clock.times, parts, path)
+    return StrategyResult(samples, arc, tracked.ik_calls, clock.times, parts, path, servo)
 
 
 def _followed(path: SeamPath, nlp: NLPResult) -> SeamPath:
     """The path the weld follows: with the torch angles the NLP chose, where it chose them."""
     if nlp.angles is None:
         return path
-    assert isinstance(path, CurvePath)
     return path.with_angles(AngleProfile(nlp.arc, nlp.angles[0], nlp.angles[1]))
 
 
@@ -245,7 +250,7 @@ def _track(problem: Problem, path: SeamPath, nlp: _WeldNLP, profile: SpeedProfil
     """The hybrid loop at the weld speed, following the NLP's θ1 where it turns θ1."""
     requested = problem.seam.speed
     weld_speed = requested if nlp.fallback else _trackable_speed(problem, path, nlp.result)
-    step = _step_at(problem, weld_speed)
+    step = step_of(problem, path, weld_speed)
     theta1_rate = _theta1_rate(weld_speed, nlp.result)
     tracked = track_steps(problem, path, weld_speed, step, correct=True, theta1_rate=theta1_rate)
     if not tracked.complete and theta1_rate is not None and profile.fastest >= weld_speed:
@@ -255,11 +260,6 @@ def _track(problem: Problem, path: SeamPath, nlp: _WeldNLP, profile: SpeedProfil
         if fixed.complete or len(fixed.t) > len(tracked.t):
             tracked, theta1_rate = fixed, None
     return _Tracking(tracked, weld_speed, theta1_rate is not None)
-
-
-def _step_at(problem: Problem, speed: float) -> float:
-    """The step time [s] at ``speed`` [m/s] that keeps the planner's step length along the seam."""
-    return problem.planner.step * (problem.seam.speed / speed)
 
 
 def _enough_knots(arc: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -357,7 +357,7 @@ def _trackable_speed(problem: Problem, path: SeamPath, nlp: NLPResult) -> float:
             problem,
             path,
             speed,
-            _step_at(problem, speed),
+            step_of(problem, path, speed),
             correct=True,
             check_velocity=False,
             theta1_rate=_theta1_rate(speed, nlp),

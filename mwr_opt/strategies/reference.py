@@ -16,6 +16,7 @@ import numpy as np
 from mwr_opt.feasibility import SpeedProfile, speed_profile
 from mwr_opt.path import SeamPath
 from mwr_opt.problem import Problem
+from mwr_opt.strategies.common import step_of
 from mwr_opt.strategies.results import TrackedPath
 from mwr_opt.strategies.stepping import track_steps
 
@@ -35,7 +36,7 @@ class Reference:
 def reference_path(problem: Problem, path: SeamPath, speed: float) -> Reference:
     """The hybrid loop along ``path`` at ``speed`` [m/s] (velocity limits off), and Eq. 4 on it."""
     tracked = track_steps(
-        problem, path, speed, problem.planner.step, correct=True, check_velocity=False
+        problem, path, speed, step_of(problem, path, speed), correct=True, check_velocity=False
     )
     arc = speed * tracked.t
     if not tracked.complete:

@@ -10,12 +10,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from mwr_opt.path import SeamPath
-from mwr_opt.solution import Corrections, PlanStatus
+from mwr_opt.solution import Corrections, PlanStatus, SamplePiece
+
+if TYPE_CHECKING:  # interpolate imports TOPP-RA, which imports matplotlib
+    from mwr_opt.interpolate import ServoTrajectory
 
 __all__ = ["PlanOptions", "StrategyResult", "TrackedPath"]
 
@@ -79,7 +82,9 @@ class StrategyResult:
     phase_times_s: compute time by phase [s]; parts: the Solution's optional
     parts by name (``weld``, ``nlp``, ``retimed``, ``servo``); path: the path the
     samples follow where the strategy chose one within the torch's tolerances (the
-    NLP's angles), None for the problem's own.
+    NLP's angles), None for the problem's own; servo_path: the servo trajectory in
+    the path coordinate (``optimal``: its σ and σ̇ at every servo sample); pieces: a
+    weld job's runs of samples and their phase and reference (None: one seam's weld).
     """
 
     samples: TrackedPath
@@ -88,3 +93,5 @@ class StrategyResult:
     phase_times_s: dict[str, float]
     parts: dict[str, Any] = field(default_factory=dict)
     path: SeamPath | None = None
+    servo_path: ServoTrajectory | None = None
+    pieces: tuple[SamplePiece, ...] | None = None

@@ -41,6 +41,7 @@ from mwr_opt.strategies.common import (
     check_step_count,
     finite_or_zero,
     first_violation,
+    step_of,
     too_much_work,
 )
 from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
@@ -257,7 +258,12 @@ def _stepping_result(
 ) -> StrategyResult:
     speed = problem.seam.speed
     tracked = track_steps(
-        problem, path, speed, problem.planner.step, correct=correct, progress=options.progress
+        problem,
+        path,
+        speed,
+        step_of(problem, path, speed),
+        correct=correct,
+        progress=options.progress,
     )
     return StrategyResult(
         samples=tracked,

@@ -1,0 +1,547 @@
+"""A weld job: every seam approached, ignited, welded, filled and retracted; free moves between.
+
+The ``optimal`` strategy plans a problem that is more than one seam's weld
+(:attr:`~mwr_opt.problem.Problem.is_job`: several seams, a home, an approach,
+dwells, a run-in or run-out) as a sequence of phases, every one sampled at the
+servo period and at rest where it meets the next (docs/design.md, "The weld as a
+process"):
+
+    transit (from home, or none) → approach → dwell (ignition) → run-in → weld →
+    run-out → dwell (crater fill) → retract → transit (to the next seam's approach,
+    or home)
+
+- **weld**, **run-in**, **run-out**: the seam's weld path (:func:`~mwr_opt.process_path.weld_path`:
+  run-in and run-out extensions, weaving) by the whole optimal pipeline
+  (:func:`~mwr_opt.strategies.optimal.plan_optimal`); between arc-on and arc-off the
+  TCP travels at the weld speed to within :data:`SPEED_TOLERANCE` but for the
+  jerk-limited ramps, which a run-in and run-out keep out of the bead (else the
+  ramp inside the bead is measured and reported);
+- **approach**, **retract**: straight along the torch axis at the seam start's
+  (end's) orientation (:func:`~mwr_opt.process_path.approach_line`), time-optimal
+  from rest to rest (TOPP-RA, Ruckig);
+- **dwell**: at rest with the arc on;
+- **transit**: a free-space move of all six coordinates, time-optimal and
+  jerk-limited (:func:`mwr_opt.transit.free_move`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from mwr_opt import text
+from mwr_opt.errors import MwrError
+from mwr_opt.interpolate import ServoTrajectory, interpolate_path
+from mwr_opt.kinematics import arm_position_ik
+from mwr_opt.ops import ARRAY_OPS
+from mwr_opt.path import SeamPath
+from mwr_opt.problem import Problem
+from mwr_opt.process_path import ExtendedPath, WovenPath, approach_line, retract_line
+from mwr_opt.retime import retime
+from mwr_opt.robot import contract_points, contract_tool_rotation
+from mwr_opt.singularity import SINGULAR_TOLERANCE
+from mwr_opt.solution import (
+    PHASES,
+    Corrections,
+    JobSummary,
+    PlanStatus,
+    SamplePiece,
+    ServoSamples,
+)
+from mwr_opt.start import started
+from mwr_opt.strategies.optimal import plan_optimal
+from mwr_opt.strategies.reference import reference_path
+from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
+from mwr_opt.transit import free_move
+from mwr_opt.weave import measured
+
+__all__ = ["SPEED_TOLERANCE", "ProcessError", "plan_job"]
+
+SPEED_TOLERANCE = 1e-3
+"""Relative speed error within which the TCP travels at the weld speed (the bead at speed)."""
+
+LINE_KNOTS = 41
+"""Knots of an approach or retract line handed to TOPP-RA."""
+
+LINE_SPEED_CAP = 0.5
+"""Fastest TCP speed of an approach or retract [m/s] (the joint limits usually bind first)."""
+
+
+class ProcessError(MwrError):
+    """The weld process cannot be planned as asked: a run-in too short for the weld speed, an
+    approach out of reach, a weld that would slow down inside its bead (what, where, and what
+    would fix it)."""
+
+
+@dataclass(frozen=True)
+class _Piece:
+    """Servo samples of one phase: t (S,) from 0 every period, q, qd, qdd (S, 6), the phase's
+    name, the seam's index, and where the samples lie: arc (S,) along ``path`` (None for a
+    free move)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    phase: str
+    seam: int
+    arc: np.ndarray
+    path: SeamPath | None
+
+
+@dataclass(frozen=True)
+class _SeamWeld:
+    """What the job reports of one seam (see :class:`~mwr_opt.solution.JobSummary`)."""
+
+    bead_length_m: float
+    bead_at_speed_m: float
+    ramp_in_m: float
+    ramp_out_m: float
+    arc_on_s: float
+    weld_speed_m_s: float
+    fastest_speed_m_s: float
+    fastest_unwoven_m_s: float
+    weave_amplitude_m: float
+    weave_wavelength_m: float
+
+
+def plan_job(problem: Problem, options: PlanOptions) -> StrategyResult:
+    """Plan the weld job of ``problem`` with the optimal pipeline; see the module docstring.
+
+    Raises:
+        ProcessError: the process cannot be welded as asked (the message says why).
+        InfeasibleError, StartError, TransitError, ...: from the stages.
+    """
+    clock: dict[str, float] = {}
+    pieces: list[_Piece] = []
+    welds: list[_SeamWeld] = []
+    count = max(1, len(problem.seams))
+    current = None if problem.home is None else np.array(problem.home)
+    parts: dict[str, object] = {}
+    ik_calls = 0
+    servo_errors = [0.0, 0.0]
+    for index in range(count):
+        sub = problem.seam_problem(index)
+        begun = time.perf_counter()
+        ready = started(sub)
+        _add(clock, "start", time.perf_counter() - begun)
+        seam_options = PlanOptions(_scaled(options, index, count), options.objective)
+        weld = plan_optimal(ready.problem, ready.path, seam_options)
+        for stage, seconds in weld.phase_times_s.items():
+            _add(clock, stage, seconds)
+        ik_calls += weld.ik_calls
+        servo = weld.parts.get("servo")
+        trajectory = weld.servo_path
+        if not weld.samples.complete or not isinstance(servo, ServoSamples) or trajectory is None:
+            message = f"seam {index + 1} of {count}: {weld.samples.message}"
+            path = ready.path if weld.path is None else weld.path
+            return _partial(weld, path, message, clock, ik_calls)
+        path = ready.path if weld.path is None else weld.path
+        begun = time.perf_counter()
+        seam_pieces, row = _seam_phases(ready.problem, index, path, servo, trajectory, weld)
+        approach, retract = seam_pieces[0], seam_pieces[-1]
+        start_q = approach.q[0]
+        if current is not None:
+            pieces.append(_transit(current, start_q, sub, index, "transit"))
+        pieces.extend(seam_pieces)
+        current = retract.q[-1]
+        welds.append(row)
+        servo_errors = [
+            max(servo_errors[0], servo.max_position_error_m or 0.0),
+            max(servo_errors[1], servo.max_orientation_error_rad or 0.0),
+        ]
+        if count == 1:
+            parts.update({k: v for k, v in weld.parts.items() if k in ("weld", "nlp", "retimed")})
+        _add(clock, "process", time.perf_counter() - begun)
+    if problem.home is not None and current is not None:
+        pieces.append(_transit(current, np.array(problem.home), problem, count - 1, "transit"))
+    pieces = [piece for piece in pieces if len(piece.t)]
+    return _assembled(problem, pieces, welds, parts, clock, ik_calls, servo_errors)
+
+
+def _scaled(options: PlanOptions, index: int, count: int) -> Callable[[float], None] | None:
+    """The progress callback of seam ``index`` of ``count``, as a share of the whole job."""
+    if options.progress is None:
+        return None
+    report = options.progress
+
+    def progress(fraction: float) -> None:
+        report((index + min(max(fraction, 0.0), 1.0)) / count)
+
+    return progress
+
+
+def _add(clock: dict[str, float], stage: str, seconds: float) -> None:
+    clock[stage] = clock.get(stage, 0.0) + seconds
+
+
+# --------------------------------------------------------------------------- one seam
+
+
+def _seam_phases(
+    problem: Problem,
+    index: int,
+    path: SeamPath,
+    servo: ServoSamples,
+    trajectory: ServoTrajectory,
+    weld: StrategyResult,
+) -> tuple[list[_Piece], _SeamWeld]:
+    """approach, dwell, run-in, weld, run-out, dwell, retract of seam ``index``."""
+    process, period = problem.process, problem.planner.servo_period
+    arc, speed = trajectory.arc, trajectory.path_speed
+    start, end = path.bead if isinstance(path, ExtendedPath) else _bead_of(path)
+    weld_speed = float(speed.max())
+    ramp_in, ramp_out = _bead_speed(problem, index, path, arc, speed, start, end, weld_speed)
+    q0, q1 = servo.q[0], servo.q[-1]
+    approach = _line_piece(problem, index, "approach", path, 0.0, q0)
+    retract = _line_piece(problem, index, "retract", path, path.length, q1)
+    pieces = [
+        approach,
+        _dwell(q0, process.start_dwell, period, index, path, 0.0),
+        *_weld_pieces(servo, arc, index, path, start, end),
+        _dwell(q1, process.end_dwell, period, index, path, path.length),
+        retract,
+    ]
+    weld_time = float(np.count_nonzero((arc >= start) & (arc <= end))) * period
+    row = _SeamWeld(
+        bead_length_m=end - start,
+        bead_at_speed_m=(end - start) - ramp_in - ramp_out,
+        ramp_in_m=ramp_in,
+        ramp_out_m=ramp_out,
+        arc_on_s=process.start_dwell + weld_time + process.end_dwell,
+        weld_speed_m_s=weld_speed,
+        fastest_speed_m_s=float(weld.parts["weld"].eq4_fastest_speed_m_s),
+        fastest_unwoven_m_s=_fastest_unwoven(problem, path, weld),
+        **_measured_weave(problem, path, servo, arc, start, end),
+    )
+    return pieces, row
+
+
+def _bead_of(path: SeamPath) -> tuple[float, float]:
+    """(start, end) of the bead along ``path``'s coordinate: its ends, or an extension's bead."""
+    inner = path.inner if isinstance(path, WovenPath) else path
+    if isinstance(inner, ExtendedPath):
+        return inner.bead
+    return 0.0, float(path.length)
+
+
+def _bead_speed(
+    problem: Problem,
+    index: int,
+    path: SeamPath,
+    arc: np.ndarray,
+    speed: np.ndarray,
+    start: float,
+    end: float,
+    weld_speed: float,
+) -> tuple[float, float]:
+    """(ramp_in, ramp_out) [m]: the bead's lengths inside the jerk-limited ramps.
+
+    With a run-in (run-out) the bead must be at speed from its start (to its end).
+    Between the ramps the speed must hold; otherwise ProcessError says where.
+    """
+    process = problem.process
+    low = weld_speed * (1 - SPEED_TOLERANCE)
+    at_speed = speed >= low
+    in_bead = (arc >= start - 1e-12) & (arc <= end + 1e-12)
+    reached = arc[at_speed]
+    if not reached.size:
+        raise ProcessError(f"seam {index + 1}: the weld never reaches its speed")
+    first, last = float(reached.min()), float(reached.max())
+    if process.run_in > 0 and first > start + 1e-9:
+        raise ProcessError(
+            f"seam {index + 1}: process.run_in = {process.run_in:g} m is too short to reach the "
+            f"weld speed {text.speed(weld_speed)} before the seam start: it is reached "
+            f"{text.length(first - start)} after it; make run_in at least "
+            f"{math.ceil((first + 1e-4) * 1e4) / 1e4:g} m"
+        )
+    if process.run_out > 0 and last < end - 1e-9:
+        need = path.length - last
+        raise ProcessError(
+            f"seam {index + 1}: process.run_out = {process.run_out:g} m is too short to stop "
+            f"after the seam end at the weld speed {text.speed(weld_speed)}: it slows "
+            f"{text.length(end - last)} before it; make run_out at least "
+            f"{math.ceil((need + 1e-4) * 1e4) / 1e4:g} m"
+        )
+    cruise = in_bead & (arc >= first) & (arc <= last)
+    slow = cruise & ~at_speed
+    if slow.any():
+        k = int(np.argmax(slow))
+        raise ProcessError(
+            f"seam {index + 1}: the weld slows to {text.speed(float(speed[k]))} at "
+            f"{path.where(float(arc[k]))}, below the weld speed {text.speed(weld_speed)}: the "
+            "joints' acceleration and jerk limits cannot follow the path's curvature there at "
+            "that speed (lower seam.speed, or raise those limits)"
+        )
+    return max(0.0, first - start), max(0.0, end - last)
+
+
+def _weld_pieces(
+    servo: ServoSamples, arc: np.ndarray, index: int, path: SeamPath, start: float, end: float
+) -> list[_Piece]:
+    """The weld's servo samples split into run-in, weld and run-out by the path coordinate."""
+    phases = np.where(arc < start - 1e-12, 1, np.where(arc > end + 1e-12, 2, 0))
+    names = ("weld", "run-in", "run-out")
+    pieces = []
+    edges = np.flatnonzero(np.diff(phases)) + 1
+    for begin, stop in zip(np.r_[0, edges], np.r_[edges, len(arc)], strict=True):
+        block = slice(int(begin), int(stop))
+        pieces.append(
+            _Piece(
+                servo.t[block] - servo.t[block][0],
+                servo.q[block],
+                servo.qd[block],
+                servo.qdd[block],
+                names[int(phases[begin])],
+                index,
+                arc[block],
+                path,
+            )
+        )
+    return pieces
+
+
+def _dwell(
+    q: np.ndarray, seconds: float, period: float, index: int, path: SeamPath, at: float
+) -> _Piece:
+    """At rest at ``q`` for ``seconds`` [s] (rounded up to whole periods); none for 0."""
+    count = 0 if seconds <= 0 else math.ceil(seconds / period - 1e-9) + 1
+    still = np.zeros((count, 6))
+    return _Piece(
+        np.arange(count) * period,
+        np.tile(q, (count, 1)),
+        still,
+        still.copy(),
+        "dwell",
+        index,
+        np.full(count, at),
+        path,
+    )
+
+
+def _line_piece(
+    problem: Problem, index: int, phase: str, path: SeamPath, at: float, q: np.ndarray
+) -> _Piece:
+    """The approach to ``path`` at ``at`` (its start) or the retract from it (its end): a
+    straight line ``process.approach`` long along the torch axis at the orientation of
+    ``q``, time-optimal from rest to rest; an empty piece without an approach."""
+    distance = problem.process.approach
+    if distance <= 0:
+        empty = np.zeros((0, 6))
+        return _Piece(
+            np.zeros(0), np.tile(q, (1, 1))[:0], empty, empty, phase, index, np.zeros(0), None
+        )
+    geometry = problem.geometry
+    point, direction = path.position(at), contract_points(geometry, q)["t"]
+    rotation = contract_tool_rotation(q)
+    make = approach_line if phase == "approach" else retract_line
+    line = make(point, direction, distance, rotation)
+    arc = np.linspace(0.0, distance, LINE_KNOTS)
+    phi = q[2] + q[3] + q[4]
+    knots = np.column_stack(
+        arm_position_ik(
+            ARRAY_OPS,
+            geometry,
+            np.full(LINE_KNOTS, q[1]),
+            np.full(LINE_KNOTS, phi),
+            np.full(LINE_KNOTS, q[5]),
+            line.position(arc).T,
+            np.sign(q[3]),
+        )
+    )
+    _check_line(problem, index, phase, knots, arc)
+    limits, period = problem.limits, problem.planner.servo_period
+    retimed = retime(arc, knots, limits, LINE_SPEED_CAP)
+    servo = interpolate_path(retimed, limits, period, LINE_SPEED_CAP)
+    return _Piece(servo.t, servo.q, servo.qd, servo.qdd, phase, index, servo.arc, line)
+
+
+def _check_line(
+    problem: Problem, index: int, phase: str, knots: np.ndarray, arc: np.ndarray
+) -> None:
+    """The line's knots must be in reach, inside the position limits and regular."""
+    limits = problem.limits
+    with np.errstate(invalid="ignore"):
+        bad = np.isnan(knots).any(axis=1)
+        bad |= np.any((knots < limits.position_min) | (knots > limits.position_max), axis=1)
+        bad |= np.abs(np.cos(knots[:, 1])) < SINGULAR_TOLERANCE
+        bad |= np.abs(np.sin(knots[:, 3])) < SINGULAR_TOLERANCE
+    if bad.any():
+        k = int(np.argmax(bad))
+        where = (
+            f"{text.length(arc[k])} along it"
+            if phase == "retract"
+            else (f"{text.length(arc[-1] - arc[k])} before the seam start")
+        )
+        raise ProcessError(
+            f"seam {index + 1}: the {phase} along the torch axis leaves the reach, the position "
+            f"limits or a regular pose {where} (shorten process.approach = "
+            f"{problem.process.approach:g} m)"
+        )
+
+
+def _transit(
+    start: np.ndarray, goal: np.ndarray, problem: Problem, index: int, label: str
+) -> _Piece:
+    """A free-space move from ``start`` to ``goal``, at rest at both."""
+    period = problem.planner.servo_period
+    move = free_move(start, goal, problem.limits, period, label=label)
+    t = move.t
+    if len(t) > 1 and not math.isclose(t[-1] / period, round(t[-1] / period), abs_tol=1e-9):
+        t = np.r_[
+            t[:-1], math.ceil(t[-1] / period - 1e-9) * period
+        ]  # the goal, at rest, on the grid
+    return _Piece(t, move.q, move.qd, move.qdd, "transit", index, np.zeros(len(t)), None)
+
+
+def _fastest_unwoven(problem: Problem, path: SeamPath, weld: StrategyResult) -> float:
+    """The fastest constant speed Eq. 4 allows along the seam without its weave [m/s]."""
+    fastest = float(weld.parts["weld"].eq4_fastest_speed_m_s)
+    if not isinstance(path, WovenPath):
+        return fastest
+    reference = reference_path(problem, path.inner, problem.seam.speed)
+    return fastest if reference.profile is None else reference.profile.fastest
+
+
+def _measured_weave(
+    problem: Problem,
+    path: SeamPath,
+    servo: ServoSamples,
+    arc: np.ndarray,
+    start: float,
+    end: float,
+) -> dict[str, float]:
+    """The weave's amplitude and wavelength [m] as the servo trajectory welds it: the TCP's
+    offset from the unwoven seam along y_s, measured over the bead."""
+    if not isinstance(path, WovenPath):
+        return {"weave_amplitude_m": 0.0, "weave_wavelength_m": 0.0}
+    bead = (arc >= start) & (arc <= end)
+    s = arc[bead]
+    tcp = contract_points(problem.geometry, servo.q[bead])["tcp"]
+    lateral = path.inner.frame(s)[1]
+    offset = np.sum((tcp - path.inner.position(s)) * lateral, axis=1)
+    amplitude, wavelength = measured(s - path.origin, offset)
+    return {"weave_amplitude_m": amplitude, "weave_wavelength_m": wavelength}
+
+
+# --------------------------------------------------------------------------- the job
+
+
+def _joined(pieces: list[_Piece]) -> tuple[list[_Piece], list[np.ndarray]]:
+    """The pieces on one time axis: each starts where the previous ended (the previous
+    piece's last sample is the next one's first, at rest, so the next drops it)."""
+    times, kept = [], []
+    offset = 0.0
+    for k, piece in enumerate(pieces):
+        skip = 1 if k else 0
+        kept.append(
+            _Piece(
+                piece.t[skip:],
+                piece.q[skip:],
+                piece.qd[skip:],
+                piece.qdd[skip:],
+                piece.phase,
+                piece.seam,
+                piece.arc[skip:],
+                piece.path,
+            )
+        )
+        times.append(piece.t[skip:] + offset)
+        offset += float(piece.t[-1])
+    return kept, times
+
+
+def _assembled(
+    problem: Problem,
+    pieces: list[_Piece],
+    welds: list[_SeamWeld],
+    parts: dict[str, object],
+    clock: dict[str, float],
+    ik_calls: int,
+    servo_errors: list[float],
+) -> StrategyResult:
+    """The job's servo samples, its Solution samples (every ``stride``-th servo sample of each
+    piece and its ends) and the job part."""
+    kept, times = _joined(pieces)
+    t = np.concatenate(times)
+    q = np.vstack([piece.q for piece in kept])
+    qd = np.vstack([piece.qd for piece in kept])
+    qdd = np.vstack([piece.qdd for piece in kept])
+    phase = np.concatenate([np.full(len(p.t), PHASES.index(p.phase), np.int8) for p in kept])
+    seam = np.concatenate([np.full(len(p.t), p.seam, np.int16) for p in kept])
+    weld_speeds = [row.weld_speed_m_s for row in welds]
+    parts["servo"] = ServoSamples.of(
+        t,
+        q,
+        qd,
+        qdd,
+        peak_speed_m_s=max(weld_speeds),
+        max_position_error_m=servo_errors[0],
+        max_orientation_error_rad=servo_errors[1],
+        phase=phase,
+        seam=seam,
+    )
+    parts["job"] = JobSummary.of(
+        welds,
+        {
+            name: float(np.count_nonzero(phase == code)) * problem.planner.servo_period
+            for code, name in enumerate(PHASES)
+        },
+    )
+    stride = max(1, round(problem.planner.step / problem.planner.servo_period))
+    picks, sample_pieces, arcs = [], [], []
+    begin = 0
+    for piece, piece_times in zip(kept, times, strict=True):
+        chosen = np.unique(np.r_[np.arange(0, len(piece.t), stride), len(piece.t) - 1])
+        picks.append(begin + chosen)
+        arcs.append(piece.arc[chosen])
+        begin += len(piece.t)
+        stop = sum(len(p) for p in picks)
+        sample_pieces.append(SamplePiece(stop, piece.phase, piece.path))
+        del piece_times
+    index = np.concatenate(picks)
+    samples = TrackedPath(
+        t=t[index],
+        q=q[index],
+        qd=qd[index],
+        qdd=qdd[index],
+        ik_used=np.zeros(len(index), dtype=bool),
+        corrections=Corrections.none(),
+        status=PlanStatus.COMPLETE,
+        message="",
+    )
+    return StrategyResult(
+        samples,
+        np.concatenate(arcs),
+        ik_calls,
+        clock,
+        parts,
+        pieces=tuple(sample_pieces),
+    )
+
+
+def _partial(
+    weld: StrategyResult,
+    path: SeamPath,
+    message: str,
+    clock: dict[str, float],
+    ik_calls: int,
+) -> StrategyResult:
+    """A job that stopped at a seam: that seam's valid part, and why (the seams before it are
+    planned but not kept: a job is executed whole or not at all)."""
+    tracked = weld.samples
+    stopped = TrackedPath(
+        t=tracked.t,
+        q=tracked.q,
+        qd=tracked.qd,
+        qdd=tracked.qdd,
+        ik_used=tracked.ik_used,
+        corrections=tracked.corrections,
+        status=tracked.status,
+        message=message,
+    )
+    return StrategyResult(stopped, weld.arc, ik_calls, clock, {}, path)
