@@ -220,8 +220,9 @@ def interpolate_path(
     raise InterpolationError(
         "the joint limits still do not hold along the path after tightening the path "
         f"bounds {_TIGHTENINGS} times (largest ratio to the velocity/acceleration/jerk "
-        f"limits: {np.round(excess, 4)}); a lower weld speed or higher acceleration and "
-        "jerk limits leave Ruckig more room"
+        f"limits: {np.round(excess, 4)}); a lower weld speed (objective 'track' with a lower "
+        "seam.speed, where 'min_time' chose it) or higher acceleration and jerk limits leave "
+        "Ruckig more room"
     )
 
 

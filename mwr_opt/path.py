@@ -450,6 +450,11 @@ from its direction there [rad]."""
 VERTICAL_TOLERANCE = 1e-9
 """Largest horizontal part of a torch direction that counts as vertical (J1 ∥ J5)."""
 
+VERTICAL_SNAP = 1e-7
+"""Largest lean [rad] of a torch at its angles that is held exactly vertical instead: a
+fitted flat seam's ripple of 1e-11 m tilts it by nanoradians, far inside the 1e-6 rad the
+torch direction is held to, but enough to fix θ1 (and the vehicle) by its azimuth."""
+
 
 def seam_path(problem: Problem) -> SeamPath:
     """The seam of ``problem`` as a path.
@@ -489,7 +494,7 @@ def seam_path(problem: Problem) -> SeamPath:
 def torch_of(path: CurvePath, torch: Torch) -> CurvePath:
     """``path`` with the torch of ``torch``: its angles, or vertical where they allow it.
 
-    A torch whose direction is vertical everywhere (within :data:`VERTICAL_TOLERANCE`),
+    A torch whose direction is vertical everywhere (within :data:`VERTICAL_SNAP`),
     or whose angle tolerances admit the vertical direction at every place along the
     seam, is held exactly vertical: θ1 and the vehicle are then one freedom (the
     paper's J1 ∥ J5 redundancy), and a y-seam with a slight (measured) slope stays
@@ -502,7 +507,7 @@ def torch_of(path: CurvePath, torch: Torch) -> CurvePath:
     )
     s = _dense(path.curve)
     lean = np.linalg.norm(angled.direction(s)[:, :2], axis=1)
-    if lean.max() < VERTICAL_TOLERANCE:
+    if lean.max() < VERTICAL_SNAP:
         return dataclasses.replace(angled, vertical=True)
     if torch.travel_angle_tolerance == 0.0 and torch.work_angle_tolerance == 0.0:
         return angled
@@ -535,14 +540,19 @@ def _check_start(problem: Problem, path: SeamPath, q: np.ndarray) -> None:
     distance = float(np.linalg.norm(tcp - path.position(0.0)))
     angle = float(path.orientation_error(contract_tool_rotation(q)[None], np.zeros(1))[0])
     if distance > START_TOLERANCE or angle > START_TOLERANCE:
+        torch = (
+            ""  # a held torch keeps the start's orientation: only the place can be off
+            if path.orientation == "hold"
+            else f" and its torch {angle:.3g} rad from the torch direction there"
+        )
         raise ProblemError(
             problem.source,
             "start.q",
             np.asarray(q).tolist(),
             f"a start on the seam: its TCP is {text.length(distance)} from the seam start "
-            f"{np.round(path.position(0.0), 9).tolist()} m and its torch {angle:.3g} rad from "
-            f"the torch direction there (at most {START_TOLERANCE:g} m and rad); leave start.q "
-            "out and the planner finds the start by IK",
+            f"{np.round(path.position(0.0), 9).tolist()} m{torch} (at most "
+            f"{START_TOLERANCE:g} m and rad); leave start.q out and the planner finds the "
+            "start by IK",
         )
 
 

@@ -478,6 +478,15 @@ def _single_seam(
             "orientation is kept along the seam); or set torch.orientation = 'seam' with "
             "travel and work angles, and the planner finds the start by IK",
         )
+    if not paper and torch.orientation == "hold" and "normal" in seam_table and "weave" not in root:
+        raise _fail(
+            source,
+            "seam.normal",
+            seam_table["normal"],
+            "no seam.normal with torch.orientation = 'hold': the torch keeps the start's "
+            "orientation, and the normal only sets the frame of torch angles ('seam') or a "
+            "weave's direction; leave it out, or set torch.orientation = 'seam'",
+        )
     seam = _seam(seam_table, source) if paper else load_shape(seam_table, source, torch.orientation)
     return seam, torch, start_q, options
 

@@ -35,7 +35,7 @@ import numpy as np
 from mwr_opt import text
 from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import MwrError, ProblemError
-from mwr_opt.feasibility import speed_profile
+from mwr_opt.feasibility import first_minimum, speed_profile
 from mwr_opt.kinematics import arm_position_ik, torch_angles, wrist_in_arm_plane
 from mwr_opt.ops import ARRAY_OPS, FLOAT_OPS
 from mwr_opt.path import VERTICAL_TOLERANCE, SeamPath
@@ -88,12 +88,14 @@ class StartError(MwrError):
 class Candidate:
     """One branch's start: ``q`` (6,) [m, rad] or None, ``reason`` why not (or why it stops
     along the seam), ``fastest_m_s`` the fastest constant weld speed Eq. 4 allows along
-    the whole seam on this branch [m/s] (NaN where it does not hold the whole seam)."""
+    the whole seam on this branch [m/s] (NaN where it does not hold the whole seam),
+    ``reached_m`` how far along the seam its configurations stay valid [m]."""
 
     branch: str
     q: np.ndarray | None
     reason: str
     fastest_m_s: float = math.nan
+    reached_m: float = 0.0
 
     @property
     def holds_seam(self) -> bool:
@@ -151,7 +153,10 @@ def find_start(problem: Problem, path: SeamPath) -> tuple[np.ndarray, StartSumma
     if not usable:
         raise StartError(problem, candidates)
     holding = [c for c in usable if c.holds_seam]
-    chosen = max(holding, key=lambda c: c.fastest_m_s) if holding else usable[0]
+    if holding:  # the fastest by Eq. 4 (a tie: the first of BRANCHES)
+        chosen = holding[first_minimum(np.array([-c.fastest_m_s for c in holding]))]
+    else:  # the one that gets furthest along the seam
+        chosen = max(usable, key=lambda c: c.reached_m)
     others = [c for c in candidates if c is not chosen]
     other = others[0] if others else None
     assert chosen.q is not None
@@ -177,8 +182,8 @@ def _candidate(problem: Problem, path: SeamPath, branch: str, evaluate: bool) ->
         return Candidate(branch, None, reason)
     if not evaluate:
         return Candidate(branch, q, "")
-    fastest, stop = _along_seam(problem, path, q)
-    return Candidate(branch, q, stop, fastest if not stop else math.nan)
+    fastest, stop, reached = _along_seam(problem, path, q)
+    return Candidate(branch, q, stop, fastest if not stop else math.nan, reached)
 
 
 def _start_configuration(
@@ -215,14 +220,27 @@ def _start_configuration(
     if abs(math.cos(theta1)) < SINGULAR_TOLERANCE or not low <= vehicle <= high:
         return None, _along_y(math.asin(min(1.0, lean)), vehicle, p[0] - bx, low, high)
     if not -1.0 <= cos_t3 <= 1.0:
-        return None, (
+        reach = (
             f"out of reach: the wrist is {text.length(math.hypot(radial, height))} from J2, "
             f"the arm reaches {text.length(abs(geometry.a2 - geometry.a3))} to "
             f"{text.length(geometry.a2 + geometry.a3)}"
         )
+        if lean >= VERTICAL_TOLERANCE:  # the lean fixes θ1 and with it the vehicle
+            leaning = math.asin(min(1.0, lean))
+            reach += (
+                f"; the torch's lean of {text.angle(leaning)} fixes θ1 = {text.angle(theta1)} and "
+                f"stands the vehicle at y = {text.length(vehicle)}"
+            )
+            if leaning < math.radians(2.0):
+                reach += (
+                    " (a vertical torch leaves the vehicle free: angle tolerances of at least "
+                    f"{text.angle(leaning)} let the planner hold it vertical)"
+                )
+        return None, reach
     elbow = 1.0 if options.elbow == "up" else -1.0
     q = np.array(arm_position_ik(FLOAT_OPS, geometry, theta1, phi, options.theta5, p, elbow))
     q = _into_limits(q, limits.position_min, limits.position_max)
+    q[np.abs(q) < 1e-12] = 0.0  # round-off (a start written back into a file reads as 0)
     if abs(math.sin(q[3])) < SINGULAR_TOLERANCE:
         return None, "the elbow is stretched or folded there (sin θ3 = 0)"
     outside = _outside_limits(q, limits.position_min, limits.position_max)
@@ -300,24 +318,39 @@ def along_seam(problem: Problem, path: SeamPath, q0: np.ndarray, s: np.ndarray) 
     return q
 
 
-def _along_seam(problem: Problem, path: SeamPath, q0: np.ndarray) -> tuple[float, str]:
-    """(the fastest constant speed Eq. 4 allows along the whole seam [m/s], "") from q0,
-    or (NaN, where and why the branch stops)."""
+def _along_seam(problem: Problem, path: SeamPath, q0: np.ndarray) -> tuple[float, str, float]:
+    """(the fastest constant speed Eq. 4 allows along the whole seam [m/s], "", the seam's
+    length) from q0, or (NaN, where and why the branch stops, how far it gets [m])."""
     s = _places(path)
     q = along_seam(problem, path, q0, s)
     limits = problem.limits
     with np.errstate(invalid="ignore"):
-        bad = np.isnan(q).any(axis=1)
-        bad |= np.abs(np.cos(q[:, 1])) < SINGULAR_TOLERANCE
-        bad |= np.abs(np.sin(q[:, 3])) < SINGULAR_TOLERANCE
-        bad |= np.any((q < limits.position_min) | (q > limits.position_max), axis=1)
+        reasons = (
+            (np.isnan(q).any(axis=1), "the wrist leaves the arm's reach"),
+            (
+                np.abs(np.cos(q[:, 1])) < SINGULAR_TOLERANCE,
+                "the arm plane turns along the vehicle axis (cos θ1 = 0)",
+            ),
+            (np.abs(np.sin(q[:, 3])) < SINGULAR_TOLERANCE, "the elbow stretches (sin θ3 = 0)"),
+            (np.any((q < limits.position_min) | (q > limits.position_max), axis=1), ""),
+        )
+    bad = np.logical_or.reduce([mask for mask, _ in reasons])
     if bad.any():
         k = int(np.argmax(bad))
-        return math.nan, f"it leaves the reach, the limits or a regular pose at {path.where(s[k])}"
+        why = next(words for mask, words in reasons if mask[k])
+        if not why:
+            joint = int(np.argmax((q[k] < limits.position_min) | (q[k] > limits.position_max)))
+            why = (
+                _outside_limits(q[k], limits.position_min, limits.position_max).replace(
+                    "would be outside", "leaves"
+                )
+                or f"{JOINT_NAMES[joint]} leaves its position limits"
+            )
+        return math.nan, f"{why} at {path.where(float(s[k]))}", float(s[k])
     rates = path_rates_function(problem.geometry, path.orientation).map(len(s))
     per_speed = np.asarray(rates(q.T, path.tangent(s).T, path.direction_rate(s).T, 0.0)).T
     profile = speed_profile(s, s, per_speed, limits.velocity_min, limits.velocity_max)
-    return profile.fastest, ""
+    return profile.fastest, "", float(path.length)
 
 
 def _places(path: SeamPath) -> np.ndarray:

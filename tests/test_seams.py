@@ -75,7 +75,7 @@ class _Reference:
             tangent = (b - a) / np.linalg.norm(b - a)
             points, tangents = a + s[:, None] * tangent, np.tile(tangent, (len(s), 1))
         elif kind == "arc":
-            points, tangents = _arc_samples(seam.start, seam.via, seam.end, spacing)
+            points, tangents, centre = _arc_samples(seam.start, seam.via, seam.end, spacing)
         elif kind == "polyline":
             points, tangents = _polyline_samples(seam.vertices, seam.blend_radius, spacing)
         else:  # measured points: the fitted curve is the seam (its fit: tests/test_curves.py)
@@ -84,16 +84,22 @@ class _Reference:
             points, tangents = path.position(s), path.tangent(s)
         keep = np.r_[True, np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-15]
         self.points, self.tangents = points[keep], tangents[keep]  # pieces share their ends
-        self.normal = np.asarray(seam.normal, dtype=float)
+        if isinstance(seam.normal, str):  # an arc's radial normal, "outward" or "inward"
+            radial = self.points - centre
+            sign = 1.0 if seam.normal == "outward" else -1.0
+            self.normals = sign * radial / np.linalg.norm(radial, axis=1)[:, None]
+        else:
+            self.normals = np.tile(np.asarray(seam.normal, dtype=float), (len(self.points), 1))
         self.tree = cKDTree(self.points)
 
-    def nearest(self, tcp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(distance (N,) [m], tangent (N, 3)) of each TCP from the seam, at its foot on the
-        chord between the nearest samples (the sampling adds < spacing²·κ/8), the tangent
-        interpolated there."""
+    def nearest(self, tcp: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(distance (N,) [m], tangent, normal (N, 3)) of each TCP from the seam, at its foot
+        on the chord between the nearest samples (the sampling adds < spacing²·κ/8), the
+        tangent and the normal interpolated there."""
         _, index = self.tree.query(tcp)
         best = np.full(len(tcp), np.inf)
         tangent = self.tangents[index].copy()
+        normal = self.normals[index].copy()
         for other in (index - 1, index + 1):
             other = np.clip(other, 0, len(self.points) - 1)
             a, b = self.points[index], self.points[other]
@@ -102,17 +108,23 @@ class _Reference:
             along = np.clip(np.sum((tcp - a) * chord, axis=1) / length2, 0.0, 1.0)
             distance = np.linalg.norm(tcp - (a + along[:, None] * chord), axis=1)
             closer = distance < best
-            between = (1 - along)[:, None] * self.tangents[index] + along[:, None] * self.tangents[
-                other
+            weight = along[:, None]
+            tangent[closer] = ((1 - weight) * self.tangents[index] + weight * self.tangents[other])[
+                closer
             ]
-            tangent[closer] = between[closer]
+            normal[closer] = ((1 - weight) * self.normals[index] + weight * self.normals[other])[
+                closer
+            ]
             best = np.minimum(best, distance)
-        return best, tangent / np.linalg.norm(tangent, axis=1)[:, None]
+        unit = tangent / np.linalg.norm(tangent, axis=1)[:, None]
+        return best, unit, normal / np.linalg.norm(normal, axis=1)[:, None]
 
-    def frame(self, tangent: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The seam frame (x_s, y_s, z_s) for unit tangents (N, 3), from the contract."""
+    def frame(
+        self, tangent: np.ndarray, normal: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The seam frame (x_s, y_s, z_s) for unit tangents and normals (N, 3), the contract's."""
         x = tangent
-        z = self.normal - np.sum(x * self.normal, axis=1)[:, None] * x
+        z = normal - np.sum(x * normal, axis=1)[:, None] * x
         z /= np.linalg.norm(z, axis=1)[:, None]
         return x, np.cross(z, x), z
 
@@ -140,7 +152,7 @@ def _arc_samples(start, via, end, spacing):
     angles = np.linspace(0.0, angle_end, int(radius * angle_end / step) + 2)
     points = centre + radius * (np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2)
     tangents = -np.sin(angles)[:, None] * e1 + np.cos(angles)[:, None] * e2
-    return points, tangents
+    return points, tangents, centre
 
 
 def _polyline_samples(vertices, radius, spacing):
@@ -176,17 +188,17 @@ def _polyline_samples(vertices, radius, spacing):
     return np.vstack(pieces_p), np.vstack(pieces_t)
 
 
-def _torch_angles_of(reference: _Reference, tangent: np.ndarray, axis: np.ndarray):
-    """(α, β) (N,) of the torch axes (N, 3) in the seam frame of the tangents (N, 3)."""
-    x, y, z = reference.frame(tangent)
+def _torch_angles_of(reference: _Reference, foot: tuple, axis: np.ndarray):
+    """(α, β) (N,) of the torch axes (N, 3) in the seam frame at their feet (tangent, normal)."""
+    x, y, z = reference.frame(*foot)
     alpha = np.arcsin(np.clip(np.sum(axis * x, axis=1), -1.0, 1.0))
     beta = np.arctan2(np.sum(axis * y, axis=1), -np.sum(axis * z, axis=1))
     return alpha, beta
 
 
-def _direction(reference: _Reference, tangent: np.ndarray, alpha: float, beta: float):
-    """The contract's torch direction at α, β [rad] in the seam frame of the tangents."""
-    x, y, z = reference.frame(tangent)
+def _direction(reference: _Reference, foot: tuple, alpha: float, beta: float):
+    """The contract's torch direction at α, β [rad] in the seam frame at the feet."""
+    x, y, z = reference.frame(*foot)
     return (
         math.sin(alpha) * x
         + math.cos(alpha) * math.sin(beta) * y
@@ -217,15 +229,15 @@ def _assert_on_seam(problem: Problem, reference: _Reference, q: np.ndarray, thre
     """The TCP of every q (N, 6) within ``threshold`` of the seam, the torch along d(s)
     (within 1e-6 rad, or each angle within its tolerance), θ5 constant."""
     tcp, axis = _fk(problem.geometry, q)
-    distance, tangent = reference.nearest(tcp)
+    distance, *foot = reference.nearest(tcp)
     assert distance.max() <= threshold, f"TCP {distance.max():.3g} m from the seam"
     torch = problem.torch
     if torch.travel_angle_tolerance or torch.work_angle_tolerance:
-        alpha, beta = _torch_angles_of(reference, tangent, axis)
+        alpha, beta = _torch_angles_of(reference, foot, axis)
         assert np.all(np.abs(alpha - torch.travel_angle) <= torch.travel_angle_tolerance + ANGLE)
         assert np.all(np.abs(beta - torch.work_angle) <= torch.work_angle_tolerance + ANGLE)
     else:
-        wanted = _direction(reference, tangent, torch.travel_angle, torch.work_angle)
+        wanted = _direction(reference, foot, torch.travel_angle, torch.work_angle)
         angle = _angle_between(axis, wanted)
         assert angle.max() <= ANGLE, f"torch {angle.max():.3g} rad from d(s)"
     np.testing.assert_allclose(q[:, 5], q[0, 5], atol=1e-12)
@@ -312,7 +324,7 @@ def test_screw_drifts_and_says_so_truthfully():
     path = SEAMS / "pipe_half_circle.toml"
     problem, solution = _problem(path), _plan(path, "screw")
     tcp, _ = _fk(problem.geometry, solution.q)
-    distance, _ = _reference(path).nearest(tcp)
+    distance, _, _ = _reference(path).nearest(tcp)
     assert distance.max() > 10 * problem.planner.error_threshold  # the arc bends away
     # the reported error (to the seam point of the sample's time) includes the lag along it
     assert solution.stats.max_position_error_m >= distance.max() * (1 - 1e-9)
@@ -367,6 +379,7 @@ def test_the_start_found_by_ik_is_on_the_seam_start(
     alpha = math.asin(float(np.clip(axis @ tangent, -1, 1)))
     beta = math.atan2(float(axis @ np.cross(z, tangent)), float(-(axis @ z)))
     assume(abs(alpha) < 1.45 and abs(beta) < 1.45)  # the valid range of the torch angles
+    assume(abs(math.sin(phi)) > 1e-6)  # a lean below path.VERTICAL_SNAP is held vertical
     problem = _line_problem(
         tcp,
         tcp + 0.01 * tangent,
@@ -531,8 +544,8 @@ def test_the_nlp_varies_the_angles_within_their_tolerances_for_a_better_margin()
     _assert_on_seam(problem, reference, free.servo.q, problem.planner.error_threshold)
     # and the angles change at most max_angle_rate per metre of travel (between knots)
     tcp, axis = _fk(problem.geometry, free.q)
-    _, tangent = reference.nearest(tcp)
-    alpha, beta = _torch_angles_of(reference, tangent, axis)
+    _, *foot = reference.nearest(tcp)
+    alpha, beta = _torch_angles_of(reference, foot, axis)
     travelled = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tcp, axis=0), axis=1))]
     for angle in (alpha, beta):
         change = np.abs(np.diff(angle)) / np.maximum(np.diff(travelled), 1e-12)
@@ -793,3 +806,91 @@ def test_check_plot_writes_the_seam_figure(tmp_path: Path):
     )
     assert result.returncode == 0, result.stderr
     assert out.stat().st_size > 10_000 and f"saved     figure: {out}" in result.stdout
+
+
+# --------------------------------------------------------------------------- more seams
+
+
+def _girth(**torch) -> Problem:
+    """A quarter of a girth weld round a pipe along y (r = 0.1 m), the torch radial."""
+    mapping = _mapping(
+        seam={
+            "kind": "arc",
+            "start": [0.5, 0.3, 0.2],
+            "via": [
+                0.5 - 0.1 * (1 - math.cos(math.pi / 4)),
+                0.3,
+                0.2 + 0.1 * math.sin(math.pi / 4),
+            ],
+            "end": [0.4, 0.3, 0.3],
+            "normal": "outward",
+            "speed": 0.005,
+        },
+        torch={"orientation": "seam", **torch},
+    )
+    return problem_from_mapping(mapping)
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES_ON_SEAM)
+@pytest.mark.parametrize(
+    "torch",
+    [{}, {"travel_angle": -0.1745}, {"travel_angle": -0.1745, "travel_angle_tolerance": 0.05}],
+    ids=["radial", "drag", "drag-tolerance"],
+)
+def test_a_girth_weld_holds_the_torch_radial_at_the_tcp_own_place(strategy: str, torch: dict):
+    """On a tight arc (r = 0.1 m) the hybrid's lag along the seam turns d(s) under the torch:
+    the torch is held to its direction at the TCP's own place, within 1e-6 rad."""
+    problem = _girth(**torch)
+    if strategy != "optimal" and torch.get("travel_angle_tolerance"):
+        return  # only the optimal strategy varies the angles
+    solution = plan(problem, strategy)
+    assert solution.complete, solution.message
+    reference = _Reference(problem)
+    threshold = problem.planner.error_threshold * SLACK if strategy == "hybrid" else 1e-9
+    _assert_on_seam(problem, reference, solution.q, threshold)
+    if solution.servo is not None:
+        _assert_on_seam(problem, reference, solution.servo.q, problem.planner.error_threshold)
+
+
+def test_a_flat_measured_seam_is_held_vertical(tmp_path: Path):
+    """Exact points on a plane z = 0.05 leave a fitted ripple of picometres: the torch is
+    held vertical, not leaned by nanoradians (which would fix θ1 and the vehicle)."""
+    y = np.linspace(0.0, 0.4, 201)
+    rows = "\n".join(f"{0.5 + 0.03 * math.sin(2 * math.pi * v / 0.4):.9f},{v:.9f},0.05" for v in y)
+    (tmp_path / "seam.csv").write_text("x,y,z\n" + rows + "\n")
+    text_ = (SEAMS / "measured_seam.toml").read_text()
+    text_ = text_.replace('file = "measured_seam.csv"', 'file = "seam.csv"')
+    text_ = "\n".join(
+        line for line in text_.splitlines() if "tolerance =" not in line or "fit" in line
+    )
+    (tmp_path / "p.toml").write_text(text_)
+    problem = load_problem(tmp_path / "p.toml")
+    assert problem.torch.travel_angle_tolerance == 0.0
+    path = seam_path(problem)
+    assert isinstance(path, CurvePath) and path.vertical
+    assert plan(problem, "hybrid").complete
+
+
+def test_a_normal_with_a_held_torch_does_not_apply():
+    mapping = _mapping(
+        seam={
+            "kind": "line",
+            "start": [0.5, 0, 0.05],
+            "end": [0.5, 0.1, 0.05],
+            "speed": 0.005,
+            "normal": [0, 0, 1],
+        },
+        torch={"orientation": "hold"},
+        start={"q": [0, 0, -1.0, 1.0, 0, 0]},
+    )
+    with pytest.raises(ProblemError, match=r"no seam\.normal with torch\.orientation = 'hold'"):
+        problem_from_mapping(mapping)
+
+
+def test_a_lean_that_fixes_the_vehicle_out_of_reach_is_named():
+    problem = _line_problem([0.5, 0.0, 0.05], [0.5, 0.1, 0.05], 0.0, 0.2, start={})
+    far = with_values(problem, {"seam.start": [0.5, 0.0, 0.6], "seam.end": [0.5, 0.1, 0.6]})
+    with pytest.raises(StartError) as caught:
+        started(far)
+    message = str(caught.value)
+    assert "out of reach" in message and "fixes θ1" in message and "stands the vehicle" in message

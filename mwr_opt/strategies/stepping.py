@@ -56,7 +56,7 @@ CHUNK = 1024
 
 
 _INPUTS = (
-    "x", "h", "v", "a", "ddot", "dddot", "target", "direction", "threshold",
+    "x", "h", "v", "a", "ddot", "dddot", "target", "direction", "along", "threshold",
     "angle_threshold", "correct", "omega1",
 )  # fmt: skip
 _INFO_ROWS = 15
@@ -64,27 +64,31 @@ _INFO_ROWS = 15
 
 @functools.lru_cache(maxsize=32)
 def step_function(geometry: Geometry, orientation: str = "hold") -> ca.Function:
-    """``step(x=[q; t], h, v, a, ddot, dddot, target, direction, threshold, angle_threshold,
-    correct, omega1) -> (x', [q̇; q̈; error; used_ik; angle_error])``.
+    """``step(x=[q; t], h, v, a, ddot, dddot, target, direction, along, threshold,
+    angle_threshold, correct, omega1) -> (x', [q̇; q̈; error; used_ik; angle_error])``.
 
     v, a: the TCP velocity [m/s] and acceleration [m/s²] along the path at the step's
     start; ddot, dddot: the torch direction's rate [1/s] and its rate [1/s²] there;
-    target, direction: the seam point [m] and torch direction after the step.
+    target, direction: the seam point [m] and torch direction after the step, along:
+    the TCP velocity the path asks for there [m/s] (the lag's direction).
     q̇ = path_rates(q, v, ddot, omega1) (:func:`mwr_opt.screw.path_rates_expr`;
     omega1 carries the NLP's use of the vertical torch's J1/J5 redundancy, zero
     for the paper's strategies) and q̈ = (∂q̇/∂q)·q̇ + path_rates(q, a, dddot, 0),
     the exact acceleration along that flow, are those of the state x before the
     step; error is the TCP's distance to the target after the screw step, before
     any correction, angle_error (orientation "seam") the torch's angle from the
-    direction. The correction (error > threshold, or angle_error > angle_threshold)
-    keeps θ5 and the elbow; "hold" keeps θ1 and φ (the held orientation), "seam"
-    turns them onto the direction (:func:`mwr_opt.kinematics.torch_angles`).
+    direction there and from d at the TCP's own place along the seam (the target
+    moved by its lag along the path), the larger. The correction (error > threshold,
+    or angle_error > angle_threshold) keeps θ5 and the elbow; "hold" keeps θ1 and φ
+    (the held orientation), "seam" turns them onto the direction
+    (:func:`mwr_opt.kinematics.torch_angles`).
     """
     state = ca.SX.sym("x", 7)
     q, t = state[:6], state[6]
     h = ca.SX.sym("h")
-    v, a, ddot, dddot = (ca.SX.sym(name, 3) for name in ("v", "a", "ddot", "dddot"))
-    target, direction = ca.SX.sym("target", 3), ca.SX.sym("direction", 3)
+    v, a, ddot, dddot, target, direction, along = (
+        ca.SX.sym(name, 3) for name in ("v", "a", "ddot", "dddot", "target", "direction", "along")
+    )
     threshold, angle_threshold = ca.SX.sym("threshold"), ca.SX.sym("angle_threshold")
     correct, omega1 = ca.SX.sym("correct"), ca.SX.sym("omega1")
     rates = path_rates_expr(geometry, orientation, q, v, ddot, omega1)
@@ -103,13 +107,20 @@ def step_function(geometry: Geometry, orientation: str = "hold") -> ca.Function:
             ca.sin(phi_euler) * ca.sin(q_euler[1]),
             ca.cos(phi_euler),
         )
-        angle_error = ca.atan2(ca.norm_2(ca.cross(axis, direction)), ca.dot(axis, direction))
+        # the torch against d at the step's end and at the TCP's own place along the seam
+        # (the target moved by the TCP's lag along the path, to first order in d')
+        lag = ca.dot(tcp_position_expr(geometry, q_euler) - target, along) / ca.dot(along, along)
+        near = direction + ddot * lag
+        angle_error = ca.fmax(
+            ca.atan2(ca.norm_2(ca.cross(axis, direction)), ca.dot(axis, direction)),
+            ca.atan2(ca.norm_2(ca.cross(axis, near)), ca.dot(axis, near)),
+        )
         theta1, phi = torch_angles(SYMBOLIC_OPS, direction, q_euler[1], phi_euler)
     corrected = arm_position_ik(
         SYMBOLIC_OPS, geometry, theta1, phi, q_euler[5], target, ca.sign(q_euler[3])
     )
-    inputs = [state, h, v, a, ddot, dddot, target, direction, threshold, angle_threshold]
-    inputs += [correct, omega1]
+    inputs = [state, h, v, a, ddot, dddot, target, direction, along, threshold]
+    inputs += [angle_threshold, correct, omega1]
     off = ca.logic_or(error > threshold, angle_error > angle_threshold)
     use_ik = ca.logic_and(correct > 0, off)
     q_next = ca.if_else(use_ik, ca.vertcat(*corrected), q_euler)
@@ -139,8 +150,8 @@ class _ChunkRunner:
         self.steps = steps
         self.x = np.zeros(7)
         self.h = np.zeros(steps)
-        self.v, self.a, self.ddot, self.dddot, self.target, self.direction = (
-            np.zeros((steps, 3)) for _ in range(6)
+        self.v, self.a, self.ddot, self.dddot, self.target, self.direction, self.along = (
+            np.zeros((steps, 3)) for _ in range(7)
         )
         self.threshold, self.angle_threshold, self.correct, self.omega1 = (
             np.zeros(steps) for _ in range(4)
@@ -182,17 +193,18 @@ class _ChunkRunner:
         clock = np.add.accumulate(np.concatenate([[x[6]], np.full(self.steps, h)]))
         arc = speed * clock  # the steps' start (arc[:-1]) and end (arc[1:]) places
         begun = time.perf_counter()
-        along = path.samples(arc)
-        self.v[:] = along.tangent[:-1] * speed
-        self.a[:] = along.curvature[:-1] * speed**2
-        self.target[:] = along.position[1:]
+        sampled = path.samples(arc)
+        self.v[:] = sampled.tangent[:-1] * speed
+        self.a[:] = sampled.curvature[:-1] * speed**2
+        self.target[:] = sampled.position[1:]
         if path.orientation == "seam":  # ("hold": the step reads no direction)
-            self.ddot[:] = along.direction_rate[:-1] * speed
+            self.ddot[:] = sampled.direction_rate[:-1] * speed
             if self.steps >= 2:  # d'' from the steps' own d'
-                self.dddot[:] = np.gradient(along.direction_rate, arc, axis=0)[:-1] * speed**2
+                self.dddot[:] = np.gradient(sampled.direction_rate, arc, axis=0)[:-1] * speed**2
             else:
                 self.dddot[:] = path.direction_acceleration(arc[:-1]) * speed**2
-            self.direction[:] = along.direction[1:]
+            self.direction[:] = sampled.direction[1:]
+            self.along[:] = sampled.tangent[1:] * speed
         self.path_time_s += time.perf_counter() - begun
         self.threshold[:], self.angle_threshold[:] = thresholds
         self.correct[:] = float(correct)
