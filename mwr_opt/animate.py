@@ -31,6 +31,7 @@ works headless.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +44,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d import Axes3D, art3d
 
-from mwr_opt.errors import MwrError, _short_repr
+from mwr_opt.errors import InputError, MwrError, _short_repr
 from mwr_opt.files import replacing
 from mwr_opt.problem import Geometry, Problem
 from mwr_opt.robot import contract_points
@@ -76,6 +77,9 @@ _MAX_TRACE_POINTS = 2000
 
 _MAX_FPS = 100
 """GIF frame delays are whole hundredths of a second: 100 frames per second at most."""
+
+MAX_FRAMES = 100_000
+"""Most frames of one animation (83 minutes at 20 fps; a frame takes ≈ 0.05 s to draw)."""
 
 DPI_RANGE = (10.0, 300.0)
 """Accepted resolutions [dots per inch]: 80 × 60 to 2400 × 1800 pixels a frame.
@@ -118,8 +122,11 @@ def check_animation_path(path: str | Path) -> Path:
     """``path`` as a Path if a GIF can be written there; check before a long computation.
 
     Raises:
+        InputError: path is not a str or os.PathLike.
         AnimationError: the suffix is not ``.gif`` or the folder does not exist.
     """
+    if not isinstance(path, str | os.PathLike):
+        raise InputError("path", path, "a GIF file path (str or pathlib.Path)", type(path).__name__)
     path = Path(path)
     if path.suffix.lower() != ".gif":
         raise AnimationError(f"{path}: unknown animation file type {path.suffix!r}; use .gif")
@@ -132,15 +139,17 @@ def check_animation_options(frames: int, fps: int, dpi: float) -> None:
     """Check the frame count, frame rate [1/s] and resolution [dots per inch].
 
     Raises:
-        AnimationError: frames is not a positive whole number, fps not a whole
-            number in 1..100, or dpi not a number in :data:`DPI_RANGE` (10..300).
+        AnimationError: frames is not a whole number in 1..:data:`MAX_FRAMES`, fps not a
+            whole number in 1..100, or dpi not a number in :data:`DPI_RANGE` (10..300).
     """
-    if not _is_whole(frames) or frames < 1:
-        raise AnimationError(f"frames = {frames!r}: expected a positive whole number")
+    if not _is_whole(frames) or not 1 <= frames <= MAX_FRAMES:
+        raise AnimationError(
+            f"frames = {_short_repr(frames)}: expected a whole number from 1 to {MAX_FRAMES}"
+        )
     if not _is_whole(fps) or not 1 <= fps <= _MAX_FPS:
         raise AnimationError(
-            f"fps = {fps!r}: expected a whole number of frames per second in 1..{_MAX_FPS} "
-            "(GIF frame delays are whole hundredths of a second)"
+            f"fps = {_short_repr(fps)}: expected a whole number of frames per second in "
+            f"1..{_MAX_FPS} (GIF frame delays are whole hundredths of a second)"
         )
     low, high = DPI_RANGE
     if not _is_number(dpi) or not low <= dpi <= high:
@@ -193,6 +202,14 @@ class _Scene:
 
     @classmethod
     def of(cls, solution: Solution, problem: Problem) -> _Scene:
+        if not isinstance(solution, Solution):
+            raise InputError(
+                "solution", solution, "a mwr_opt.solution.Solution", type(solution).__name__
+            )
+        if not isinstance(problem, Problem):
+            raise InputError(
+                "problem", problem, "a mwr_opt.problem.Problem", type(problem).__name__
+            )
         geometry = problem.geometry
         t_knots = _checked_times(solution.t, "t")
         q_knots = _checked_q(solution.q, "q", len(t_knots))
@@ -526,6 +543,7 @@ def robot_figure(solution: Solution, problem: Problem, sample: int = 0) -> Figur
     seam is small in the scene, is the seam close-up.
 
     Raises:
+        InputError: solution is not a Solution, or problem not a Problem.
         AnimationError: q has the wrong shape or fewer than 2 samples, the
             solution does not fit the problem's robot, or sample is out of range.
     """
@@ -558,6 +576,7 @@ def animate_solution(
     keeps repeated samples as frames of their own.
 
     Raises:
+        InputError: solution, problem or path is not of its type.
         AnimationError: the suffix is not ``.gif``, the folder does not exist,
             an option is out of range, progress is not callable, the
             solution's q has the wrong shape or fewer than 2 samples or does

@@ -21,6 +21,7 @@ import numpy as np
 
 from mwr_opt import text
 from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
+from mwr_opt.errors import InputError
 from mwr_opt.feasibility import SPEED_TOLERANCE, SpeedProfile, first_minimum
 from mwr_opt.path import SeamPath, seam_path
 from mwr_opt.problem import Problem
@@ -307,11 +308,19 @@ def check_problem(problem: Problem) -> CheckReport:
     """The model at the problem's start, and the reference path with Eq. 4 along its seam.
 
     Raises:
+        InputError: problem is not a :class:`~mwr_opt.problem.Problem`.
         SingularityError: the start is singular.
         ProblemError: the reference path would take more than
             :data:`~mwr_opt.strategies.common.MAX_STEPS` steps (``planner.step`` or
             ``planner.max_step_angle`` too small for the seam).
     """
+    if not isinstance(problem, Problem):
+        raise InputError(
+            "problem",
+            problem,
+            "a mwr_opt.problem.Problem (from load_problem)",
+            type(problem).__name__,
+        )
     geometry = problem.geometry
     q = problem.start_q
     pose = robot_model(geometry).tcp_transform(q)

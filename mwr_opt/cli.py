@@ -23,8 +23,10 @@ error: MESSAGE``, never a traceback.
 from __future__ import annotations
 
 import argparse
+import codecs
 import contextlib
 import importlib
+import io
 import json
 import os
 import select
@@ -37,9 +39,9 @@ from typing import TYPE_CHECKING, Any
 from mwr_opt import text
 from mwr_opt.commands import MODULES
 from mwr_opt.errors import MwrError, OptionError
-from mwr_opt.feasibility import InfeasibleError
-from mwr_opt.problem import OBJECTIVES, STRATEGIES
 
+# Only light modules at the top: the console script imports this module before main() and
+# its Ctrl-C handler run, so numpy and the planning modules are imported inside main().
 if TYPE_CHECKING:
     from mwr_opt.problem import Problem
     from mwr_opt.solution import (
@@ -57,8 +59,8 @@ EXIT_BROKEN_PIPE = 141
 PLAN_STRATEGIES = ("ik", "screw", "hybrid")
 """Strategies ``plan --strategy all`` runs, in this order (the paper's Figs. 5, 6, 7)."""
 
-STRATEGY_CHOICES = (*STRATEGIES, "all")
-"""Values of ``plan --strategy``: optimal, ik, screw, hybrid, all."""
+COMMANDS = ("check", "plan", *(name.rsplit(".", 1)[-1] for name in MODULES))
+"""The subcommands, for naming one in a message before the arguments are parsed."""
 
 SOLUTION_SUFFIXES = (".json", ".npz")
 
@@ -95,6 +97,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mwr-opt`` and its subcommands."""
     from mwr_opt import __version__
+    from mwr_opt.problem import OBJECTIVES, STRATEGIES
 
     parser = _Parser(prog="mwr-opt", description="Plan welding motions for a mobile welding robot.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -127,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("problem", help="problem file (TOML)")
     plan.add_argument(
         "--strategy",
-        choices=STRATEGY_CHOICES,
+        choices=(*STRATEGIES, "all"),
         default=None,
         help="planning strategy, or 'all' for the paper's three (ik, screw, hybrid) side "
         "by side (default: the problem's planner.strategy)",
@@ -181,9 +184,10 @@ def _load_problem(args: argparse.Namespace) -> Problem:
     problem = load_problem(args.problem)
     if not args.set:
         return problem
+    from mwr_opt.problem import PATH_ALIASES
     from mwr_opt.sweeps import SweepError, parse_assignment
 
-    changes = {}
+    changes: dict[str, Any] = {}
     for assignment in args.set:
         if "=" not in assignment:
             raise SweepError("expected PATH=VALUE, e.g. limits.velocity[3]=0.2", assignment)
@@ -193,6 +197,11 @@ def _load_problem(args: argparse.Namespace) -> Problem:
                 f"{args.command} takes one value per --set (PATH=VALUE); "
                 "mwr-opt sweep runs several",
                 assignment,
+            )
+        path = PATH_ALIASES.get(parameter.path, parameter.path)
+        if path in {PATH_ALIASES.get(known, known) for known in changes}:
+            raise SweepError(
+                f"{parameter.path} is set twice (only the last value would count)", assignment
             )
         changes[parameter.path] = parameter.values[0]
     return with_values(problem, changes)
@@ -256,7 +265,8 @@ def _run_plan(args: argparse.Namespace) -> int:
         print(f"saved     figure: {save_figure(figure, args.plot)}", file=notes)
     for solution in solutions:
         if not solution.complete:
-            print(f"mwr-opt plan: {solution.strategy}: {solution.message}", file=sys.stderr)
+            message = _one_line(solution.message)
+            print(f"mwr-opt plan: {solution.strategy}: {message}", file=sys.stderr)
     return EXIT_OK if all(s.complete for s in solutions) else EXIT_INFEASIBLE
 
 
@@ -419,9 +429,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     lands): one line on stderr and :data:`EXIT_INTERRUPTED`; and on output to a
     pipe closed early (``| head``): no more output and :data:`EXIT_BROKEN_PIPE`.
     """
-    command = "mwr-opt"
+    command = _command_named(sys.argv[1:] if argv is None else argv)
     try:
         try:
+            _replace_unencodable_output()
             args = build_parser().parse_args(argv)
             command = f"mwr-opt {args.command}"
             return _run_command(args)
@@ -436,16 +447,54 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BROKEN_PIPE
 
 
+def _command_named(argv: Sequence[str]) -> str:
+    """``mwr-opt COMMAND`` for the first argument that names a command, else ``mwr-opt``."""
+    first = next((arg for arg in argv if not str(arg).startswith("-")), None)
+    return f"mwr-opt {first}" if first in COMMANDS else "mwr-opt"
+
+
+def _replace_unencodable_output() -> None:
+    """Let stdout write what it cannot encode, not fail with UnicodeEncodeError.
+
+    The bytes of a file name that is not UTF-8 (decoded with surrogate escapes) are written
+    as they were; anything else it cannot encode, e.g. a lone surrogate from a JSON file, as
+    a backslash escape, as stderr does.
+    """
+    stream = sys.stdout
+    if isinstance(stream, io.TextIOWrapper) and stream.errors in ("strict", "surrogateescape"):
+        with contextlib.suppress(ValueError, OSError):
+            stream.reconfigure(errors=_UNENCODABLE)
+
+
+def _escape_unencodable(error: UnicodeError) -> tuple[str | bytes, int]:
+    """The ``surrogateescape`` error handler where it applies, else ``backslashreplace``."""
+    try:
+        return codecs.lookup_error("surrogateescape")(error)
+    except UnicodeError:
+        return codecs.lookup_error("backslashreplace")(error)
+
+
+_UNENCODABLE = "mwr_opt.escape"
+codecs.register_error(_UNENCODABLE, _escape_unencodable)
+
+
+def _one_line(message: str) -> str:
+    """``message`` on one line: line breaks in it (a file name may hold one) as escapes."""
+    return message.replace("\r", "\\r").replace("\n", "\\n")
+
+
 def _run_command(args: argparse.Namespace) -> int:
     """Run the parsed command; a named error is one line on stderr and its exit code."""
+    from mwr_opt.feasibility import InfeasibleError
+
     runners = {"check": _run_check, "plan": _run_plan}
     try:
         return runners[args.command](args) if args.command in runners else args.run(args)
     except InfeasibleError as error:  # before MwrError, its base: a valid but infeasible problem
-        print(f"mwr-opt {args.command}: error: {error}", file=sys.stderr)
+        print(f"mwr-opt {args.command}: error: {_one_line(str(error))}", file=sys.stderr)
         return EXIT_INFEASIBLE
     except MwrError as error:
-        print(f"mwr-opt {args.command}: error: {error}", file=sys.stderr)
+        print(f"mwr-opt {args.command}: error: {_one_line(str(error))}", file=sys.stderr)
         return EXIT_INVALID
 
 

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import reprlib
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = [
     "InputError",
@@ -82,6 +84,8 @@ class SingularityError(MwrError, ArithmeticError):
     def __init__(
         self, kind: str, q: Sequence[float] | np.ndarray, measure: float, tolerance: float
     ) -> None:
+        import numpy as np  # here: mwr_opt.cli imports this module before its Ctrl-C handler
+
         self.kind = kind
         self.q = np.array(q, dtype=float)
         self.measure = float(measure)

@@ -481,14 +481,15 @@ def _assign(data: dict[str, Any], path: object, value: object, source: str) -> N
     array = table[last]
     if not isinstance(array, list):
         raise _fail(source, _PATH_KEY, path, f"a key path; {match.group(1)} is not an array")
-    if int(index) >= len(array):
+    digits = index.lstrip("0") or "0"  # int() refuses more than 4300 digits
+    if len(digits) > 9 or int(digits) >= len(array):
         raise _fail(
             source,
             _PATH_KEY,
             path,
             f"an index from 0 to {len(array) - 1} into {match.group(1)}",
         )
-    array[int(index)] = value
+    array[int(digits)] = value
 
 
 def _use_form(
@@ -1035,7 +1036,7 @@ def _fail(source: str, key: str, value: object, expected: str) -> ProblemError:
 def _join(path: str, key: object) -> str:
     """Key path ``path.key``; keys that are not bare TOML keys are shown quoted."""
     if isinstance(key, str) and _BARE_KEY.fullmatch(key):
-        text = key
+        text = key if len(key) <= 80 else key[:77] + "..."
     elif isinstance(key, str):
         text = json.dumps(key[:80])
     else:

@@ -168,6 +168,9 @@ def save_solution(solution: Solution, path: str | Path) -> Path:
         return atomic_write(path, write)
     except OSError as error:
         raise SolutionError(f"{path}: writing failed ({error.strerror or error})") from error
+    except (ValueError, TypeError) as error:  # metadata that is not strict JSON
+        reason = " ".join(str(error).split())[:200]
+        raise SolutionError(f"{path}: cannot be written as a solution file ({reason})") from None
 
 
 def _path(value: object) -> Path:
@@ -534,6 +537,12 @@ def _read_metadata(value: Any, fail: Callable[[str, str], SolutionError]) -> dic
     settings = value.get("solver_settings")
     if settings is not None and not _plain_settings(settings):
         raise fail("metadata.solver_settings", "an object of strings, finite numbers and objects")
+    try:  # the file must be one the format writes back: strict JSON, no NaN or inf
+        json.dumps(value, allow_nan=False)
+    except (ValueError, TypeError, RecursionError):
+        raise fail(
+            "metadata", "strict JSON (no NaN or Infinity, nothing nested too deeply)"
+        ) from None
     return value
 
 
@@ -653,7 +662,7 @@ def _exact_cast(raw: np.ndarray, dtype: type) -> np.ndarray:
     if dtype is float or raw.dtype == np.dtype(dtype):
         return np.array(raw, dtype=dtype)
     low, high = (0, 1) if dtype is bool else (np.iinfo(dtype).min, np.iinfo(dtype).max)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):  # float16 against the int64 range
         exact = np.isfinite(raw) & (raw == np.round(raw)) & (raw >= low) & (raw <= high)
     if not np.all(exact):
         bad = raw[~exact].flat[0].item()

@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
+from mwr_opt.errors import InputError
 
 if TYPE_CHECKING:  # importing mwr_opt.solution loads Pinocchio: only when comparing
     from mwr_opt.solution import Solution
@@ -158,7 +159,7 @@ def compare_solutions(
 
     Raises:
         SolutionError: a file is unreadable or invalid.
-        ValueError: a tolerance is negative or not finite.
+        InputError: (a ValueError) a tolerance is not a finite number >= 0.
     """
     given = {
         "atol_position": atol_position,
@@ -169,8 +170,10 @@ def compare_solutions(
         "rtol_stats": rtol_stats,
     }
     for name, value in given.items():
-        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if isinstance(value, bool) or not (
+            isinstance(value, int | float) and math.isfinite(value) and value >= 0
+        ):
+            raise InputError(name, value, "a finite number >= 0")
     tolerances = _Tolerances(*(float(value) for value in given.values()))
     a, g = _solution(actual), _solution(golden)
     found: list[Difference] = []

@@ -58,8 +58,10 @@ panda_moveit_config). As a ros2_control node parameter file it goes under
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import IO
@@ -67,7 +69,7 @@ from typing import IO
 import numpy as np
 import yaml
 
-from mwr_opt.arguments import check_geometry
+from mwr_opt.arguments import check_array, check_geometry
 from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
 from mwr_opt.errors import InputError, MwrError
 from mwr_opt.files import atomic_write
@@ -148,8 +150,12 @@ def symmetric_velocity_limits(limits: Limits) -> np.ndarray:
 
 
 def _check_limits(limits: object) -> Limits:
+    """``limits`` if it is a Limits of six finite numbers per field (one built by hand is not
+    validated, as a problem's are), else InputError."""
     if not isinstance(limits, Limits):
         raise InputError("limits", limits, "a mwr_opt.problem.Limits", type(limits).__name__)
+    for item in dataclasses.fields(limits):
+        check_array(getattr(limits, item.name), f"limits.{item.name}", ((6,),))
     return limits
 
 
@@ -278,7 +284,8 @@ def joint_limits_yaml(limits: Limits) -> str:
     acceleration [m/s², rad/s²], jerk [m/s³, rad/s³]; no effort limits.
 
     Raises:
-        InputError: limits is not a :class:`~mwr_opt.problem.Limits`.
+        InputError: limits is not a :class:`~mwr_opt.problem.Limits` of six finite numbers
+            per field.
     """
     velocity = symmetric_velocity_limits(limits)
     entries = {
@@ -326,8 +333,13 @@ def check_urdf_path(path: str | Path) -> Path:
     """``path`` as a Path if a URDF can be written there; check before other work.
 
     Raises:
+        InputError: path is not a str or os.PathLike.
         URDFError: the suffix is not ``.urdf`` or the folder does not exist.
     """
+    if not isinstance(path, str | os.PathLike):
+        raise InputError(
+            "path", path, "a URDF file path (str or pathlib.Path)", type(path).__name__
+        )
     path = Path(path)
     if path.suffix.lower() != URDF_SUFFIX:
         raise URDFError(f"{path}: unknown robot description file type {path.suffix!r}; use .urdf")
@@ -345,7 +357,7 @@ def write_urdf(problem: Problem, path: str | Path, *, limits_yaml: bool = False)
     (:func:`mwr_opt.files.atomic_write`), so an error leaves no half-written file.
 
     Raises:
-        InputError: problem is not a :class:`~mwr_opt.problem.Problem`.
+        InputError: problem is not a :class:`~mwr_opt.problem.Problem`, or path not a path.
         URDFError: the suffix is not ``.urdf``, the folder does not exist, or writing failed.
     """
     if not isinstance(problem, Problem):

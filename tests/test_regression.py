@@ -354,7 +354,7 @@ def test_compute_times_and_nlp_iterations_are_not_compared():
 
 def test_tolerances_must_be_non_negative():
     golden = _golden("paper_line")
-    with pytest.raises(ValueError, match="atol_q must be a finite number >= 0"):
+    with pytest.raises(ValueError, match="argument atol_q: expected a finite number >= 0"):
         compare_solutions(golden, golden, atol_q=-1.0)
 
 

@@ -120,8 +120,9 @@ def test_a_hanging_point_times_out_and_the_sweep_goes_on(
     monkeypatch.setattr(sweep_executors, "_FAULT_HOOK", _hang_at_1)
     out = tmp_path / "r.csv"
     started = time.monotonic()
+    workers = 2 if executor == "process" else None  # serial: workers would change nothing
     frame = sweep(
-        paper, {V3: V3_VALUES}, executor=executor, workers=2, out=out, timeout=0.5, **FAST
+        paper, {V3: V3_VALUES}, executor=executor, workers=workers, out=out, timeout=0.5, **FAST
     )
     assert time.monotonic() - started < 15
     timed_out = frame[frame["status"] == TIMEOUT_STATUS]
@@ -212,7 +213,8 @@ def test_a_full_disk_stops_the_sweep_and_keeps_the_journaled_rows(
     paper: Problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, executor: str
 ) -> None:
     out = tmp_path / "r.parquet"
-    arguments = {"executor": executor, "workers": 2, "out": out, **FAST}
+    workers = 2 if executor == "process" else None  # serial: workers would change nothing
+    arguments = {"executor": executor, "workers": workers, "out": out, **FAST}
     _fill_disk_after(monkeypatch, 3)
     with pytest.raises(SweepIOError) as caught:
         sweep(paper, {V3: V3_VALUES}, **arguments)

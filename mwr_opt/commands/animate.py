@@ -41,7 +41,9 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--fps", type=int, default=20, help="frames per second, 1..100 (default: 20)"
     )
-    parser.add_argument("--frames", type=int, default=120, help="number of frames (default: 120)")
+    parser.add_argument(
+        "--frames", type=int, default=120, help="number of frames, 1..100000 (default: 120)"
+    )
     parser.add_argument(
         "--dpi",
         type=float,

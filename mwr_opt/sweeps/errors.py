@@ -13,7 +13,7 @@ import errno
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from mwr_opt.errors import MwrError
+from mwr_opt.errors import MwrError, _short_repr
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -85,4 +85,6 @@ class SweepInterrupted(KeyboardInterrupt):
 
 def _check_choice(value: object, choices: Sequence[str], name: str) -> None:
     if value not in choices:
-        raise SweepError(f"{name} = {value!r}: expected one of {', '.join(map(repr, choices))}")
+        raise SweepError(
+            f"{name} = {_short_repr(value)}: expected one of {', '.join(map(repr, choices))}"
+        )

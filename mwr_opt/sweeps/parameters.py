@@ -22,7 +22,7 @@ import numpy as np
 
 from mwr_opt.problem import PATH_ALIASES, Problem, problem_to_mapping
 from mwr_opt.sweeps.columns import RESULT_COLUMNS
-from mwr_opt.sweeps.errors import SweepError, _check_choice
+from mwr_opt.sweeps.errors import SweepError, _check_choice, _short_repr
 
 MODES = ("grid", "random")
 """How points are made: every combination of the values, or independent random draws."""
@@ -30,6 +30,8 @@ MODES = ("grid", "random")
 MAX_POINTS = 1_000_000
 """Most points one sweep may have."""
 
+_MAX_DIGITS = 100
+"""Longest whole number of a ``--set`` value [digits] (every entry's range is far smaller)."""
 _INTEGER = re.compile(r"[+-]?\d+")
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _PATH = re.compile(r"[A-Za-z0-9_.-]+(?:\[\d+\])?")
@@ -160,7 +162,12 @@ def _parse_range(path: str, spec: str, text: str, mode: str) -> Parameter:
         raise SweepError("a geometric (:log) range needs START > 0 and STOP > 0", text)
     count = None
     if len(parts) == 3:
-        if not _INTEGER.fullmatch(parts[2]) or not 2 <= int(parts[2]) <= MAX_POINTS:
+        digits = parts[2].lstrip("+-0")  # int() refuses more than 4300 digits
+        if (
+            not _INTEGER.fullmatch(parts[2])
+            or len(digits) > 7
+            or not 2 <= int(parts[2]) <= MAX_POINTS
+        ):
             raise SweepError(
                 f"COUNT = {parts[2]!r} is not a whole number from 2 to {MAX_POINTS}",
                 text,
@@ -179,6 +186,11 @@ def _parse_range(path: str, spec: str, text: str, mode: str) -> Parameter:
 def _value(item: str, text: str) -> Any:
     """A number, a bool, JSON-quoted text or bare text."""
     if _INTEGER.fullmatch(item):
+        if len(item.lstrip("+-0")) > _MAX_DIGITS:
+            raise SweepError(
+                f"a whole number of {len(item.lstrip('+-0'))} digits, more than any entry takes",
+                text,
+            )
         return int(item)
     if _NUMBER.fullmatch(item):
         return float(item)
@@ -310,9 +322,13 @@ def make_points(
     integer = [_holds_integer(mapping, parameter.path) for parameter in parameters]
     if mode == "grid":
         if samples is not None:
-            raise SweepError(f"samples = {samples!r}: a sample count needs mode 'random'")
+            raise SweepError(
+                f"samples = {_short_repr(samples)}: a sample count needs mode 'random'"
+            )
         if seed is not None:
-            raise SweepError(f"seed = {seed!r}: a seed needs mode 'random' (a grid draws nothing)")
+            raise SweepError(
+                f"seed = {_short_repr(seed)}: a seed needs mode 'random' (a grid draws nothing)"
+            )
         grids = [p.grid(whole) for p, whole in zip(parameters, integer, strict=True)]
         total = math.prod(len(values) for values in grids)
         if total > MAX_POINTS:
@@ -321,10 +337,15 @@ def make_points(
     else:
         if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
             raise SweepError(
-                f"samples = {samples!r}: mode 'random' needs a sample count from 1 to {MAX_POINTS}"
+                f"samples = {_short_repr(samples)}: mode 'random' needs a sample count from 1 "
+                f"to {MAX_POINTS}"
             )
         if samples > MAX_POINTS:
-            raise SweepError(f"samples = {samples}: more than {MAX_POINTS} points")
+            raise SweepError(f"samples = {_short_repr(samples)}: more than {MAX_POINTS} points")
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
+        ):
+            raise SweepError(f"seed = {_short_repr(seed)}: expected a whole number >= 0")
         rng = np.random.default_rng(0 if seed is None else seed)
         combinations = [
             tuple(p.draw(rng, whole) for p, whole in zip(parameters, integer, strict=True))

@@ -19,9 +19,15 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from mwr_opt.errors import OptionError, ProblemError
+from mwr_opt.errors import InputError, OptionError, ProblemError
 from mwr_opt.problem import _PATH_KEY, OBJECTIVES, STRATEGIES, Problem, with_values
-from mwr_opt.sweeps.errors import SweepError, SweepInterrupted, SweepIOError, _check_choice
+from mwr_opt.sweeps.errors import (
+    SweepError,
+    SweepInterrupted,
+    SweepIOError,
+    _check_choice,
+    _short_repr,
+)
 from mwr_opt.sweeps.evaluate import PointSettings
 from mwr_opt.sweeps.executors import (
     EXECUTORS,
@@ -72,10 +78,11 @@ def sweep(
     ``seed``, default 0; a seed with a grid is an error). feasibility_only: Eq. 4
     along the reference path instead of a full plan with ``strategy`` and
     ``objective`` (defaults: the problem's); a swept entry the evaluation does not
-    read is an OptionError.
+    read, or an objective for a strategy other than "optimal", is an OptionError.
     executor: "process" (``workers`` local processes, default all CPUs),
     "serial", or "dask" (``scheduler``: an address such as "tcp://host:8786", a
-    ``distributed.Client``, or None for a local cluster of ``workers`` processes).
+    ``distributed.Client``, or None for a local cluster of ``workers`` processes);
+    ``workers`` with "serial" or a scheduler is a SweepError (it would change nothing).
     out: results file (.parquet or .csv), written at the end; each finished row
     goes at once to the journal ``OUT.jsonl``. resume: run only the points the
     journal lacks (an existing journal or results file is otherwise an error,
@@ -93,6 +100,7 @@ def sweep(
     from the journal, and the wall time [s].
 
     Raises:
+        InputError: problem is not a :class:`~mwr_opt.problem.Problem`.
         SweepError: a bad argument or expression, a results file in the way, or a journal
             of another sweep.
         SweepIOError: the journal or the results file cannot be written (a full disk, no
@@ -102,12 +110,29 @@ def sweep(
             results file and the journal.
     """
     started = time.perf_counter()
+    if not isinstance(problem, Problem):
+        raise InputError(
+            "problem",
+            problem,
+            "a mwr_opt.problem.Problem (from load_problem)",
+            type(problem).__name__,
+        )
     settings = _settings(feasibility_only, strategy, objective)
     _check_choice(executor, EXECUTORS, "executor")
     if workers is not None and (
         isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
     ):
-        raise SweepError(f"workers = {workers!r}: expected a whole number of at least 1")
+        raise SweepError(f"workers = {_short_repr(workers)}: expected a whole number of at least 1")
+    if workers is not None and (executor == "serial" or scheduler is not None):
+        where = (
+            "runs every point in this process"
+            if executor == "serial"
+            else ("runs on the scheduler's cluster, which has its own workers")
+        )
+        raise SweepError(
+            f"workers = {workers}: executor {executor!r} {where}; leave workers out "
+            "(--workers is for the 'process' executor and a local Dask cluster)"
+        )
     if scheduler is not None and executor != "dask":
         raise SweepError(f"a scheduler is for executor 'dask', not {executor!r}")
     _check_timeout(timeout, executor)
@@ -260,6 +285,12 @@ def _check_paths_apply(problem: Problem, paths: Sequence[str], settings: PointSe
 
     # the reference path of feasibility_only is the hybrid loop
     name = "hybrid" if settings.feasibility_only else settings.strategy or problem.planner.strategy
+    if settings.objective is not None and name != "optimal":
+        raise OptionError(
+            f"objective {settings.objective!r}: only the 'optimal' strategy has an objective, and "
+            f"these points plan with {name!r} (the strategy given, or the problem's "
+            "planner.strategy); leave the objective out, or sweep with strategy 'optimal'"
+        )
     what = "feasibility-only points (the reference path)" if settings.feasibility_only else name
     for path in paths:
         reason = unused_entry(name, path)
