@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -593,7 +594,9 @@ def animate_solution(
     drawing = _Drawing(scene)
     samples = frame_samples(scene.t, int(frames))
     try:
-        with replacing(path) as temporary:
+        with replacing(path) as temporary, warnings.catch_warnings():
+            # a name the font cannot draw (an emoji, a control character) is drawn as boxes
+            warnings.filterwarnings("ignore", r"Glyph \d+ .* missing from font", UserWarning)
             writer = PillowWriter(fps=int(fps))
             writer.setup(drawing.figure, str(temporary), dpi=float(dpi))
             steps = len(samples) + 1  # the frames, then encoding and writing the file

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -190,6 +191,10 @@ def margin_figure(solution: Solution, geometry: Geometry | None = None) -> Figur
     return fig
 
 
+MISSING_GLYPH = r"Glyph \d+ .* missing from font"
+"""matplotlib's warning for a character its font cannot draw (drawn as a box)."""
+
+
 def check_figure_path(path: str | Path) -> Path:
     """``path`` as a Path if a figure can be written there; check before a long computation.
 
@@ -222,7 +227,10 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
     path = check_figure_path(path)
     kind = path.suffix.lower().lstrip(".")
     try:
-        atomic_write(path, lambda handle: fig.savefig(handle, format=kind, dpi=150))
+        with warnings.catch_warnings():
+            # a name the font cannot draw (an emoji, a control character) is drawn as boxes
+            warnings.filterwarnings("ignore", MISSING_GLYPH, UserWarning)
+            atomic_write(path, lambda handle: fig.savefig(handle, format=kind, dpi=150))
     except OSError as error:
         raise PlotError(f"{path}: cannot write the figure ({error})") from error
     return path

@@ -236,7 +236,9 @@ def read_solution(path: str | Path) -> Solution:
         tokenize.TokenError,
         zipfile.BadZipFile,
     ) as error:
-        reason = " ".join(str(error).split())[:200]
+        reason = " ".join(str(error).split())[:200] or type(error).__name__
+        if isinstance(error, MemoryError):  # its text is empty
+            reason = "not enough memory to read it"
         raise SolutionError(f"{path}: not a readable solution file ({reason})") from None
     return solution_from_dict(data, source=str(path))
 

@@ -209,6 +209,16 @@ def test_parse_assignment_of_a_5000_digit_integer_is_a_sweep_error():
         parse_assignment(f"{V3}=" + "1" * 5000)
 
 
+@pytest.mark.parametrize(
+    "expression",
+    [f"{V3}=0.1:0.2:" + "9" * 5000, f"{V3}=" + "a" * 5000 + ":1:3", f"{V3}=" + "1:" * 3000],
+)
+def test_a_refused_set_expression_is_quoted_once(expression):
+    with pytest.raises(SweepError) as caught:
+        parse_assignment(expression)
+    assert len(str(caught.value)) < len(expression) + 1000
+
+
 # --------------------------------------------------------------------------- problems
 
 
@@ -268,6 +278,18 @@ def test_saving_metadata_that_is_not_strict_json_is_a_solution_error(solution, t
         assert not (tmp_path / f"s{suffix}").exists()
 
 
+def test_a_file_too_large_for_memory_says_so(saved, monkeypatch):
+    """A 2 GB file under the 3 GB cap of the adversarial run: MemoryError has no text."""
+    import mwr_opt.solution_files as files
+
+    def no_memory(path):
+        raise MemoryError
+
+    monkeypatch.setattr(files, "_read_json", no_memory)
+    with pytest.raises(SolutionError, match=r"\(not enough memory to read it\)"):
+        read_solution(saved)
+
+
 def test_a_float16_index_array_is_read_without_a_numpy_warning(solution, tmp_path):
     """An .npz whose ik_corrections.sample is float16: no RuntimeWarning from the range check."""
     path = solution.save(tmp_path / "s.npz")
@@ -284,6 +306,30 @@ def test_a_float16_index_array_is_read_without_a_numpy_warning(solution, tmp_pat
 
 
 # --------------------------------------------------------------------------- animation, URDF
+
+
+GLYPHS = "\U0001f642 \u4e2d\u6587 \x00 \x01"
+"""Characters DejaVu Sans cannot draw: matplotlib warns "Glyph … missing from font"."""
+
+
+def test_a_name_the_font_cannot_draw_gives_no_warning_in_a_figure(problem, tmp_path):
+    import warnings
+
+    from mwr_opt.plots import margin_figure, save_figure
+
+    named = plan(problem.with_values({"name": GLYPHS}))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        save_figure(margin_figure(named, problem.geometry), tmp_path / "m.png")
+
+
+def test_a_name_the_font_cannot_draw_gives_no_warning_in_an_animation(solution, problem, tmp_path):
+    import warnings
+
+    named = dataclasses.replace(solution, strategy=GLYPHS, problem_name=GLYPHS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        animate_solution(named, problem, tmp_path / "a.gif", frames=2, dpi=10)
 
 
 @pytest.mark.parametrize("frames", [10**9, 100_001])

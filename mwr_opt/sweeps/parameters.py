@@ -123,7 +123,7 @@ def parse_assignment(text: str, mode: str = "grid") -> Parameter:
     path, spec = (part.strip() for part in text.split("=", 1))
     if not _PATH.fullmatch(path):
         raise SweepError(
-            f"{path!r} is not a key path (like limits.velocity[3] or planner.step)",
+            f"{_short_repr(path)} is not a key path (like limits.velocity[3] or planner.step)",
             text,
             forms=True,
         )
@@ -147,11 +147,13 @@ def _parse_range(path: str, spec: str, text: str, mode: str) -> Parameter:
     if log:
         parts = parts[:-1]
     if len(parts) not in (2, 3):
-        raise SweepError(f"{spec!r} is not a range", text, forms=True)
+        raise SweepError(f"{_short_repr(spec)} is not a range", text, forms=True)
     ends = []
     for name, part in zip(("START", "STOP"), parts[:2], strict=True):
         if not _NUMBER.fullmatch(part) or not math.isfinite(float(part)):
-            raise SweepError(f"{name} = {part!r} is not a finite number", text, forms=True)
+            raise SweepError(
+                f"{name} = {_short_repr(part)} is not a finite number", text, forms=True
+            )
         ends.append(float(part))
     start, stop = ends
     if start == stop:
@@ -169,7 +171,7 @@ def _parse_range(path: str, spec: str, text: str, mode: str) -> Parameter:
             or not 2 <= int(parts[2]) <= MAX_POINTS
         ):
             raise SweepError(
-                f"COUNT = {parts[2]!r} is not a whole number from 2 to {MAX_POINTS}",
+                f"COUNT = {_short_repr(parts[2])} is not a whole number from 2 to {MAX_POINTS}",
                 text,
                 forms=True,
             )
@@ -200,9 +202,11 @@ def _value(item: str, text: str) -> Any:
         try:
             value = json.loads(item)
         except ValueError:
-            raise SweepError(f"{item} is not a JSON-quoted string", text, forms=True) from None
+            raise SweepError(
+                f"{_short_repr(item)} is not a JSON-quoted string", text, forms=True
+            ) from None
         if not isinstance(value, str):
-            raise SweepError(f"{item} is not a JSON-quoted string", text, forms=True)
+            raise SweepError(f"{_short_repr(item)} is not a JSON-quoted string", text, forms=True)
         return value
     return item
 
