@@ -45,7 +45,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d import Axes3D, art3d
 
-from mwr_opt.errors import InputError, MwrError, _short_repr
+from mwr_opt.errors import InputError, MwrError, _short_repr, interrupts_kept
 from mwr_opt.files import replacing
 from mwr_opt.problem import Geometry, Problem
 from mwr_opt.robot import contract_points
@@ -78,6 +78,9 @@ _MAX_TRACE_POINTS = 2000
 
 _MAX_FPS = 100
 """GIF frame delays are whole hundredths of a second: 100 frames per second at most."""
+
+MAX_SCENE_M = 1e5
+"""Largest extent of a scene [m]: the vehicle's travel (10 km at most) and the arm, with room."""
 
 MAX_FRAMES = 100_000
 """Most frames of one animation (83 minutes at 20 fps; a frame takes ≈ 0.05 s to draw)."""
@@ -225,7 +228,8 @@ class _Scene:
             knot_error = None
         else:
             t, q = t_knots, q_knots
-            knot_error = np.linalg.norm(knots_tcp - ideal, axis=1)
+            with np.errstate(over="ignore"):  # a damaged position: refused below, not warned
+                knot_error = np.linalg.norm(knots_tcp - ideal, axis=1)
 
         on_seam = np.asarray(solution.phase) == PHASES.index("seam")
         seam = ideal[on_seam] if on_seam.shape == (len(ideal),) and on_seam.any() else ideal
@@ -248,6 +252,13 @@ class _Scene:
         everything = np.concatenate(
             [*(points[name] for name in ARM_POINTS), corners, seam, trace], axis=0
         )
+        with np.errstate(over="ignore"):
+            extent = float(np.max(everything.max(axis=0) - everything.min(axis=0)))
+        if not extent <= MAX_SCENE_M:  # NaN too
+            raise AnimationError(
+                f"solution: its robot and seam span {extent:.3g} m, more than the "
+                f"{MAX_SCENE_M:g} m a scene can show (a damaged position in the file?)"
+            )
         lower, upper = _equal_limits(everything.min(axis=0), everything.max(axis=0))
         weld = np.concatenate([seam, trace])
         closeup = _closeup_limits(weld.min(axis=0), weld.max(axis=0), float(np.max(upper - lower)))
@@ -594,7 +605,7 @@ def animate_solution(
     drawing = _Drawing(scene)
     samples = frame_samples(scene.t, int(frames))
     try:
-        with replacing(path) as temporary, warnings.catch_warnings():
+        with replacing(path) as temporary, warnings.catch_warnings(), interrupts_kept():
             # a name the font cannot draw (an emoji, a control character) is drawn as boxes
             warnings.filterwarnings("ignore", r"Glyph \d+ .* missing from font", UserWarning)
             writer = PillowWriter(fps=int(fps))

@@ -8,10 +8,15 @@ data a caller needs to react programmatically.
 from __future__ import annotations
 
 import reprlib
-from collections.abc import Sequence
+import signal
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from types import FrameType
+
     import numpy as np
 
 __all__ = [
@@ -20,6 +25,7 @@ __all__ = [
     "OptionError",
     "ProblemError",
     "SingularityError",
+    "interrupts_kept",
 ]
 
 
@@ -119,3 +125,39 @@ def _short_repr(value: object, limit: int = 80) -> str:
     except (RecursionError, ValueError):  # nested too deeply; an int too long to print
         text = _BoundedRepr().repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+@contextmanager
+def interrupts_kept() -> Iterator[None]:
+    """Inside the block, Ctrl-C stays a KeyboardInterrupt even where a library replaces it.
+
+    matplotlib's C++ drawing code turns a KeyboardInterrupt raised while it calls back
+    into Python into a ValueError ("Invalid affine transformation matrix", "Invalid
+    bounding box"); a SIGINT that arrives in the block is remembered, and an exception
+    that follows it is raised as the KeyboardInterrupt it was (as is the end of the block,
+    if the library swallowed it and went on). Only in the main thread,
+    and only while Python's own SIGINT handler is installed (another handler is left alone).
+    """
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield
+        return
+    seen: list[int] = []
+
+    def remember(signum: int, frame: FrameType | None) -> None:
+        seen.append(signum)
+        signal.default_int_handler(signum, frame)
+
+    signal.signal(signal.SIGINT, remember)
+    try:
+        yield
+    except Exception as error:
+        if seen:
+            raise KeyboardInterrupt from error
+        raise
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if seen:  # the library swallowed it and went on
+        raise KeyboardInterrupt

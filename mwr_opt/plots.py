@@ -45,7 +45,7 @@ from matplotlib.figure import Figure
 
 from mwr_opt import text
 from mwr_opt.coordinates import JOINT_NAMES
-from mwr_opt.errors import MwrError
+from mwr_opt.errors import MwrError, interrupts_kept
 from mwr_opt.files import atomic_write
 from mwr_opt.problem import Geometry
 from mwr_opt.robot import contract_points
@@ -227,7 +227,7 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
     path = check_figure_path(path)
     kind = path.suffix.lower().lstrip(".")
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), interrupts_kept():
             # a name the font cannot draw (an emoji, a control character) is drawn as boxes
             warnings.filterwarnings("ignore", MISSING_GLYPH, UserWarning)
             atomic_write(path, lambda handle: fig.savefig(handle, format=kind, dpi=150))

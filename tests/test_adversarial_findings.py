@@ -204,6 +204,20 @@ def test_sweep_of_something_that_is_not_a_problem_is_an_input_error():
         sweep(None, {V3: [0.3]}, executor="serial", feasibility_only=True)  # type: ignore[arg-type]
 
 
+def test_a_sweep_over_an_index_of_5000_digits_is_a_named_error(tmp_path, capsys):
+    argv = ["sweep", str(PAPER), "--set", "limits.velocity[" + "9" * 5000 + "]=0.2"]
+    argv += [
+        "--feasibility-only",
+        "--executor",
+        "serial",
+        "--quiet",
+        "--out",
+        str(tmp_path / "s.csv"),
+    ]
+    assert main(argv) == EXIT_INVALID
+    assert "an index from 0 to 5" in _one_error_line(capsys, "sweep")
+
+
 def test_parse_assignment_of_a_5000_digit_integer_is_a_sweep_error():
     with pytest.raises(SweepError, match="5000 digits"):
         parse_assignment(f"{V3}=" + "1" * 5000)
@@ -359,6 +373,55 @@ def test_animate_solution_arguments_of_the_wrong_type_are_input_errors(
     monkeypatch.chdir(tmp_path)
     with pytest.raises(InputError, match=f"argument {argument}"):
         animate_solution(*args(solution, problem), frames=2, dpi=10)
+
+
+def test_a_solution_position_of_1e308_is_refused_before_drawing(solution, problem, tmp_path):
+    far = np.array(solution.ideal_position)
+    far[-1, 2] = 1e308
+    damaged = dataclasses.replace(solution, ideal_position=far)
+    with pytest.raises(AnimationError, match="more than the 100000 m a scene can show"):
+        animate_solution(damaged, problem, tmp_path / "a.gif", frames=2, dpi=10)
+
+
+@pytest.fixture
+def python_ctrl_c():
+    """Python's own Ctrl-C handler for the test (a background shell's child ignores SIGINT)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def _ctrl_c_turned_into_a_value_error() -> None:
+    """What matplotlib's C++ drawing does with a Ctrl-C that lands in a callback."""
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1.0)  # the handler raises KeyboardInterrupt here
+    except KeyboardInterrupt:
+        raise ValueError("Invalid affine transformation matrix") from None
+
+
+def test_a_ctrl_c_a_library_turns_into_a_value_error_stays_an_interrupt(python_ctrl_c):
+    from mwr_opt.errors import interrupts_kept
+
+    with pytest.raises(KeyboardInterrupt), interrupts_kept():
+        _ctrl_c_turned_into_a_value_error()
+    with pytest.raises(ValueError, match="no Ctrl-C"), interrupts_kept():
+        raise ValueError("no Ctrl-C: a ValueError stays one")
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_ctrl_c_inside_matplotlib_while_animating_is_exit_130(
+    saved, tmp_path, python_ctrl_c, monkeypatch, capsys
+):
+    from matplotlib.animation import PillowWriter
+
+    monkeypatch.setattr(
+        PillowWriter, "grab_frame", lambda self: _ctrl_c_turned_into_a_value_error()
+    )
+    argv = ["animate", str(saved), "--out", str(tmp_path / "a.gif"), "--frames", "3", "--dpi", "10"]
+    assert main(argv) == 130
+    assert capsys.readouterr().err == "mwr-opt animate: interrupted\n"
+    assert list(tmp_path.iterdir()) == []
 
 
 def _limits(value: np.ndarray) -> Limits:

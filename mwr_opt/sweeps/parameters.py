@@ -377,8 +377,9 @@ def _holds_integer(mapping: Mapping[str, Any], path: str) -> bool:
     for name in match.group(1).split("."):
         value = value.get(name) if isinstance(value, Mapping) else None
     if match.group(2) is not None:
-        index = int(match.group(2))
-        value = value[index] if isinstance(value, list) and index < len(value) else None
+        digits = match.group(2).lstrip("0") or "0"  # int() refuses more than 4300 digits
+        index = int(digits) if len(digits) <= 9 else -1
+        value = value[index] if isinstance(value, list) and 0 <= index < len(value) else None
     return isinstance(value, int) and not isinstance(value, bool)
 
 
