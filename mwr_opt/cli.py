@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any
 
 from mwr_opt import text
 from mwr_opt.commands import MODULES
-from mwr_opt.errors import MwrError, OptionError
+from mwr_opt.errors import MwrError, OptionError, interrupts_kept
 
 # Only light modules at the top: the console script imports this module before main() and
 # its Ctrl-C handler run, so numpy and the planning modules are imported inside main().
@@ -233,7 +233,9 @@ def _run_plan(args: argparse.Namespace) -> int:
     show_progress = not args.quiet and sys.stderr.isatty()
     solutions = []
     for strategy, name in zip(strategies, names, strict=True):
-        with _progress_bar(name, enabled=show_progress) as progress:
+        # interrupts_kept: CasADi catches a Ctrl-C that lands in an IPOPT callback and the
+        # pipeline would plan on (docs/reliability.md, "Adversarial run"); it stays Ctrl-C here
+        with _progress_bar(name, enabled=show_progress) as progress, interrupts_kept():
             solutions.append(plan(problem, strategy, progress=progress, objective=args.objective))
 
     # with --json stdout holds the JSON alone; the lines about files go to stderr

@@ -424,6 +424,27 @@ def test_ctrl_c_inside_matplotlib_while_animating_is_exit_130(
     assert list(tmp_path.iterdir()) == []
 
 
+def test_ctrl_c_that_casadi_swallows_during_a_plan_is_exit_130(
+    solution, python_ctrl_c, monkeypatch, capsys
+):
+    """CasADi catches a KeyboardInterrupt in an IPOPT callback (IPOPT returns
+    NonIpopt_Exception_Thrown) and the pipeline falls back to the min_time NLP; the CLI
+    still ends with the interrupt, not with exit 0."""
+    import mwr_opt.strategies
+
+    def swallowed(*args, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass  # what CasADi's ipopt_nlp.cpp does (it warns "KeyboardInterruptException")
+        return solution
+
+    monkeypatch.setattr(mwr_opt.strategies, "plan", swallowed)
+    assert main(["plan", str(PAPER), "--quiet"]) == 130
+    assert capsys.readouterr().err == "mwr-opt plan: interrupted\n"
+
+
 def _limits(value: np.ndarray) -> Limits:
     return Limits(value - 1, value + 1, value + 1, value + 1, value - 1, value + 1)
 
