@@ -135,6 +135,7 @@ class Case:
     env: dict[str, str] = field(default_factory=dict)
     skip: str = ""
     absent: tuple[str, ...] = ()  # files that must not exist afterwards (a pickle's marker)
+    kind: str = ""  # what kind of input, for the counts of docs/reliability.md
 
 
 @dataclass
@@ -443,6 +444,15 @@ def _pick(rng: random.Random, items: Sequence[Any]) -> Any:
     return items[rng.randrange(len(items))]
 
 
+KINDS: list[str] = []
+"""The mutation kinds drawn for the case being generated (its Case.kind)."""
+
+
+def _kind(kind: str) -> str:
+    KINDS.append(kind)
+    return kind
+
+
 def _mwr(ws: Workspace, *args: str | bytes | Path) -> list[str | bytes]:
     return [*ws.mwr, *(a if isinstance(a, bytes) else str(a) for a in args)]
 
@@ -499,25 +509,27 @@ def _structural(rng: random.Random, mapping: dict[str, Any]) -> tuple[str, str]:
     """Mutate the mapping in place; return (description, verdict: invalid | maybe | valid)."""
     paths = leaves(mapping)
     numeric = _numeric_paths(mapping)
-    kind = rng.choice(
-        [
-            "wrong_type",
-            "non_finite",
-            "non_finite_text",
-            "extreme",
-            "huge_int",
-            "array_size",
-            "deep",
-            "unknown_key",
-            "delete",
-            "swap",
-            "both_forms",
-            "scale",
-            "edge",
-            "choice",
-            "segments",
-            "control_text",
-        ]
+    kind = _kind(
+        rng.choice(
+            [
+                "wrong_type",
+                "non_finite",
+                "non_finite_text",
+                "extreme",
+                "huge_int",
+                "array_size",
+                "deep",
+                "unknown_key",
+                "delete",
+                "swap",
+                "both_forms",
+                "scale",
+                "edge",
+                "choice",
+                "segments",
+                "control_text",
+            ]
+        )
     )
     if kind == "wrong_type":
         path = _pick(rng, paths)
@@ -658,26 +670,34 @@ EDGE_VALUES = [
 ]
 
 
+TEXTUAL = ("duplicate_key", "duplicate_table", "bad_utf8", "nul", "bom8", "bom16", "crlf",
+           "lone_cr", "truncate", "bitflip", "long_string", "empty", "binary", "size_edge",
+           "comments")  # fmt: skip
+"""The byte-level damages of :func:`_textual`."""
+
+
 def _textual(rng: random.Random, raw: bytes) -> tuple[bytes, str, str]:
     """Damage the bytes of a (valid) problem file; return (bytes, description, verdict)."""
-    kind = rng.choice(
-        [
-            "duplicate_key",
-            "duplicate_table",
-            "bad_utf8",
-            "nul",
-            "bom8",
-            "bom16",
-            "crlf",
-            "lone_cr",
-            "truncate",
-            "bitflip",
-            "long_string",
-            "empty",
-            "binary",
-            "size_edge",
-            "comments",
-        ]
+    kind = _kind(
+        rng.choice(
+            [
+                "duplicate_key",
+                "duplicate_table",
+                "bad_utf8",
+                "nul",
+                "bom8",
+                "bom16",
+                "crlf",
+                "lone_cr",
+                "truncate",
+                "bitflip",
+                "long_string",
+                "empty",
+                "binary",
+                "size_edge",
+                "comments",
+            ]
+        )
     )
     lines = raw.split(b"\n")
     if kind == "duplicate_key":
@@ -779,15 +799,18 @@ def gen_problem_files(rng: random.Random, ws: Workspace, count: int) -> list[Cas
         case_id = f"problem-files-{index:03d}"
         base = _base_problem(rng, ws)
         raw = base.read_bytes()
+        KINDS.clear()
         if rng.random() < 0.55:
             mapping = tomllib.loads(raw.decode("utf-8"))
             descriptions, verdicts = [], []
             for _ in range(rng.choice([1, 1, 1, 2, 3])):
                 for _attempt in range(10):  # an earlier mutation may have removed the target
                     trial = copy.deepcopy(mapping)
+                    drawn = len(KINDS)
                     try:
                         description, verdict = _structural(rng, trial)
                     except (KeyError, TypeError, IndexError, AttributeError, ValueError):
+                        del KINDS[drawn:]
                         continue
                     mapping = trial
                     descriptions.append(description)
@@ -805,7 +828,10 @@ def gen_problem_files(rng: random.Random, ws: Workspace, count: int) -> list[Cas
             what = f"{base.name}: {description}"
         path = ws.file(f"problem-files/{index:03d}.toml", data)
         argv, command, expect = _problem_command(rng, ws, case_id, path, verdict)
-        cases.append(Case(case_id, "problem-files", what, argv, command, expect))
+        case = Case(case_id, "problem-files", what, argv, command, expect)
+        case.kind = " · ".join(("file " if len(KINDS) == 1 and KINDS[0] in TEXTUAL else "") + k
+                              for k in KINDS)  # fmt: skip
+        cases.append(case)
     return cases
 
 
@@ -945,11 +971,15 @@ def gen_set_values(rng: random.Random, ws: Workspace, count: int) -> list[Case]:
         roll = rng.random()
         if roll < 0.45:
             path, value = _pick(rng, SET_PATHS), _pick(rng, HOSTILE_VALUES)
+            kind = "hostile value"
         elif roll < 0.75:
             path, value = _pick(rng, HOSTILE_PATHS), _pick(rng, ["0.2", "1", "nan", "text", "0"])
+            kind = "hostile path"
         else:
             path, value = _pick(rng, SET_PATHS), _pick(rng, ["0.2", "0.001", "1", "0", "-0.0"])
+            kind = "plain value"
         assignment = f"{path}={value}" if rng.random() > 0.05 else path  # no "=" at all
+        kind = kind if "=" in assignment else "no '='"
         sure_bad = _surely_refused(path, value, "=" in assignment)
         expect = REFUSED if sure_bad else ANY
         command = _pick(rng, ["check", "plan", "plan", "optimal", "sweep"])
@@ -972,7 +1002,11 @@ def gen_set_values(rng: random.Random, ws: Workspace, count: int) -> list[Case]:
             else assignment[:40] + f"… ({len(assignment)} chars)"
         )
         what = f"--set {shown!r}"
-        cases.append(Case(case_id, "set-values", what, argv, command, expect))
+        case = Case(case_id, "set-values", what, argv, command, expect)
+        case.kind = (
+            f"{kind}, {'plan optimal' if command == 'plan' and 'hybrid' not in argv else command}"
+        )
+        cases.append(case)
     return cases
 
 
@@ -1107,6 +1141,16 @@ def _special_catalogue(
     return catalogue
 
 
+def _special_kind(kind: str, label: str) -> str:
+    if kind != "out":
+        return kind
+    if "--out" in label or "--plot" in label:
+        return "output path"
+    if "sparse" in label:
+        return "sparse file"
+    return "file name"
+
+
 def gen_special_files(rng: random.Random, ws: Workspace, count: int) -> list[Case]:
     catalogue = _special_catalogue(ws)
     rng.shuffle(catalogue)
@@ -1117,6 +1161,7 @@ def gen_special_files(rng: random.Random, ws: Workspace, count: int) -> list[Cas
             label += f" (again, #{index // len(catalogue) + 1})"
         case = Case(f"special-files-{index:03d}", "special-files", label, argv, command, expect)
         case.skip = skip
+        case.kind = _special_kind(kind, label)
         if kind == "stdin":
             case.stdin_mode = "pipe"
         if "strict-UTF-8" in label:
@@ -1210,6 +1255,7 @@ def _solution_json_mutation(
     )  # fmt: skip
     if name.startswith("v1") and rng.random() < 0.6:
         kind = "v1"
+    _kind(f"json {kind}")
     if kind == "value":
         path = _pick(rng, _json_paths(data, rng))
         value = _pick(rng, JSON_VALUES)
@@ -1320,6 +1366,7 @@ def _solution_npz_mutation(
     kind = rng.choice(
         ["shape", "shape", "dtype", "pickle", "header", "extra", "drop", "npyversion", "rawpickle"]
     )
+    _kind(f"npz {kind}")
     if kind == "shape":
         name = _pick(rng, [n for n in members if n != "header.npy"])
         descr, fortran, shape, data = npy_parse(members[name])
@@ -1421,12 +1468,15 @@ def gen_solution_files(rng: random.Random, ws: Workspace, count: int) -> list[Ca
         marker = ws.cases / case_id / "UNPICKLED"
         suffix = base.suffix
         roll = rng.random()
+        KINDS.clear()
         if index == min(7, count - 1) and not bomb_made:
+            _kind("npz zip bomb")
             name, suffix = "h.npz", ".npz"
             _zip_bomb(folder / f"{index:03d}.npz", ws.inputs / "h.npz")
             bomb_made = True
             data, what, verdict = b"", "a zip bomb: q declares 2.4 GB of deflated zeros", "invalid"
         elif roll < 0.15:
+            _kind(f"{suffix[1:]} truncated")
             raw = base.read_bytes()
             at = rng.randrange(len(raw))
             data: bytes = raw[:at]
@@ -1434,6 +1484,7 @@ def gen_solution_files(rng: random.Random, ws: Workspace, count: int) -> list[Ca
             if suffix == ".json" and at == len(raw):
                 verdict = "maybe"
         elif roll < 0.30:
+            _kind(f"{suffix[1:]} bits flipped")
             raw = bytearray(base.read_bytes())
             flips = rng.choice([1, 1, 2, 5, 20])
             for _ in range(flips):
@@ -1480,6 +1531,7 @@ def gen_solution_files(rng: random.Random, ws: Workspace, count: int) -> list[Ca
             expect = REFUSED if verdict == "invalid" else (0, 2)
         case = Case(case_id, "solution-files", what, argv, command, expect)
         case.absent = (str(marker),)
+        case.kind = KINDS[0]
         cases.append(case)
     return cases
 
@@ -1667,8 +1719,45 @@ def gen_options(rng: random.Random, ws: Workspace, count: int) -> list[Case]:
                     args += ["--frames", "2"]
                 label, command = f"animate {option} {value!r}", "animate"
                 expect = (0, 2) if value in ("1_0", " 5", "5 ", "٣") else REFUSED
-        cases.append(Case(case_id, "options", label, _mwr(ws, *args), command, expect))
+        case = Case(case_id, "options", label, _mwr(ws, *args), command, expect)
+        case.kind = _options_kind(label)
+        cases.append(case)
     return cases
+
+
+def _options_kind(label: str) -> str:
+    """The group of an options case, from its label."""
+    rules = (
+        ("twice", "repeated option"),
+        ("objective", "objective without 'optimal'"),
+        ("--set", "--set / swept entry not read"),
+        ("sweep feasibility-only over", "--set / swept entry not read"),
+        ("sweep hybrid over", "--set / swept entry not read"),
+        ("--seed", "seed and samples"),
+        ("--samples", "seed and samples"),
+        ("random", "seed and samples"),
+        (":log", "ranges and points"),
+        ("range", "ranges and points"),
+        ("grid of", "ranges and points"),
+        ("COUNT", "ranges and points"),
+        ("mixed kinds", "ranges and points"),
+        ("a result column", "ranges and points"),
+        ("--workers", "executor options"),
+        ("--timeout", "executor options"),
+        ("--scheduler", "executor options"),
+        ("--resume", "executor options"),
+        ("--dpi", "dpi, fps, frames"),
+        ("--fps", "dpi, fps, frames"),
+        ("--frames", "dpi, fps, frames"),
+        ("--problem", "animate --problem"),
+        ("an optimal solution", "animate --problem"),
+        ("--atol", "compare tolerances"),
+        ("--rtol", "compare tolerances"),
+        ("--out", "output paths"),
+        ("--plot", "output paths"),
+        ("--limits", "output paths"),
+    )
+    return next((kind for word, kind in rules if word in label), "the parser")
 
 
 def _pipe_catalogue(ws: Workspace) -> list[tuple[str, list[Any], str, tuple[int, ...], str, str]]:
@@ -1726,6 +1815,7 @@ def gen_signals(rng: random.Random, ws: Workspace, count: int) -> list[Case]:
             break
         case = Case(f"signals-{index:03d}", "signals", label, _mwr(ws, *args), command, expect)
         case.stdout_mode, case.stderr_mode = out_mode, err_mode
+        case.kind = "stdout | head -1" if out_mode == "head" else "closed pipe"
         cases.append(case)
         index += 1
     while index < count:
@@ -1743,6 +1833,7 @@ def gen_signals(rng: random.Random, ws: Workspace, count: int) -> list[Case]:
             expect,
         )
         case.interrupts = interrupts
+        case.kind = f"SIGINT {'twice' if twice else 'once'} · {command}"
         cases.append(case)
         index += 1
     return cases
@@ -1956,8 +2047,29 @@ def gen_api(rng: random.Random, ws: Workspace, count: int) -> list[Case]:
             expect = (0, 2) if (name, value) in ACCEPTABLE_API else REFUSED
         argv: list[str | bytes] = [sys.executable, str(Path(__file__).resolve()), "--api-call",
                                    str(ws.inputs), code]  # fmt: skip
-        cases.append(Case(case_id, "api", label, argv, "api", expect))
+        case = Case(case_id, "api", label, argv, "api", expect)
+        case.kind = _api_kind(label if index < len(calls) else name)
+        cases.append(case)
     return cases
+
+
+def _api_kind(label: str) -> str:
+    """The function an API case calls, from its label."""
+    groups = (
+        (("mapping with", "problem_from_mapping"), "problem_from_mapping"),
+        (("with_values", "dataclasses.replace"), "with_values / Problem"),
+        (("load_problem",), "load_problem"),
+        (("check_problem",), "check_problem"),
+        (("plan",), "plan"),
+        (("sweep",), "sweep"),
+        (("load_solution",), "load_solution"),
+        (("save",), "Solution.save"),
+        (("interpolate",), "Solution.interpolate"),
+        (("compare", "assert_solution_close"), "compare_solutions"),
+        (("urdf", "joint_limits_yaml"), "urdf_text / write_urdf"),
+        (("animate", "robot_figure"), "animate_solution / robot_figure"),
+    )
+    return next((kind for words, kind in groups if any(w in label for w in words)), "other")
 
 
 ACCEPTABLE_API = {
@@ -2300,6 +2412,16 @@ def table(outcomes: Sequence[Outcome]) -> str:
     return "\n".join(lines)
 
 
+def kind_counts(outcomes: Sequence[Outcome], cls: str) -> dict[str, int]:
+    """How many cases of ``cls`` had each kind of input (a case may have several)."""
+    counts: dict[str, int] = {}
+    for outcome in outcomes:
+        if outcome.case.cls == cls:
+            for kind in outcome.case.kind.split(" · "):
+                counts[kind] = counts.get(kind, 0) + 1
+    return dict(sorted(counts.items(), key=lambda item: (-item[1], item[0])))
+
+
 def markdown_table(outcomes: Sequence[Outcome]) -> str:
     text = table(outcomes).splitlines()
     head = "| class | cases | failed | passed | skipped | wall sum [s] | max RSS [MB] |"
@@ -2320,6 +2442,7 @@ def report_json(outcomes: Sequence[Outcome], meta: dict[str, Any]) -> dict[str, 
                 "passed": sum(o.case.cls == cls and o.passed for o in outcomes),
                 "failed": sum(o.case.cls == cls and bool(o.reasons) for o in outcomes),
                 "skipped": sum(o.case.cls == cls and bool(o.case.skip) for o in outcomes),
+                "kinds": kind_counts(outcomes, cls),
             }
             for cls in CLASSES
         },
@@ -2328,6 +2451,7 @@ def report_json(outcomes: Sequence[Outcome], meta: dict[str, Any]) -> dict[str, 
                 "id": o.case.id,
                 "class": o.case.cls,
                 "what": o.case.what,
+                "kind": o.case.kind,
                 "command": shown_command(o.case),
                 "expect": list(o.case.expect),
                 "skipped": o.case.skip,
@@ -2401,6 +2525,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "temporary folder, kept when a case fails)")  # fmt: skip
     parser.add_argument("--timeout", type=float, default=TIMEOUT_S, help="seconds per case")
     parser.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    parser.add_argument("--kinds", action="store_true", help="print the kinds of input per class")
     parser.add_argument("--api-call", nargs=2, metavar=("INPUTS", "CODE"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.api_call:
@@ -2452,6 +2577,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(markdown_table(outcomes) if args.markdown else table(outcomes))
     failed = [o for o in outcomes if o.reasons]
     skipped = [o for o in outcomes if o.case.skip]
+    if args.kinds:
+        print("\ninputs:")
+        for cls in CLASSES:
+            counts = kind_counts(outcomes, cls)
+            if counts:
+                print(f"  {cls}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     if skipped:
         print(f"\nskipped {len(skipped)}: {skipped[0].case.skip}")
     styles: dict[str, int] = {}
