@@ -1004,7 +1004,7 @@ def gen_set_values(rng: random.Random, ws: Workspace, count: int) -> list[Case]:
         what = f"--set {shown!r}"
         case = Case(case_id, "set-values", what, argv, command, expect)
         case.kind = (
-            f"{kind}, {'plan optimal' if command == 'plan' and 'hybrid' not in argv else command}"
+            f"{kind} · {'plan optimal' if command == 'plan' and 'hybrid' not in argv else command}"
         )
         cases.append(case)
     return cases
