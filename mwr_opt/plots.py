@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,7 +50,7 @@ from matplotlib.figure import Figure
 
 from mwr_opt import text
 from mwr_opt.coordinates import JOINT_NAMES
-from mwr_opt.errors import MwrError
+from mwr_opt.errors import MwrError, interrupts_kept
 from mwr_opt.feasibility import SpeedProfile, first_minimum
 from mwr_opt.files import atomic_write
 from mwr_opt.path import SeamPath
@@ -342,6 +343,10 @@ def _seam_margin(
     ax.legend(loc="lower right", fontsize="small")
 
 
+MISSING_GLYPH = r"Glyph \d+ .* missing from font"
+"""matplotlib's warning for a character its font cannot draw (drawn as a box)."""
+
+
 def check_figure_path(path: str | Path) -> Path:
     """``path`` as a Path if a figure can be written there; check before a long computation.
 
@@ -374,7 +379,10 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
     path = check_figure_path(path)
     kind = path.suffix.lower().lstrip(".")
     try:
-        atomic_write(path, lambda handle: fig.savefig(handle, format=kind, dpi=150))
+        with warnings.catch_warnings(), interrupts_kept():
+            # a name the font cannot draw (an emoji, a control character) is drawn as boxes
+            warnings.filterwarnings("ignore", MISSING_GLYPH, UserWarning)
+            atomic_write(path, lambda handle: fig.savefig(handle, format=kind, dpi=150))
     except OSError as error:
         raise PlotError(f"{path}: cannot write the figure ({error})") from error
     return path

@@ -720,7 +720,9 @@ def _assign(data: dict[str, Any], path: object, value: object, source: str) -> N
     for depth, (name, inner) in enumerate(segments[:-1]):
         table = table.get(name) if isinstance(table, dict) else None
         if inner is not None:
-            table = _element(table, int(inner), path, ".".join(names[: depth + 1]), source)
+            at = _element(table, inner, path, ".".join(names[: depth + 1]), source)
+            assert isinstance(table, list)
+            table = table[at]
     last = names[-1]
     paper_speed = path == "seam.speed" and isinstance(table, dict) and "velocity" in table
     if not (isinstance(table, dict) and (last in table or paper_speed)):
@@ -732,17 +734,18 @@ def _assign(data: dict[str, Any], path: object, value: object, source: str) -> N
     if index is None:
         table[last] = value
         return
-    _element(table[last], int(index), path, ".".join(names), source)
-    table[last][int(index)] = value
+    table[last][_element(table[last], index, path, ".".join(names), source)] = value
 
 
-def _element(array: object, index: int, path: str, name: str, source: str) -> Any:
-    """``array[index]`` of a key path, or ProblemError naming the valid indices."""
+def _element(array: object, index: str, path: str, name: str, source: str) -> int:
+    """The index (its digits ``index``) into ``array`` of a key path, or ProblemError naming
+    the valid indices."""
     if not isinstance(array, list):
         raise _fail(source, _PATH_KEY, path, f"a key path; {name} is not an array")
-    if index >= len(array):
+    digits = index.lstrip("0") or "0"  # int() refuses more than 4300 digits
+    if len(digits) > 9 or int(digits) >= len(array):
         raise _fail(source, _PATH_KEY, path, f"an index from 0 to {len(array) - 1} into {name}")
-    return array[index]
+    return int(digits)
 
 
 def _use_form(

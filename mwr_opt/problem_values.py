@@ -316,7 +316,7 @@ def fail(source: str, key: str, value: object, expected: str) -> ProblemError:
 def join_key(path: str, key: object) -> str:
     """Key path ``path.key``; keys that are not bare TOML keys are shown quoted."""
     if isinstance(key, str) and _BARE_KEY.fullmatch(key):
-        text = key
+        text = key if len(key) <= 80 else key[:77] + "..."
     elif isinstance(key, str):
         text = json.dumps(key[:80])
     else:

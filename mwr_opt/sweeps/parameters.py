@@ -22,7 +22,7 @@ import numpy as np
 
 from mwr_opt.problem import PATH_ALIASES, Problem, problem_to_mapping
 from mwr_opt.sweeps.columns import RESULT_COLUMNS
-from mwr_opt.sweeps.errors import SweepError, _check_choice
+from mwr_opt.sweeps.errors import SweepError, _check_choice, _short_repr
 
 MODES = ("grid", "random")
 """How points are made: every combination of the values, or independent random draws."""
@@ -30,6 +30,8 @@ MODES = ("grid", "random")
 MAX_POINTS = 1_000_000
 """Most points one sweep may have."""
 
+_MAX_DIGITS = 100
+"""Longest whole number of a ``--set`` value [digits] (every entry's range is far smaller)."""
 _INTEGER = re.compile(r"[+-]?\d+")
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _PATH = re.compile(r"[A-Za-z0-9_.-]+(?:\[\d+\])?")
@@ -121,7 +123,7 @@ def parse_assignment(text: str, mode: str = "grid") -> Parameter:
     path, spec = (part.strip() for part in text.split("=", 1))
     if not _PATH.fullmatch(path):
         raise SweepError(
-            f"{path!r} is not a key path (like limits.velocity[3] or planner.step)",
+            f"{_short_repr(path)} is not a key path (like limits.velocity[3] or planner.step)",
             text,
             forms=True,
         )
@@ -145,11 +147,13 @@ def _parse_range(path: str, spec: str, text: str, mode: str) -> Parameter:
     if log:
         parts = parts[:-1]
     if len(parts) not in (2, 3):
-        raise SweepError(f"{spec!r} is not a range", text, forms=True)
+        raise SweepError(f"{_short_repr(spec)} is not a range", text, forms=True)
     ends = []
     for name, part in zip(("START", "STOP"), parts[:2], strict=True):
         if not _NUMBER.fullmatch(part) or not math.isfinite(float(part)):
-            raise SweepError(f"{name} = {part!r} is not a finite number", text, forms=True)
+            raise SweepError(
+                f"{name} = {_short_repr(part)} is not a finite number", text, forms=True
+            )
         ends.append(float(part))
     start, stop = ends
     if start == stop:
@@ -160,9 +164,14 @@ def _parse_range(path: str, spec: str, text: str, mode: str) -> Parameter:
         raise SweepError("a geometric (:log) range needs START > 0 and STOP > 0", text)
     count = None
     if len(parts) == 3:
-        if not _INTEGER.fullmatch(parts[2]) or not 2 <= int(parts[2]) <= MAX_POINTS:
+        digits = parts[2].lstrip("+-0")  # int() refuses more than 4300 digits
+        if (
+            not _INTEGER.fullmatch(parts[2])
+            or len(digits) > 7
+            or not 2 <= int(parts[2]) <= MAX_POINTS
+        ):
             raise SweepError(
-                f"COUNT = {parts[2]!r} is not a whole number from 2 to {MAX_POINTS}",
+                f"COUNT = {_short_repr(parts[2])} is not a whole number from 2 to {MAX_POINTS}",
                 text,
                 forms=True,
             )
@@ -179,6 +188,11 @@ def _parse_range(path: str, spec: str, text: str, mode: str) -> Parameter:
 def _value(item: str, text: str) -> Any:
     """A number, a bool, JSON-quoted text or bare text."""
     if _INTEGER.fullmatch(item):
+        if len(item.lstrip("+-0")) > _MAX_DIGITS:
+            raise SweepError(
+                f"a whole number of {len(item.lstrip('+-0'))} digits, more than any entry takes",
+                text,
+            )
         return int(item)
     if _NUMBER.fullmatch(item):
         return float(item)
@@ -188,9 +202,11 @@ def _value(item: str, text: str) -> Any:
         try:
             value = json.loads(item)
         except ValueError:
-            raise SweepError(f"{item} is not a JSON-quoted string", text, forms=True) from None
+            raise SweepError(
+                f"{_short_repr(item)} is not a JSON-quoted string", text, forms=True
+            ) from None
         if not isinstance(value, str):
-            raise SweepError(f"{item} is not a JSON-quoted string", text, forms=True)
+            raise SweepError(f"{_short_repr(item)} is not a JSON-quoted string", text, forms=True)
         return value
     return item
 
@@ -310,9 +326,13 @@ def make_points(
     integer = [_holds_integer(mapping, parameter.path) for parameter in parameters]
     if mode == "grid":
         if samples is not None:
-            raise SweepError(f"samples = {samples!r}: a sample count needs mode 'random'")
+            raise SweepError(
+                f"samples = {_short_repr(samples)}: a sample count needs mode 'random'"
+            )
         if seed is not None:
-            raise SweepError(f"seed = {seed!r}: a seed needs mode 'random' (a grid draws nothing)")
+            raise SweepError(
+                f"seed = {_short_repr(seed)}: a seed needs mode 'random' (a grid draws nothing)"
+            )
         grids = [p.grid(whole) for p, whole in zip(parameters, integer, strict=True)]
         total = math.prod(len(values) for values in grids)
         if total > MAX_POINTS:
@@ -321,10 +341,15 @@ def make_points(
     else:
         if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
             raise SweepError(
-                f"samples = {samples!r}: mode 'random' needs a sample count from 1 to {MAX_POINTS}"
+                f"samples = {_short_repr(samples)}: mode 'random' needs a sample count from 1 "
+                f"to {MAX_POINTS}"
             )
         if samples > MAX_POINTS:
-            raise SweepError(f"samples = {samples}: more than {MAX_POINTS} points")
+            raise SweepError(f"samples = {_short_repr(samples)}: more than {MAX_POINTS} points")
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
+        ):
+            raise SweepError(f"seed = {_short_repr(seed)}: expected a whole number >= 0")
         rng = np.random.default_rng(0 if seed is None else seed)
         combinations = [
             tuple(p.draw(rng, whole) for p, whole in zip(parameters, integer, strict=True))
@@ -352,8 +377,9 @@ def _holds_integer(mapping: Mapping[str, Any], path: str) -> bool:
     for name in match.group(1).split("."):
         value = value.get(name) if isinstance(value, Mapping) else None
     if match.group(2) is not None:
-        index = int(match.group(2))
-        value = value[index] if isinstance(value, list) and index < len(value) else None
+        digits = match.group(2).lstrip("0") or "0"  # int() refuses more than 4300 digits
+        index = int(digits) if len(digits) <= 9 else -1
+        value = value[index] if isinstance(value, list) and 0 <= index < len(value) else None
     return isinstance(value, int) and not isinstance(value, bool)
 
 
