@@ -164,13 +164,8 @@ def load_weave(
 
 
 def process_mapping(process: Process) -> dict[str, Any]:
-    """The entries of ``process`` that differ from their defaults, as plain values."""
-    default = Process()
-    return {
-        item.name: getattr(process, item.name)
-        for item in fields(Process)
-        if getattr(process, item.name) != getattr(default, item.name)
-    }
+    """Every entry of ``process`` as plain values (``home`` is the file's, not a seam's)."""
+    return {item.name: getattr(process, item.name) for item in fields(Process)}
 
 
 def weave_mapping(weave: Weave) -> dict[str, Any]:

@@ -703,7 +703,9 @@ def solve_weld_nlp(
     solve_time = time.perf_counter() - started
     stats = built.solver.stats()
     status = str(stats["return_status"])
-    if status == "User_Requested_Stop":  # IPOPT took the Ctrl-C: it is the user's interrupt
+    # IPOPT took the Ctrl-C, or CasADi caught it as an exception inside IPOPT (the weld NLP
+    # calls no Python code, so a KeyboardInterrupt is the only exception there can be)
+    if status in ("User_Requested_Stop", "NonIpopt_Exception_Thrown"):
         raise KeyboardInterrupt
     if not stats["success"]:
         hint = ""

@@ -642,8 +642,7 @@ def problem_to_mapping(problem: Problem) -> dict[str, Any]:
         process = {"home": process["home"]} if "home" in process else {}
     elif problem.weave is not None:
         data["weave"] = weave_mapping(problem.weave)
-    if process:
-        data["process"] = process
+    data["process"] = process
     return data
 
 
@@ -652,9 +651,7 @@ def _job_seam_mapping(seam: JobSeam) -> dict[str, Any]:
     data: dict[str, Any] = {**shape_mapping(seam.seam), "torch": torch_mapping(seam.torch)}
     if seam.weave is not None:
         data["weave"] = weave_mapping(seam.weave)
-    process = process_mapping(seam.process)
-    if process:
-        data["process"] = process
+    data["process"] = process_mapping(seam.process)
     return data
 
 

@@ -26,6 +26,21 @@ def geometry(request: pytest.FixtureRequest) -> Geometry:
     return request.param
 
 
+def contract_fk(geometry: Geometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(TCP (N, 3), torch axis t (N, 3)) of q (N, 6) from the contract, written here."""
+    q = np.atleast_2d(q)
+    y, t1, t2, t3, t4 = (q[:, i] for i in range(5))
+
+    def u(phi: np.ndarray) -> np.ndarray:
+        return np.stack([np.sin(phi) * np.cos(t1), np.sin(phi) * np.sin(t1), np.cos(phi)], 1)
+
+    base = np.stack([np.zeros_like(y), y, np.zeros_like(y)], 1) + geometry.base_offset
+    p2 = base + np.array([0.0, 0.0, geometry.a1])
+    p4 = p2 + geometry.a2 * u(t2) + geometry.a3 * u(t2 + t3)
+    axis = -u(t2 + t3 + t4)
+    return p4 + geometry.d5 * axis, axis
+
+
 def random_configurations(rng: np.random.Generator, count: int) -> np.ndarray:
     """(count, 6) configurations: y in [-2, 2] m, angles in [-π, π]."""
     q = rng.uniform(-np.pi, np.pi, size=(count, 6))

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PAPER_GEOMETRY, REPO, regular_configurations
+from conftest import PAPER_GEOMETRY, REPO, contract_fk, regular_configurations
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 from mwr_opt.errors import ProblemError
 from mwr_opt.feasibility import InfeasibleError
 from mwr_opt.path import CurvePath, seam_path
-from mwr_opt.problem import Geometry, Problem, load_problem, problem_from_mapping, with_values
+from mwr_opt.problem import Problem, load_problem, problem_from_mapping, with_values
 from mwr_opt.robot import robot_model
 from mwr_opt.screw import direction_rates_function, linear_rates, speed_interval
 from mwr_opt.solution import Solution
@@ -44,21 +44,6 @@ SLACK = 1 + 1e-6
 
 
 # --------------------------------------------------------------------------- the contract
-
-
-def _fk(geometry: Geometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(TCP (N, 3), torch axis t (N, 3)) of q (N, 6) from the contract, written here."""
-    q = np.atleast_2d(q)
-    y, t1, t2, t3, t4 = (q[:, i] for i in range(5))
-
-    def u(phi: np.ndarray) -> np.ndarray:
-        return np.stack([np.sin(phi) * np.cos(t1), np.sin(phi) * np.sin(t1), np.cos(phi)], 1)
-
-    base = np.stack([np.zeros_like(y), y, np.zeros_like(y)], 1) + geometry.base_offset
-    p2 = base + np.array([0.0, 0.0, geometry.a1])
-    p4 = p2 + geometry.a2 * u(t2) + geometry.a3 * u(t2 + t3)
-    axis = -u(t2 + t3 + t4)
-    return p4 + geometry.d5 * axis, axis
 
 
 class _Reference:
@@ -228,7 +213,7 @@ def _plan(path: Path, strategy: str) -> Solution:
 def _assert_on_seam(problem: Problem, reference: _Reference, q: np.ndarray, threshold: float):
     """The TCP of every q (N, 6) within ``threshold`` of the seam, the torch along d(s)
     (within 1e-6 rad, or each angle within its tolerance), θ5 constant."""
-    tcp, axis = _fk(problem.geometry, q)
+    tcp, axis = contract_fk(problem.geometry, q)
     distance, *foot = reference.nearest(tcp)
     assert distance.max() <= threshold, f"TCP {distance.max():.3g} m from the seam"
     torch = problem.torch
@@ -255,7 +240,7 @@ def test_the_bundled_seams_are_the_kinds_the_issue_asks_for():
 
 @pytest.mark.parametrize("strategy", STRATEGIES_ON_SEAM)
 @pytest.mark.parametrize("path", PLANNABLE, ids=lambda p: p.stem)
-def test_plans_that_complete_hold_the_seam_by_an_independent_fk(path: Path, strategy: str):
+def test_plans_that_complete_hold_the_seam_by_an_independentcontract_fk(path: Path, strategy: str):
     problem = _problem(path)
     solution = _plan(path, strategy)
     assert solution.complete, solution.message
@@ -282,7 +267,7 @@ def test_the_weld_runs_at_the_seam_speed(path: Path):
     problem = _problem(path)
     servo = _plan(path, "optimal").servo
     assert servo is not None
-    tcp, _ = _fk(problem.geometry, servo.q)
+    tcp, _ = contract_fk(problem.geometry, servo.q)
     speed = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / np.diff(servo.t)
     assert speed.max() == pytest.approx(problem.seam.speed, rel=1e-4)
     cruising = speed > 0.999 * problem.seam.speed
@@ -323,7 +308,7 @@ def test_a_speed_the_limits_do_not_allow_names_the_limit_the_place_and_the_faste
 def test_screw_drifts_and_says_so_truthfully():
     path = SEAMS / "pipe_half_circle.toml"
     problem, solution = _problem(path), _plan(path, "screw")
-    tcp, _ = _fk(problem.geometry, solution.q)
+    tcp, _ = contract_fk(problem.geometry, solution.q)
     distance, _, _ = _reference(path).nearest(tcp)
     assert distance.max() > 10 * problem.planner.error_threshold  # the arc bends away
     # the reported error (to the seam point of the sample's time) includes the lag along it
@@ -372,7 +357,7 @@ def test_the_start_found_by_ik_is_on_the_seam_start(
     make a seam start on a line of random heading; the IK finds a start there."""
     q = np.array([y, theta1, theta2, elbow * theta3, 0.0, theta5])
     q[4] = phi - q[2] - q[3]
-    tcp, axis = _fk(PAPER_GEOMETRY, q[None])
+    tcp, axis = contract_fk(PAPER_GEOMETRY, q[None])
     tcp, axis = np.round(tcp[0], 12), axis[0]  # a problem file's points: 0 or ≥ 1e-12 m
     tangent = np.round([math.cos(heading), math.sin(heading), 0.0], 12)
     z = np.array([0.0, 0.0, 1.0])
@@ -394,7 +379,7 @@ def test_the_start_found_by_ik_is_on_the_seam_start(
         return
     found = ready.problem.start_q
     assert found is not None
-    found_tcp, found_axis = _fk(PAPER_GEOMETRY, found[None])
+    found_tcp, found_axis = contract_fk(PAPER_GEOMETRY, found[None])
     assert np.linalg.norm(found_tcp[0] - tcp) <= 1e-9 + 1e-11
     assert _angle_between(found_axis, axis[None])[0] <= 1e-9
     assert found[5] == pytest.approx(q[5], abs=1e-12) and np.sign(found[3]) == elbow
@@ -446,7 +431,7 @@ def test_direction_rates_match_pinocchio_and_are_the_linear_rates_without_turnin
     for q in regular_configurations(rng, 200, margin=0.1):
         if abs(math.sin(q[2] + q[3] + q[4])) < 0.05:
             continue  # near a vertical torch θ1's rate is the free choice
-        _, axis = _fk(geometry, q[None])
+        _, axis = contract_fk(geometry, q[None])
         axis = axis[0]
         v = rng.normal(size=3) * 0.01
         turn = np.cross(rng.normal(size=3) * 0.1, axis)  # ḋ ⊥ d
@@ -468,7 +453,7 @@ def test_the_speed_interval_of_a_turning_torch_matches_an_independent_lp():
     for q in regular_configurations(rng, 300, margin=0.1):
         if abs(math.sin(q[2] + q[3] + q[4])) < 0.05:
             continue
-        _, axis = _fk(PAPER_GEOMETRY, q[None])
+        _, axis = contract_fk(PAPER_GEOMETRY, q[None])
         axis = axis[0]
         tangent = rng.normal(size=3)
         tangent /= np.linalg.norm(tangent)
@@ -518,7 +503,7 @@ def test_a_tilted_torch_on_an_arc_turns_with_the_tangent():
     np.testing.assert_allclose(path.direction_rate(s), numeric, atol=1e-7)
     assert np.linalg.norm(path.direction_rate(s), axis=1).min() > 0.1  # ω ≠ 0
     solution = _plan(file, "hybrid")
-    tcp, _ = _fk(problem.geometry, solution.q)
+    tcp, _ = contract_fk(problem.geometry, solution.q)
     azimuth = np.arctan2(tcp[:, 1], tcp[:, 0])
     np.testing.assert_allclose(np.cos(solution.q[:, 1] - azimuth), 1.0, atol=1e-9)
     np.testing.assert_allclose(solution.q[:, 0], solution.q[0, 0], atol=1e-9)
@@ -543,7 +528,7 @@ def test_the_nlp_varies_the_angles_within_their_tolerances_for_a_better_margin()
     assert free.servo is not None
     _assert_on_seam(problem, reference, free.servo.q, problem.planner.error_threshold)
     # and the angles change at most max_angle_rate per metre of travel (between knots)
-    tcp, axis = _fk(problem.geometry, free.q)
+    tcp, axis = contract_fk(problem.geometry, free.q)
     _, *foot = reference.nearest(tcp)
     alpha, beta = _torch_angles_of(reference, foot, axis)
     travelled = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tcp, axis=0), axis=1))]
@@ -566,7 +551,7 @@ def test_the_measured_seam_is_held_vertical_within_its_tolerances():
     path = seam_path(problem)
     assert isinstance(path, CurvePath) and path.vertical
     solution = _plan(file, "hybrid")
-    _, axis = _fk(problem.geometry, solution.q)
+    _, axis = contract_fk(problem.geometry, solution.q)
     np.testing.assert_allclose(axis, np.tile([0.0, 0.0, -1.0], (len(axis), 1)), atol=1e-9)
     # without tolerances the slope of the fitted seam leans the torch along y: no start
     exact = with_values(
@@ -705,7 +690,7 @@ def test_a_vertical_torch_stands_the_vehicle_where_asked():
     problem = with_values(_problem(SEAMS / "pipe_half_circle.toml"), {"start.vehicle_y": 0.25})
     q = started(problem).problem.start_q
     assert q is not None and q[0] == pytest.approx(0.25, abs=1e-12)
-    tcp, _ = _fk(problem.geometry, q[None])
+    tcp, _ = contract_fk(problem.geometry, q[None])
     np.testing.assert_allclose(tcp[0], problem.seam.start, atol=1e-12)
 
 
