@@ -65,6 +65,7 @@ from mwr_opt.singularity import check_not_singular
 from mwr_opt.weave import Weave
 
 __all__ = [
+    "KEY_PATH",
     "PATH_ALIASES",
     "VALID_RANGES",
     "Geometry",
@@ -554,7 +555,8 @@ def _home(table: Mapping[str, Any], limits: Limits, source: str) -> tuple[float,
 _PATH_KEY = "<key path>"
 """The key of a ProblemError whose value is a key path that names no entry of the problem."""
 
-_KEY_PATH = re.compile(r"[A-Za-z0-9_-]+(?:\[\d+\])?(?:\.[A-Za-z0-9_-]+(?:\[\d+\])?)*")
+KEY_PATH = re.compile(r"[A-Za-z0-9_-]+(?:\[\d+\])?(?:\.[A-Za-z0-9_-]+(?:\[\d+\])?)*")
+"""A key path's form: dotted keys, each maybe indexed (``seams[1].weave.amplitude``)."""
 _SEGMENT = re.compile(r"([A-Za-z0-9_-]+)(?:\[(\d+)\])?")
 _PATH_EXAMPLES = "e.g. limits.velocity[3], planner.step, seam.velocity[0], planner.weights.vehicle"
 PATH_ALIASES = {"planner.nlp_steps": "planner.nlp_segments"}
@@ -706,7 +708,7 @@ def _assign(data: dict[str, Any], path: object, value: object, source: str) -> N
     A path is names joined by dots, each optionally indexed: ``limits.velocity[3]``,
     ``seams[1].speed``, ``seams[0].torch.work_angle``.
     """
-    if not (isinstance(path, str) and _KEY_PATH.fullmatch(path)):
+    if not (isinstance(path, str) and KEY_PATH.fullmatch(path)):
         raise _fail(source, _PATH_KEY, path, f"a key path ({_PATH_EXAMPLES})")
     segments = [(match.group(1), match.group(2)) for match in _SEGMENT.finditer(path)]
     names = [name for name, _ in segments]

@@ -323,3 +323,46 @@ def test_a_weave_applies_to_the_paper_strategies_too():
         s = (tcp - start) @ x
         wanted = _sharp_weave("sine", 0.0015, 0.004, s)
         assert np.abs((tcp - start) @ y - wanted).max() <= problem.planner.error_threshold
+
+
+def test_a_sweep_over_weave_entries_says_which_weaves_the_robot_holds():
+    """amplitude × speed: which weaves can this robot hold? An infeasible point names the
+    fastest speed its weave allows, and a plan just below that speed welds the bead at it."""
+    from mwr_opt.sweeps import sweep
+
+    problem = _one_seam()
+    rows = sweep(
+        problem,
+        {"weave.amplitude": [0.0015, 0.006], "seam.speed": [0.005]},
+        executor="serial",
+        progress=False,
+    ).set_index("weave.amplitude")
+    held, wide = rows.loc[0.0015], rows.loc[0.006]
+    assert held["ok"] and held["feasible"], held["message"]
+    assert abs(held["weld_speed_m_s"] - 0.005) <= SPEED * 0.005
+    assert wide["ok"] and not wide["feasible"]
+    assert wide["status"] == "infeasible"
+    assert "weave" in wide["message"] and "cannot be held along the bead" in wide["message"]
+    fastest = float(wide["fastest_speed_m_s"])
+    assert 0 < fastest < 0.005
+    slower = with_values(problem, {"weave.amplitude": 0.006, "seam.speed": 0.99 * fastest})
+    solution = plan(slower)
+    assert solution.complete, solution.message
+    _, _, speed = _weld_check(slower, solution, 0)
+    assert np.all(np.abs(speed[1:-1] - 0.99 * fastest) <= SPEED * 0.99 * fastest)
+
+
+def test_a_sweep_of_a_job_sets_the_entries_of_its_later_seams():
+    from mwr_opt.sweeps import sweep
+
+    rows = sweep(
+        load_problem(JOB),
+        {"seams[1].weave.amplitude": [0.003, 0.006], "seams[1].speed": [0.004]},
+        feasibility_only=True,
+        executor="serial",
+        progress=False,
+    ).set_index("seams[1].weave.amplitude")
+    assert rows["requested_speed_m_s"].tolist() == [0.004, 0.004]  # the seam that binds: 2
+    assert all(place.startswith("seam 2: ") for place in rows["binding_place"])
+    # Eq. 4's fastest speed falls as the weave widens (its rates grow with 2πA/λ)
+    assert rows.loc[0.006, "fastest_speed_m_s"] < rows.loc[0.003, "fastest_speed_m_s"]

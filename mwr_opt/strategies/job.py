@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mwr_opt import text
+from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import MwrError
 from mwr_opt.interpolate import ServoTrajectory, interpolate_path
 from mwr_opt.kinematics import arm_position_ik
@@ -51,6 +52,7 @@ from mwr_opt.solution import (
     PlanStatus,
     SamplePiece,
     ServoSamples,
+    WeldSummary,
 )
 from mwr_opt.start import started
 from mwr_opt.strategies.optimal import plan_optimal
@@ -74,7 +76,15 @@ LINE_SPEED_CAP = 0.5
 class ProcessError(MwrError):
     """The weld process cannot be planned as asked: a run-in too short for the weld speed, an
     approach out of reach, a weld that would slow down inside its bead (what, where, and what
-    would fix it)."""
+    would fix it).
+
+    fastest: the fastest weld speed the limits allow along the bead [m/s], where that is
+    what stops the plan (else None).
+    """
+
+    def __init__(self, message: str, fastest: float | None = None) -> None:
+        super().__init__(message)
+        self.fastest = fastest
 
 
 @dataclass(frozen=True)
@@ -130,9 +140,7 @@ def plan_job(problem: Problem, options: PlanOptions) -> StrategyResult:
         ready = started(sub)
         _add(clock, "start", time.perf_counter() - begun)
         seam_options = PlanOptions(_scaled(options, index, count), options.objective)
-        weld = plan_optimal(ready.problem, ready.path, seam_options)
-        for stage, seconds in weld.phase_times_s.items():
-            _add(clock, stage, seconds)
+        weld = _seam_weld(ready.problem, ready.path, seam_options, clock)
         ik_calls += weld.ik_calls
         servo = weld.parts.get("servo")
         trajectory = weld.servo_path
@@ -161,6 +169,43 @@ def plan_job(problem: Problem, options: PlanOptions) -> StrategyResult:
         pieces.append(_transit(current, np.array(problem.home), problem, count - 1, "transit"))
     pieces = [piece for piece in pieces if len(piece.t)]
     return _assembled(problem, pieces, welds, parts, clock, ik_calls, servo_errors)
+
+
+def _seam_weld(
+    problem: Problem, path: SeamPath, options: PlanOptions, clock: dict[str, float]
+) -> StrategyResult:
+    """The optimal pipeline's weld of one seam (``problem`` started, along ``path``).
+
+    min_time: where the jerk-limited weld cannot cruise along the whole bead at the NLP's
+    speed (the joints' acceleration and jerk over the path's curvature, a weave's above
+    all, bound it lower somewhere), the weld is planned again at the fastest speed the
+    whole bead holds (objective ``track`` at that speed), so that the bead is welded at
+    the speed the plan reports.
+    """
+    weld = plan_optimal(problem, path, options)
+    for stage, seconds in weld.phase_times_s.items():
+        _add(clock, stage, seconds)
+    summary, trajectory = weld.parts.get("weld"), weld.servo_path
+    if not isinstance(summary, WeldSummary) or summary.objective != "min_time":
+        return weld
+    if trajectory is None or not weld.samples.complete:
+        return weld
+    cap = _bead_cap(trajectory, _bead_of(path if weld.path is None else weld.path))[0]
+    if cap >= float(trajectory.path_speed.max()) * (1 - SPEED_TOLERANCE):
+        return weld
+    slower = problem.with_values({"seam.speed": cap * (1 - SPEED_TOLERANCE / 2)})
+    return _seam_weld(slower, path, PlanOptions(options.progress, "track"), clock)
+
+
+def _bead_cap(trajectory: ServoTrajectory, bead: tuple[float, float]) -> tuple[float, int]:
+    """The lowest speed bound [m/s] of the servo stage's pieces along ``bead`` (start, end)
+    [m of the path coordinate], and that piece (inf, -1: none)."""
+    edges, bounds = trajectory.piece_arc, trajectory.piece_bounds[:, 0]
+    inside = np.flatnonzero((edges[1:] > bead[0] + 1e-12) & (edges[:-1] < bead[1] - 1e-12))
+    if not inside.size:
+        return math.inf, -1
+    k = int(inside[np.argmin(bounds[inside])])
+    return float(bounds[k]), k
 
 
 def _scaled(options: PlanOptions, index: int, count: int) -> Callable[[float], None] | None:
@@ -195,6 +240,7 @@ def _seam_phases(
     arc, speed = trajectory.arc, trajectory.path_speed
     start, end = path.bead if isinstance(path, ExtendedPath) else _bead_of(path)
     weld_speed = float(speed.max())
+    _require_bead_speed(problem, index, path, servo, trajectory, weld, (start, end))
     ramp_in, ramp_out = _bead_speed(problem, index, path, arc, speed, start, end, weld_speed)
     q0, q1 = servo.q[0], servo.q[-1]
     approach = _line_piece(problem, index, "approach", path, 0.0, q0)
@@ -219,6 +265,60 @@ def _seam_phases(
         **_measured_weave(problem, path, servo, arc, start, end),
     )
     return pieces, row
+
+
+def _require_bead_speed(
+    problem: Problem,
+    index: int,
+    path: SeamPath,
+    servo: ServoSamples,
+    trajectory: ServoTrajectory,
+    weld: StrategyResult,
+    bead: tuple[float, float],
+) -> None:
+    """ProcessError unless the jerk-limited weld can cruise at the weld speed along the
+    whole bead ``bead`` (start, end) [m of the path coordinate].
+
+    The servo stage bounds the speed along each of its pieces by what the joints'
+    acceleration and jerk allow at a cruise over the path's curvature (a weave's above
+    all): a bead piece bounded below the weld speed would be welded slower there.
+    """
+    summary = weld.parts["weld"]
+    target = summary.requested_speed_m_s
+    if summary.objective == "min_time":  # the speed the servo trajectory welds at
+        target = float(trajectory.path_speed.max())
+    cap, k = _bead_cap(trajectory, bead)
+    if cap >= target * (1 - SPEED_TOLERANCE):
+        return
+    edges = trajectory.piece_arc
+    middle = 0.5 * (edges[k] + edges[k + 1])
+    woven = isinstance(path, WovenPath)
+    raise ProcessError(
+        f"seam {index + 1}: the weld speed {text.speed(target)} cannot be held along the "
+        f"bead: at {path.where(middle)} the {_binding_limit(problem, servo, trajectory, k)} "
+        f"limit allows at most {text.speed(cap)} along this path (its curvature"
+        f"{', the weave' if woven else ''}); lower seam.speed to {text.speed(cap)} or less"
+        f"{', the weave amplitude, or lengthen its wavelength' if woven else ''}, or raise "
+        "the acceleration and jerk limits",
+        fastest=cap,
+    )
+
+
+def _binding_limit(
+    problem: Problem, servo: ServoSamples, trajectory: ServoTrajectory, piece: int
+) -> str:
+    """The joint and limit ("theta2 acceleration") nearest its bound in the servo samples of
+    ``piece`` of ``trajectory``."""
+    arc, limits = trajectory.arc, problem.limits
+    inside = (arc >= trajectory.piece_arc[piece]) & (arc <= trajectory.piece_arc[piece + 1])
+    if np.count_nonzero(inside) < 2:
+        inside = np.ones(len(arc), dtype=bool)
+    qdd = servo.qdd[inside]
+    acceleration = np.abs(qdd).max(axis=0) / limits.acceleration
+    jerk = np.abs(np.diff(qdd, axis=0)).max(axis=0) / problem.planner.servo_period / limits.jerk
+    if acceleration.max() >= jerk.max():
+        return f"{JOINT_NAMES[int(np.argmax(acceleration))]} acceleration"
+    return f"{JOINT_NAMES[int(np.argmax(jerk))]} jerk"
 
 
 def _bead_of(path: SeamPath) -> tuple[float, float]:

@@ -55,7 +55,7 @@ def evaluate_point(problem: Problem, point: Point, settings: PointSettings) -> d
             row.update(_feasibility(changed))
         else:
             row.update(_full_plan(changed, settings))
-        if math.isfinite(row["binding_s_m"]):
+        if math.isfinite(row["binding_s_m"]) and not row["binding_place"]:
             row["binding_place"] = _place(changed, row["binding_s_m"])
     except Exception as error:
         row = _failed_row(point, error)
@@ -102,7 +102,39 @@ def _failed_row(point: Point, error: BaseException) -> dict[str, Any]:
 
 
 def _feasibility(problem: Problem) -> dict[str, Any]:
-    """Eq. 4 along the reference path (the hybrid loop, velocity limits off); no NLP."""
+    """Eq. 4 along the reference path (the hybrid loop, velocity limits off); no NLP.
+
+    A weld job: every seam's weld path (weave, run-in and run-out included); the row of
+    the first seam that cannot be welded, else of the seam with the least speed margin.
+    """
+    if not problem.later_seams:
+        return _seam_feasibility(problem)
+    rows = []
+    for index in range(len(problem.seams)):
+        seam = problem.seam_problem(index)
+        row = _of_seam(_seam_feasibility(seam), seam, index)
+        if not row["feasible"]:
+            return row
+        rows.append(row)
+    return min(rows, key=lambda r: r["fastest_speed_m_s"] / r["requested_speed_m_s"])
+
+
+def _of_seam(row: dict[str, Any], seam: Problem, index: int) -> dict[str, Any]:
+    """A job's row from the row of its seam ``index`` (``seam``, its one-seam problem): the
+    seam's speed requested, the seam named in binding_place and the message."""
+    from mwr_opt.process_path import weld_path
+
+    row["requested_speed_m_s"] = seam.seam.speed
+    if "binding_s_m" in row:
+        where = weld_path(seam).where(row["binding_s_m"])
+        row["binding_place"] = f"seam {index + 1}: {where}"
+    if row.get("message"):
+        row["message"] = f"seam {index + 1}: {row['message']}"
+    return row
+
+
+def _seam_feasibility(problem: Problem) -> dict[str, Any]:
+    """Eq. 4 along one seam's reference path."""
     from mwr_opt.feasibility import InfeasibleError, require_speed
     from mwr_opt.robot import contract_points
     from mwr_opt.start import started
@@ -139,9 +171,19 @@ def _full_plan(problem: Problem, settings: PointSettings) -> dict[str, Any]:
     from mwr_opt.coordinates import JOINT_NAMES
     from mwr_opt.feasibility import InfeasibleError
     from mwr_opt.strategies import plan
+    from mwr_opt.strategies.job import ProcessError
 
     try:
         solution = plan(problem, settings.strategy, objective=settings.objective)
+    except ProcessError as error:  # a weld job that cannot be welded as asked
+        row: dict[str, Any] = {
+            "feasible": False,
+            "status": "infeasible",
+            "message": " ".join(str(error).split()),
+        }
+        if error.fastest is not None:
+            row["fastest_speed_m_s"] = error.fastest
+        return row
     except InfeasibleError as error:
         return {
             "feasible": False,
@@ -155,7 +197,7 @@ def _full_plan(problem: Problem, settings: PointSettings) -> dict[str, Any]:
     from mwr_opt.report import plan_summary
 
     summary = plan_summary(solution, problem.seam.speed)
-    row: dict[str, Any] = {
+    row = {
         "feasible": solution.complete,
         "status": "feasible" if solution.complete else solution.status.value,
         "message": solution.message,
@@ -170,7 +212,7 @@ def _full_plan(problem: Problem, settings: PointSettings) -> dict[str, Any]:
         if summary.intermediate.retimed_duration_s is not None:
             row["retimed_duration_s"] = summary.intermediate.retimed_duration_s
     row.update(_plan_speeds(problem, solution))
-    speed = problem.seam.speed
+    speed = row.get("requested_speed_m_s", problem.seam.speed)
     fastest = row.get("fastest_speed_m_s", math.nan)
     if solution.complete and fastest < speed * (1 - 1e-9):  # min_time, too slow
         row.update(
@@ -187,7 +229,18 @@ def _plan_speeds(problem: Problem, solution: Solution) -> dict[str, Any]:
     from mwr_opt.coordinates import JOINT_NAMES
     from mwr_opt.feasibility import speed_profile
 
-    weld, nlp = solution.weld, solution.nlp
+    weld, nlp, job = solution.weld, solution.nlp, solution.job
+    if job is not None and problem.later_seams:  # the seam with the least speed margin
+        requested = np.array(
+            [problem.seam_problem(k).seam.speed for k in range(len(job.bead_length_m))]
+        )
+        k = int(np.argmin(job.fastest_speed_m_s / requested))
+        return {
+            "requested_speed_m_s": float(requested[k]),
+            "fastest_speed_m_s": float(job.fastest_speed_m_s[k]),
+            "weld_speed_m_s": float(job.weld_speed_m_s[k]),
+            "binding_place": f"seam {k + 1}",
+        }
     if weld is not None:  # the optimal strategy
         fastest = weld.speed_m_s if weld.objective == "min_time" else weld.eq4_fastest_speed_m_s
         row: dict[str, Any] = {"fastest_speed_m_s": fastest}

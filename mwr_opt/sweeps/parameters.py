@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from mwr_opt.problem import PATH_ALIASES, Problem, problem_to_mapping
+from mwr_opt.problem import KEY_PATH, PATH_ALIASES, Problem, problem_to_mapping
 from mwr_opt.sweeps.columns import RESULT_COLUMNS
 from mwr_opt.sweeps.errors import SweepError, _check_choice, _short_repr
 
@@ -34,7 +34,6 @@ _MAX_DIGITS = 100
 """Longest whole number of a ``--set`` value [digits] (every entry's range is far smaller)."""
 _INTEGER = re.compile(r"[+-]?\d+")
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
-_PATH = re.compile(r"[A-Za-z0-9_.-]+(?:\[\d+\])?")
 
 
 @dataclass(frozen=True)
@@ -121,9 +120,10 @@ def parse_assignment(text: str, mode: str = "grid") -> Parameter:
     if not isinstance(text, str) or "=" not in text:
         raise SweepError("expected PATH=VALUES", str(text), forms=True)
     path, spec = (part.strip() for part in text.split("=", 1))
-    if not _PATH.fullmatch(path):
+    if not KEY_PATH.fullmatch(path):
         raise SweepError(
-            f"{_short_repr(path)} is not a key path (like limits.velocity[3] or planner.step)",
+            f"{_short_repr(path)} is not a key path (like limits.velocity[3], planner.step "
+            "or seams[1].weave.amplitude)",
             text,
             forms=True,
         )
