@@ -54,15 +54,16 @@ from mwr_opt.errors import MwrError, interrupts_kept
 from mwr_opt.feasibility import SpeedProfile, first_minimum
 from mwr_opt.files import atomic_write
 from mwr_opt.path import SeamPath
-from mwr_opt.problem import Geometry
+from mwr_opt.problem import Geometry, Problem
 from mwr_opt.robot import contract_points
-from mwr_opt.solution import WELD, NLPSummary, Solution, WeldSummary
+from mwr_opt.solution import ARC_ON, PHASES, WELD, NLPSummary, Solution, WeldSummary
 
 __all__ = [
     "ROWS",
     "PlotError",
     "angle_deviation",
     "check_figure_path",
+    "job_figure",
     "margin_figure",
     "save_figure",
     "seam_figure",
@@ -662,6 +663,134 @@ def _shade_phases(ax: Axes, solution: Solution) -> None:
     edges = np.flatnonzero(np.diff(np.concatenate([[False], outside, [False]]).astype(int)))
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
         ax.axvspan(solution.t[start], solution.t[stop - 1], color="0.92", zorder=0)
+
+
+# --------------------------------------------------------------------------- weld jobs
+
+PHASE_COLOURS = {
+    "approach": "tab:blue",
+    "run-in": "tab:cyan",
+    "dwell": "tab:red",
+    "weld": "tab:orange",
+    "run-out": "tab:olive",
+    "retract": "tab:purple",
+    "transit": "0.6",
+}
+"""Colour of each phase (:data:`mwr_opt.solution.PHASES`) in :func:`job_figure`."""
+
+_MOST_PLOTTED = 20_000
+"""Most servo samples a line of :func:`job_figure` draws (evenly picked, ends kept)."""
+
+
+def job_figure(solution: Solution, problem: Problem, title: str = "") -> Figure:
+    """A weld job over time, phase by phase, from its servo samples.
+
+    ``fig.axes[0]``: the phases as coloured bands (one label per phase, as in
+    :data:`PHASE_COLOURS`), each weld marked with its seam's number, and the arc-on time
+    as a bar beneath; ``fig.axes[1]``: the vehicle position y [m] and, with
+    ``geometry``, the TCP speed [mm/s] (contract FK of the samples, differenced);
+    ``fig.axes[2]``: the largest share of a velocity limit (``problem``'s) any coordinate
+    uses [%] (100 %: at a limit), so the phase that binds stands out.
+
+    Raises:
+        PlotError: the solution has no servo samples with phases (plan a job with the
+            ``optimal`` strategy).
+    """
+    servo = solution.servo
+    if servo is None or servo.phase is None or len(servo.t) < 2:
+        raise PlotError(
+            "job_figure needs a solution with servo samples by phase: plan the job with the "
+            "'optimal' strategy (and keep its servo samples)"
+        )
+    fig = Figure(figsize=(12.0, 7.5), layout="constrained")
+    timeline, motion, use = fig.subplots(3, 1, sharex=True, height_ratios=(1.2, 2.0, 2.0))
+    fig.suptitle(title or "The weld job, phase by phase", fontsize="large")
+    t, phase = servo.t, np.asarray(servo.phase)
+    _phase_bands(timeline, t, phase, servo.seam)
+    picked = _picked(len(t))
+    motion.plot(t[picked], servo.q[picked, 0], color="tab:brown", label="vehicle y [m]")
+    motion.set_ylabel("vehicle y [m]")
+    tcp = contract_points(problem.geometry, servo.q)["tcp"]
+    speed = np.linalg.norm(np.gradient(tcp, t, axis=0), axis=1) * MM_PER_M
+    right = motion.twinx()
+    right.plot(t[picked], speed[picked], color="tab:green", linewidth=0.8, label="TCP speed")
+    right.set_ylabel("TCP speed [mm/s]")
+    right.set_ylim(bottom=0.0)
+    handles = motion.get_legend_handles_labels()[0] + right.get_legend_handles_labels()[0]
+    motion.legend(handles=handles, loc="upper left", fontsize="small")
+    limits = problem.limits
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.where(
+            servo.qd >= 0, servo.qd / limits.velocity_max, servo.qd / limits.velocity_min
+        )
+    share = np.nan_to_num(share, nan=0.0, posinf=0.0, neginf=0.0)
+    binding = np.argmax(share, axis=1)
+    most = share[np.arange(len(t)), binding] * 100.0
+    use.plot(t[picked], most[picked], color="0.3", linewidth=0.8)
+    for joint, name in enumerate(JOINT_NAMES):
+        at = picked[binding[picked] == joint]
+        if at.size:
+            use.scatter(t[at], most[at], s=2, color=_JOINT_COLOURS[joint], label=name)
+    use.axhline(100.0, color="tab:red", linestyle="--", linewidth=1.0)
+    use.set_ylabel("velocity limit used [%]")
+    use.set_ylim(0.0, 110.0)
+    use.set_xlabel("time [s]")
+    use.legend(loc="upper right", fontsize="small", markerscale=4, ncols=6)
+    for ax in (motion, use):
+        _phase_background(ax, t, phase)
+    return fig
+
+
+def _picked(count: int) -> np.ndarray:
+    """Indices of at most :data:`_MOST_PLOTTED` of ``count`` samples, evenly, both ends kept."""
+    if count <= _MOST_PLOTTED:
+        return np.arange(count)
+    return np.unique(np.linspace(0, count - 1, _MOST_PLOTTED).round().astype(int))
+
+
+def _runs(codes: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) sample index of each run of equal values in ``codes``."""
+    edges = np.flatnonzero(np.diff(codes)) + 1
+    starts, stops = np.r_[0, edges], np.r_[edges, len(codes)] - 1
+    return list(zip(starts.tolist(), stops.tolist(), strict=True))
+
+
+def _phase_bands(ax: Axes, t: np.ndarray, phase: np.ndarray, seam: np.ndarray | None) -> None:
+    """The phases as bands on a line, the arc-on time beneath, the welds numbered."""
+    labelled: set[str] = set()
+    for first, last in _runs(phase):
+        name = PHASES[int(phase[first])]
+        label = None if name in labelled else name
+        labelled.add(name)
+        ax.broken_barh(
+            [(t[first], max(t[last] - t[first], t[1] - t[0]))],
+            (1.0, 0.8),
+            color=PHASE_COLOURS[name],
+            label=label,
+        )
+        if name == "weld" and seam is not None:
+            ax.text(
+                0.5 * (t[first] + t[last]),
+                1.4,
+                f"seam {int(seam[first]) + 1}",
+                ha="center",
+                va="center",
+                fontsize="small",
+            )
+    arc_on = np.isin(phase, list(ARC_ON)).astype(int)
+    for first, last in _runs(arc_on):
+        if arc_on[first]:
+            ax.broken_barh([(t[first], t[last] - t[first])], (0.2, 0.5), color="tab:red")
+    ax.set_yticks([0.45, 1.4], ["arc on", "phase"])
+    ax.set_ylim(0.0, 2.0)
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=len(PHASES), fontsize="small")
+
+
+def _phase_background(ax: Axes, t: np.ndarray, phase: np.ndarray) -> None:
+    """The weld phases shaded lightly behind a panel's lines."""
+    for first, last in _runs(phase):
+        if int(phase[first]) == WELD:
+            ax.axvspan(t[first], t[last], color=PHASE_COLOURS["weld"], alpha=0.12, zorder=0)
 
 
 # --------------------------------------------------------------------------- sweeps

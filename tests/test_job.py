@@ -366,3 +366,33 @@ def test_a_sweep_of_a_job_sets_the_entries_of_its_later_seams():
     assert all(place.startswith("seam 2: ") for place in rows["binding_place"])
     # Eq. 4's fastest speed falls as the weave widens (its rates grow with 2πA/λ)
     assert rows.loc[0.006, "fastest_speed_m_s"] < rows.loc[0.003, "fastest_speed_m_s"]
+
+
+def test_the_job_figure_shows_each_phase_where_the_servo_samples_have_it():
+    from matplotlib.colors import to_rgba
+
+    from mwr_opt.plots import PHASE_COLOURS, PlotError, job_figure
+
+    solution, problem = _job(), load_problem(JOB)
+    servo = solution.servo
+    fig = job_figure(solution, problem)
+    timeline = fig.axes[0]
+    labels = {text.get_text() for text in timeline.get_legend().get_texts()}
+    assert labels == {PHASES[code] for code in np.unique(servo.phase)}
+    welds = [
+        band.get_paths()[0].vertices[:, 0]
+        for band in timeline.collections
+        if np.allclose(band.get_facecolor()[0], to_rgba(PHASE_COLOURS["weld"]))
+    ]
+    is_weld = (servo.phase == _code("weld")).astype(int)
+    starts = np.flatnonzero(np.diff(np.r_[0, is_weld]) == 1)
+    stops = np.flatnonzero(np.diff(np.r_[is_weld, 0]) == -1)
+    assert len(welds) == len(starts) == 2
+    for x, first, last in zip(welds, starts, stops, strict=True):
+        assert x.min() == pytest.approx(servo.t[first]) and x.max() == pytest.approx(servo.t[last])
+    seams = sorted(t.get_text() for t in timeline.texts)
+    assert seams == ["seam 1", "seam 2"]
+    used = fig.axes[2].lines[0].get_ydata()
+    assert 0.0 < np.max(used) <= 100.0 * SLACK  # the velocity limits hold
+    with pytest.raises(PlotError, match="servo samples by phase"):
+        job_figure(plan(load_problem(REPO / "problems" / "paper_line.toml"), "hybrid"), problem)

@@ -23,7 +23,7 @@ def _images(notebook) -> int:
     )
 
 
-def test_the_five_notebooks_exist():
+def test_the_notebooks_exist():
     names = {path.stem for path in NOTEBOOKS}
     assert names == {
         "01_paper_reproduction",
@@ -31,6 +31,7 @@ def test_the_five_notebooks_exist():
         "03_mobile_long_seam",
         "04_regression_testing",
         "05_seams_from_geometry",
+        "06_weld_job",
     }
 
 

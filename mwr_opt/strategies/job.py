@@ -36,7 +36,7 @@ import numpy as np
 from mwr_opt import text
 from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.errors import MwrError
-from mwr_opt.interpolate import ServoTrajectory, interpolate_path
+from mwr_opt.interpolate import InterpolationError, ServoTrajectory, interpolate_path
 from mwr_opt.kinematics import arm_position_ik
 from mwr_opt.ops import ARRAY_OPS
 from mwr_opt.path import SeamPath
@@ -79,12 +79,13 @@ class ProcessError(MwrError):
     would fix it).
 
     fastest: the fastest weld speed the limits allow along the bead [m/s], where that is
-    what stops the plan (else None).
+    what stops the plan (else None); seam: the index of the seam it stops at (None: not
+    one seam's).
     """
 
-    def __init__(self, message: str, fastest: float | None = None) -> None:
+    def __init__(self, message: str, fastest: float | None = None, seam: int | None = None) -> None:
         super().__init__(message)
-        self.fastest = fastest
+        self.fastest, self.seam = fastest, seam
 
 
 @dataclass(frozen=True)
@@ -140,7 +141,10 @@ def plan_job(problem: Problem, options: PlanOptions) -> StrategyResult:
         ready = started(sub)
         _add(clock, "start", time.perf_counter() - begun)
         seam_options = PlanOptions(_scaled(options, index, count), options.objective)
-        weld = _seam_weld(ready.problem, ready.path, seam_options, clock)
+        try:
+            weld = _seam_weld(ready.problem, ready.path, seam_options, clock)
+        except InterpolationError as error:  # Ruckig cannot follow this seam's weld
+            raise ProcessError(f"seam {index + 1}: {error}", seam=index) from error
         ik_calls += weld.ik_calls
         servo = weld.parts.get("servo")
         trajectory = weld.servo_path
@@ -150,7 +154,11 @@ def plan_job(problem: Problem, options: PlanOptions) -> StrategyResult:
             return _partial(weld, path, message, clock, ik_calls)
         path = ready.path if weld.path is None else weld.path
         begun = time.perf_counter()
-        seam_pieces, row = _seam_phases(ready.problem, index, path, servo, trajectory, weld)
+        try:
+            seam_pieces, row = _seam_phases(ready.problem, index, path, servo, trajectory, weld)
+        except ProcessError as error:
+            error.seam = index
+            raise
         approach, retract = seam_pieces[0], seam_pieces[-1]
         start_q = approach.q[0]
         if current is not None:

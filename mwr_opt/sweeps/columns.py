@@ -30,9 +30,12 @@ RESULT_COLUMNS = (
 
 ok: the point was evaluated (False: it failed, see error_type and message);
 feasible: the requested weld speed can be held (missing when not ok); status:
-"feasible", "infeasible" (the limits cannot hold the speed), the status of a
-plan that stopped early (e.g. "position_limit") or "error";
-requested_speed_m_s: the seam speed [m/s]; fastest_speed_m_s: the fastest
+"feasible", "infeasible" (the limits cannot hold the speed; for a weld job also
+a process that cannot be welded as asked, or a jerk-limited weld the acceleration
+and jerk limits cannot follow), the status of a plan that stopped early (e.g.
+"position_limit") or "error";
+requested_speed_m_s: the seam speed [m/s] (a weld job: of the seam with the least
+speed margin, which binding_place names, "seam 2"); fastest_speed_m_s: the fastest
 constant weld speed [m/s]: Eq. 4 along the reference path (θ1 fixed) for
 ``feasibility_only``, ``track`` plans and the paper's strategies, the weld
 speed of ``min_time`` plans, the fastest speed an InfeasibleError names;

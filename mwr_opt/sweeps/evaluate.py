@@ -170,19 +170,23 @@ def _full_plan(problem: Problem, settings: PointSettings) -> dict[str, Any]:
     """The full plan; InfeasibleError is an infeasible row with the fastest speed it names."""
     from mwr_opt.coordinates import JOINT_NAMES
     from mwr_opt.feasibility import InfeasibleError
+    from mwr_opt.interpolate import InterpolationError
     from mwr_opt.strategies import plan
     from mwr_opt.strategies.job import ProcessError
 
     try:
         solution = plan(problem, settings.strategy, objective=settings.objective)
-    except ProcessError as error:  # a weld job that cannot be welded as asked
+    except (ProcessError, InterpolationError) as error:  # the limits cannot follow as asked
         row: dict[str, Any] = {
             "feasible": False,
             "status": "infeasible",
             "message": " ".join(str(error).split()),
         }
-        if error.fastest is not None:
+        if isinstance(error, ProcessError) and error.fastest is not None:
             row["fastest_speed_m_s"] = error.fastest
+        if isinstance(error, ProcessError) and error.seam is not None and problem.later_seams:
+            row["requested_speed_m_s"] = problem.seam_problem(error.seam).seam.speed
+            row["binding_place"] = f"seam {error.seam + 1}"
         return row
     except InfeasibleError as error:
         return {
