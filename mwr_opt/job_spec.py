@@ -160,7 +160,8 @@ def load_weave(
     try:
         return Weave(**values)
     except WeaveError as error:
-        raise fail(source, f"{key}.{error.key.split('.')[-1]}", None, str(error)) from None
+        reason = error.reason.removeprefix("expected ")
+        raise fail(source, f"{key}.{error.key.split('.')[-1]}", error.value, reason) from None
 
 
 def process_mapping(process: Process) -> dict[str, Any]:

@@ -296,7 +296,14 @@ def _job_lines(summary: PlanSummary, job: JobSummary) -> list[str]:
             f"{text.speed(float(job.weld_speed_m_s[k]))}{ramp}; arc on "
             f"{text.duration(float(job.arc_on_s[k]))}"
         )
-        if job.weave_wavelength_m[k] > 0:
+        if job.weave_wavelength_m[k] == 0 and job.weave_amplitude_m[k] > 0:
+            words += (
+                f"; weave shorter than one period: {text.length(float(job.weave_amplitude_m[k]))}"
+                " largest offset (measured); Eq. 4 "
+                f"allows {text.speed(float(job.fastest_speed_m_s[k]))} woven, "
+                f"{text.speed(float(job.fastest_unwoven_m_s[k]))} without"
+            )
+        elif job.weave_wavelength_m[k] > 0:
             words += (
                 f"; weave {text.length(float(job.weave_amplitude_m[k]))} amplitude, "
                 f"{text.length(float(job.weave_wavelength_m[k]))} wavelength (measured); Eq. 4 "

@@ -272,7 +272,8 @@ class JobSummary:
     weld speed [m/s]; fastest_speed_m_s, the fastest constant speed Eq. 4 allows
     along the seam's (woven) reference path [m/s]; fastest_unwoven_m_s, the same
     without its weave; weave_amplitude_m, weave_wavelength_m, the weave as the servo
-    trajectory welds it (0 without one) [m]. phase_time_s: (len(PHASES),) the job's
+    trajectory welds it (0 without one; a weld path shorter than two periods:
+    the largest offset and wavelength 0) [m]. phase_time_s: (len(PHASES),) the job's
     time in each phase [s], in the order of :data:`PHASES`.
     """
 

@@ -59,12 +59,14 @@ class WeaveError(ValueError):
     Attributes:
         key: the entry it concerns, e.g. ``"weave.corner_tolerance"``.
         value: the value given.
+        reason: what is wrong and what would fix it (the message after ``key = value: ``).
     """
 
     def __init__(self, key: str, value: object, message: str) -> None:
         super().__init__(f"{key} = {value!r}: {message}")
         self.key = key
         self.value = value
+        self.reason = message
 
 
 class _Corners(NamedTuple):
@@ -262,11 +264,11 @@ class Weave:
         raise WeaveError(
             "weave.corner_tolerance",
             self.corner_tolerance,
-            f"neighbouring corners of {shape} are {text.length(gap * self.wavelength)} apart "
-            f"and rounding each by {text.length(self.corner_tolerance)} takes a window "
-            f"{text.length(2.0 * self._window() * self.wavelength)} wide, so the windows "
-            f"overlap; give a corner_tolerance of at most {text.length(_down(largest))} "
-            f"(it grows with the amplitude){longer}",
+            f"expected a corner_tolerance of at most {text.length(_down(largest))} (it grows "
+            f"with the amplitude){longer}: neighbouring corners of {shape} are "
+            f"{text.length(gap * self.wavelength)} apart and rounding each by "
+            f"{text.length(self.corner_tolerance)} takes a window "
+            f"{text.length(2.0 * self._window() * self.wavelength)} wide, so the windows overlap",
         )
 
 

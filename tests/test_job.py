@@ -16,11 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import REPO, contract_fk
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 from mwr_opt.cli import main
 from mwr_opt.errors import ProblemError
 from mwr_opt.problem import Problem, load_problem, problem_from_mapping, with_values
 from mwr_opt.solution import PHASES, Solution, load_solution
+from mwr_opt.start import StartError
 from mwr_opt.strategies import plan
 from mwr_opt.strategies.job import ProcessError
 
@@ -60,6 +63,28 @@ def _sharp_weave(pattern: str, amplitude: float, wavelength: float, s: np.ndarra
     return amplitude * np.clip(triangle / (1 - 2 * hold), -1.0, 1.0)
 
 
+def _near_corner(weave, tolerance: float, s: np.ndarray) -> np.ndarray:
+    """Whether each s [m] lies within a corner's rounding window of a triangle or trapezoid
+    weave: the contract's δ = tolerance / (3/16·|k2 − k1|) around each corner, the slope
+    jumping by |k2 − k1| there (all False for a sine, no weave or no tolerance)."""
+    if weave is None or tolerance <= 0 or weave.pattern == "sine":
+        return np.zeros(len(s), dtype=bool)
+    a, wavelength, hold = weave.amplitude, weave.wavelength, weave.edge_hold
+    if weave.pattern == "triangle":
+        corners, jump = np.array([0.25, 0.75]), 8 * a / wavelength
+    else:
+        first = (1 - 2 * hold) / 4
+        corners, jump = (
+            np.array([first, 0.5 - first, 0.5 + first, 1 - first]),
+            4 * a / (wavelength * (1 - 2 * hold)),
+        )
+    window = tolerance / (3 / 16 * jump)
+    u = np.mod(s / wavelength, 1.0)
+    distance = np.abs(u[:, None] - corners[None, :])
+    distance = np.minimum(distance, 1 - distance).min(axis=1) * wavelength
+    return distance <= window * (1 + 1e-6)
+
+
 def _weld_samples(solution: Solution, seam: int, phases=("weld",)) -> np.ndarray:
     servo = solution.servo
     assert servo is not None and servo.phase is not None and servo.seam is not None
@@ -82,8 +107,13 @@ def _weld_check(problem: Problem, solution: Solution, seam: int, pattern_toleran
     if weave is not None:
         wanted = _sharp_weave(weave.pattern, weave.amplitude, weave.wavelength, s, weave.edge_hold)
     off_path = np.linalg.norm(tcp - (start + s[:, None] * x + wanted[:, None] * y), axis=1)
-    limit = problem.planner.error_threshold + pattern_tolerance
-    assert off_path.max() <= limit * SLACK, f"seam {seam}: {off_path.max():.3g} m off the path"
+    limit = problem.planner.error_threshold + np.where(
+        _near_corner(weave, pattern_tolerance, s), pattern_tolerance, 0.0
+    )
+    worst = int(np.argmax(off_path - limit * SLACK))
+    assert off_path[worst] <= limit[worst] * SLACK, (
+        f"seam {seam}: {off_path[worst]:.3g} m off the path at s = {s[worst]:.6g} m"
+    )
     torch = problem.seams[seam].torch
     d = (
         math.sin(torch.travel_angle) * x
@@ -396,3 +426,100 @@ def test_the_job_figure_shows_each_phase_where_the_servo_samples_have_it():
     assert 0.0 < np.max(used) <= 100.0 * SLACK  # the velocity limits hold
     with pytest.raises(PlotError, match="servo samples by phase"):
         job_figure(plan(load_problem(REPO / "problems" / "paper_line.toml"), "hybrid"), problem)
+
+
+# --------------------------------------------------------------------------- unseen jobs
+
+
+@settings(
+    max_examples=6,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(
+    pattern=st.sampled_from(["sine", "triangle", "trapezoid"]),
+    amplitude=st.floats(0.0005, 0.0015),
+    wavelength=st.floats(0.006, 0.012),
+    heading=st.floats(-0.8, 0.8),
+    backwards=st.booleans(),
+    x0=st.floats(0.47, 0.52),
+    length=st.floats(0.02, 0.04),
+    speed=st.floats(0.002, 0.004),
+    flying=st.booleans(),
+)
+def test_jobs_not_seen_before_hold_the_contract_on_every_servo_sample(
+    pattern, amplitude, wavelength, heading, backwards, x0, length, speed, flying
+):
+    """A woven line in the horizontal plane within 0.8 rad of ±y (a 10° work angle across a
+    seam along x leans the torch along the vehicle axis, which the arm cannot hold off its
+    base axis), in reach, with dwells or a flying start and end."""
+    tolerance = 0.1 * amplitude if pattern != "sine" else 0.0
+    direction = math.pi / 2 + heading + (math.pi if backwards else 0.0)
+    start = np.array([x0, 0.1, 0.05])
+    end = start + length * np.array([math.cos(direction), math.sin(direction), 0.0])
+    weave = {"weave.corner_tolerance": tolerance} if tolerance else {}
+    data = _woven_mapping(
+        load_problem(JOB).seam_problem(1),
+        {
+            "weave.pattern": pattern,
+            "weave.amplitude": amplitude,
+            "weave.wavelength": wavelength,
+            "seam.speed": speed,
+            **weave,
+        },
+    )
+    data["seam"].update(start=start.tolist(), end=end.tolist())
+    run = 0.01 if flying else 0.0
+    data["process"].update(
+        run_in=run, run_out=run, start_dwell=0.0 if flying else 0.2,
+        end_dwell=0.0 if flying else 0.3, approach=0.02,
+    )  # fmt: skip
+    problem = problem_from_mapping(data, "<unseen>")
+    try:
+        solution = plan(problem)
+    except StartError:  # out of reach at this heading: said so, and no plan
+        assume(False)
+    except ProcessError as error:  # an approach or retract out of reach: said so
+        assume("leaves the reach" not in str(error))
+        raise
+    assume(solution.status.value != "position_limit")  # runs into a limit: said so
+    assert solution.complete, solution.message
+    servo, limits = solution.servo, problem.limits
+    period = problem.planner.servo_period
+    # the limits at every sample
+    assert np.all(servo.qd <= limits.velocity_max * SLACK)
+    assert np.all(servo.qd >= limits.velocity_min * SLACK)
+    assert np.all(np.abs(servo.qdd) <= limits.acceleration * SLACK)
+    assert np.all(np.abs(np.diff(servo.qdd, axis=0)) / period <= limits.jerk * SLACK)
+    # the woven weld within the threshold (the corner tolerance near corners), the torch on d
+    s, offset, along = _weld_check(problem, solution, 0, pattern_tolerance=tolerance)
+    at_speed = np.abs(along[1:-1] - speed) <= SPEED * speed
+    job = solution.job
+    if flying:
+        assert np.all(at_speed)
+        assert s.min() <= 1e-5 and s.max() >= length - 1e-5
+    else:  # after the reported ramps
+        edge = 2 * speed * period  # np.gradient's centred difference reaches one sample out
+        inner = s[1:-1]
+        cruise = (inner >= job.ramp_in_m[0] + edge) & (inner <= length - job.ramp_out_m[0] - edge)
+        assert np.all(at_speed[cruise])
+        dwell = servo.phase == _code("dwell")
+        assert np.all(servo.qd[dwell] == 0) and np.all(servo.qdd[dwell] == 0)
+    periods = length / wavelength
+    if periods >= 2:  # the measured weave over whole periods
+        measured_amplitude, measured_wavelength = _measured(s, offset)
+        slack = tolerance if pattern != "sine" else 0.01 * amplitude
+        threshold = problem.planner.error_threshold  # the tracking, beside the corner cut
+        assert abs(measured_amplitude - amplitude) <= slack * (1 + 1e-3) + threshold
+        assert measured_wavelength == pytest.approx(wavelength, rel=0.01)
+    # approach and retract straight along the torch axis, above the seam
+    z = _line_frame(problem, 0)[3]
+    for phase, at_seam in (("approach", -1), ("retract", 0)):
+        index = np.flatnonzero(servo.phase == _code(phase))
+        tcp, axis = contract_fk(problem.geometry, servo.q[index])
+        anchor = tcp[at_seam]  # where it meets the (woven) weld path, checked above
+        away = tcp - anchor
+        across = away - (away @ axis[0])[:, None] * axis[0]
+        assert np.linalg.norm(across, axis=1).max() <= problem.planner.error_threshold
+        assert np.all(away @ z >= -1e-9)

@@ -524,16 +524,24 @@ def _measured_weave(
     end: float,
 ) -> dict[str, float]:
     """The weave's amplitude and wavelength [m] as the servo trajectory welds it: the TCP's
-    offset from the unwoven seam along y_s, measured over the bead."""
+    offset from the unwoven seam along y_s, measured over the bead (over the whole weld
+    path, run-in and run-out too, where the bead is shorter than two periods). Where that
+    is too, the largest offset and wavelength 0 (not measurable). 0 and 0 for a
+    seam without weave."""
     if not isinstance(path, WovenPath):
         return {"weave_amplitude_m": 0.0, "weave_wavelength_m": 0.0}
     bead = (arc >= start) & (arc <= end)
+    wavelength = path.weave.wavelength
+    if end - start < 2.0 * wavelength:  # two upward crossings: a whole period between
+        bead = np.ones(len(arc), dtype=bool)
     s = arc[bead]
     tcp = contract_points(problem.geometry, servo.q[bead])["tcp"]
     lateral = path.inner.frame(s)[1]
     offset = np.sum((tcp - path.inner.position(s)) * lateral, axis=1)
-    amplitude, wavelength = measured(s - path.origin, offset)
-    return {"weave_amplitude_m": amplitude, "weave_wavelength_m": wavelength}
+    if s[-1] - s[0] < 2.0 * wavelength:
+        return {"weave_amplitude_m": float(np.abs(offset).max()), "weave_wavelength_m": 0.0}
+    amplitude, measured_wavelength = measured(s - path.origin, offset)
+    return {"weave_amplitude_m": amplitude, "weave_wavelength_m": measured_wavelength}
 
 
 # --------------------------------------------------------------------------- the job
