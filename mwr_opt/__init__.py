@@ -63,6 +63,7 @@ _EXPORTS = {
     "robot_model": "mwr_opt.robot",
     "seam_path": "mwr_opt.path",
     "speed_interval": "mwr_opt.screw",
+    "view": "mwr_opt.view3d",
 }
 
 __all__ = sorted([*_EXPORTS, "__version__"])

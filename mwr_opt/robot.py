@@ -242,6 +242,15 @@ class RobotModel:
         """(3,) world position of the TCP [m] at q."""
         return self.tcp_pose(q).translation.copy()
 
+    def joint_placements(self, q: np.ndarray) -> np.ndarray:
+        """(6, 4, 4) world poses of the six joints' frames at q: (6,) [m, rad].
+
+        Row i is the frame joint i moves, the child link of joint i in the URDF
+        (:mod:`mwr_opt.urdf`): the vehicle, then link1 .. link5; translations [m].
+        """
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return np.stack([self.data.oMi[i].homogeneous for i in range(1, self.model.njoints)])
+
     def joint_jacobian_world(self, q: np.ndarray) -> np.ndarray:
         """(6, 6) world-frame joint Jacobian, rows (v_O; ω) as Pinocchio orders them.
 

@@ -9,6 +9,7 @@ MODULES = (
     "mwr_opt.commands.sweep",
     "mwr_opt.commands.compare",
     "mwr_opt.commands.animate",
+    "mwr_opt.commands.view",
     "mwr_opt.commands.urdf",
 )
 """The subcommand modules, in the order they appear in ``mwr-opt --help``."""
