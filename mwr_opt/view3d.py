@@ -34,7 +34,9 @@ strategy's servo samples, or the knots of the paper's strategies (their own
 timing). A file saved without its servo samples holds only TOPP-RA's knot
 timing, not the executed one, and is refused. The number of frames is capped
 (:data:`MAX_FRAMES`) and the trace is decimated, so the file stays small: the
-JavaScript (plotly.js, ≈ 4.7 MB) plus ≈ 7 kB a frame. ``figure.layout.meta``
+JavaScript (plotly.js, 4.8 MB), about 0.4 MB of trace, seam and layout, and about
+10 kB a frame (measured: 6.2 MB at the default 100 frames, 10.1 MB at 500, for the
+paper's seam and for a two-seam job alike). ``figure.layout.meta``
 holds the frames' sample indices (``"samples"``), what they index
 (``"kind"``: ``"servo"`` or ``"knots"``) and the colouring.
 
@@ -94,7 +96,7 @@ COLOURS = ("speed", "margin")
 DEFAULT_FRAMES = 100
 
 MAX_FRAMES = 500
-"""Most frames of one view: each adds the robot's vertices (≈ 7 kB) to the file."""
+"""Most frames of one view: each adds the robot's vertices (about 10 kB) to the file."""
 
 MAX_TRACE_POINTS = 2000
 """Samples the TCP trace (and each seam line) goes through at most."""

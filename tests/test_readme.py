@@ -107,6 +107,7 @@ def test_the_rule_finds_the_examples_and_skips_the_syntax():
     skipped = set(commands) - set(runnable)
     assert all(not _complete(c) for c in skipped)
     assert any(c.startswith("mwr-opt animate SOLUTION") for c in skipped)
+    assert any(c.startswith("mwr-opt view SOLUTION") for c in skipped)
     assert len(runnable) >= 9 and len(PYTHON_BLOCKS) >= 2
 
 
@@ -117,7 +118,7 @@ def test_readme_command_runs_as_written(command: str, code: int, inside: Path, c
     assert "Traceback" not in captured.err
     if code == 0:
         assert captured.err == "", captured.err
-    written = [w for w in shlex.split(command) if re.search(r"\.(png|csv|urdf|json|npz)$", w)]
+    written = [w for w in shlex.split(command) if re.search(r"\.(png|csv|urdf|json|npz|html)$", w)]
     for name in written:
         assert (inside / name).is_file(), f"{command} did not write {name}"
 

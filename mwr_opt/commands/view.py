@@ -49,7 +49,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
         "--frames",
         type=int,
         default=100,
-        help="number of animation frames, 1..500 (default: 100); each adds about 8 kB to the file",
+        help="number of animation frames, 1..500 (default: 100); each adds about 10 kB to the file",
     )
     parser.set_defaults(run=run)
 
