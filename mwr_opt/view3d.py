@@ -51,6 +51,7 @@ a running server (viser, meshcat) cannot give an offline file; a GIF
 
 from __future__ import annotations
 
+import html
 import math
 import os
 import xml.etree.ElementTree as ET
@@ -494,8 +495,10 @@ def _phase_starts(phase: np.ndarray) -> np.ndarray:
 
 
 def _short_text(value: str) -> str:
+    """``value`` on one line, cut to ``_TITLE_CHARS``, its markup escaped (plotly's text
+    takes tags such as ``<a href>``: a name in a file is shown as it is, never as markup)."""
     line = " ".join(str(value)[: 4 * _TITLE_CHARS].split())
-    return line if len(line) <= _TITLE_CHARS else line[: _TITLE_CHARS - 1] + "…"
+    return html.escape(line if len(line) <= _TITLE_CHARS else line[: _TITLE_CHARS - 1] + "…")
 
 
 # --------------------------------------------------------------------------- the figure

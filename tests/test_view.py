@@ -539,3 +539,13 @@ def test_cli_needs_the_problem_when_the_recorded_file_is_gone(fast, tmp_path: Pa
     assert "pass --problem PROBLEM" in capsys.readouterr().err
     assert main(["view", str(saved), "--html", str(out), "--problem", str(PAPER)]) == EXIT_OK
     assert out.is_file()
+
+
+def test_a_name_in_the_file_is_shown_as_text_not_markup(problem, fast, tmp_path: Path):
+    name = '</script><a href="https://example.com">x</a><b>bold</b>'
+    odd = dataclasses.replace(fast, problem_name=name)
+    out = write_view(odd, problem, tmp_path / "view.html", frames=2)
+    page = out.read_text("utf-8")
+    assert name not in page and "</script><a" not in page
+    title = view(odd, problem, frames=2).frames[0].layout.title.text
+    assert "&lt;/script&gt;&lt;a href=" in title and "<a" not in title

@@ -21,6 +21,7 @@ import io
 import os
 import re
 import shutil
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -282,3 +283,13 @@ def test_play_moves_the_robot_to_the_end(at_start: Page):
     same = np.logical_and(end, dragged).sum() / np.logical_or(end, dragged).sum()
     assert same > 0.9  # Play ends where the slider's last step is
     assert page.errors == []
+
+
+@pytest.mark.parametrize("ci", ["true", ""])
+def test_no_browser_skips_with_the_reason_only_outside_ci(monkeypatch, ci):
+    monkeypatch.setattr(sys.modules[__name__], "CHROMIUM", ("/nonexistent/chromium",))
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    monkeypatch.setenv("CI", ci)
+    outcome = pytest.fail.Exception if ci == "true" else pytest.skip.Exception
+    with pytest.raises(outcome, match="apt-get install -y chromium"):
+        _chromium()
