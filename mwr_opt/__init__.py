@@ -21,6 +21,8 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "Binding": "mwr_opt.screw",
     "CheckReport": "mwr_opt.check",
+    "ExportError": "mwr_opt.exports",
+    "ExportReport": "mwr_opt.exports",
     "Geometry": "mwr_opt.problem",
     "IKResult": "mwr_opt.ik",
     "IKStatus": "mwr_opt.ik",
@@ -49,6 +51,7 @@ _EXPORTS = {
     "assert_solution_close": "mwr_opt.testing",
     "check_problem": "mwr_opt.check",
     "compare_solutions": "mwr_opt.testing",
+    "export_solution": "mwr_opt.exports",
     "fixed_xyz_angles": "mwr_opt.robot",
     "joint_screws": "mwr_opt.screw",
     "linear_rates": "mwr_opt.screw",

@@ -10,5 +10,6 @@ MODULES = (
     "mwr_opt.commands.compare",
     "mwr_opt.commands.animate",
     "mwr_opt.commands.urdf",
+    "mwr_opt.commands.export",
 )
 """The subcommand modules, in the order they appear in ``mwr-opt --help``."""
