@@ -10,7 +10,7 @@ rounded to the nanosecond). It is the ``trajectory`` of a
 replays with quintic splines between the points (positions, velocities, accelerations).
 
 The bag (a folder holding ``metadata.yaml`` and ``<folder name>.mcap``: rosbag2 format 9,
-MCAP storage, CDR serialisation, ROS 2 Humble's message definitions, written by rosbags)
+MCAP storage with zstd-compressed chunks, CDR serialisation, ROS 2 Humble's message definitions, written by rosbags)
 has four topics, stamped from 0 at the motion's start (header stamps equal the log times):
 
 ============================ =================================== ===============================
@@ -116,7 +116,7 @@ def write_bag(
     Written in a temporary folder beside ``path`` and renamed to it at the end, so an error
     or an interrupt leaves nothing.
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     store = get_typestore(Stores.ROS2_HUMBLE)
@@ -127,6 +127,7 @@ def write_bag(
     try:
         staged = parent / path.name
         writer = Writer(staged, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)  # MCAP chunks
         writer.set_custom_data("mwr_opt", json.dumps(custom, allow_nan=False))
         writer.open()
         try:
