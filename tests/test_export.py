@@ -302,6 +302,26 @@ def test_joint_trajectory_yaml_is_the_servo_trajectory_at_100_hz(paper, tmp_path
     assert np.all(np.abs(qdd) <= limits.acceleration)
 
 
+def test_the_yaml_text_is_what_pyyaml_writes(short, tmp_path):
+    problem, solution = short
+    path = tmp_path / "s.yaml"
+    export_solution(solution, path, "jtraj-yaml", problem=problem, rate_hz=20)
+    from mwr_opt.exports.ros import joint_trajectory
+
+    body = "".join(line for line in path.read_text("utf-8").splitlines(True) if line[0] != "#")
+    rows = expected_knots(solution, 20)
+    assert body == yaml.safe_dump(
+        joint_trajectory(solution.servo, rows),
+        default_flow_style=None,
+        sort_keys=False,
+        width=10**6,
+    )
+    small = [
+        v for p in yaml.safe_load(body)["points"] for v in p["velocities"] if 0 < abs(v) < 1e-4
+    ]
+    assert small and all(isinstance(v, float) for v in small)  # 1e-05 is written 1.0e-05
+
+
 # --------------------------------------------------------------------------- ROS 2 bag
 
 

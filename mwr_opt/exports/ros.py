@@ -10,22 +10,19 @@ rounded to the nanosecond). It is the ``trajectory`` of a
 replays with quintic splines between the points (positions, velocities, accelerations).
 
 The bag (a folder holding ``metadata.yaml`` and ``<folder name>.mcap``: rosbag2 format 9,
-MCAP storage with zstd-compressed chunks, CDR serialisation, ROS 2 Humble's message definitions, written by rosbags)
-has four topics, stamped from 0 at the motion's start (header stamps equal the log times):
+MCAP storage with zstd-compressed chunks, CDR serialisation, ROS 2 Humble's message
+definitions, written by rosbags) has four topics, stamped from 0 at the motion's start
+(header stamps equal the log times):
 
-============================ =================================== ===============================
-topic                        type                                messages
-============================ =================================== ===============================
-``/mwr/joint_trajectory``    ``trajectory_msgs/msg/JointTrajectory`` one at t = 0: the whole motion
-``/joint_states``            ``sensor_msgs/msg/JointState``      one per exported point: name,
-                                                                 position, velocity (no effort)
-``/mwr/tcp_path``            ``nav_msgs/msg/Path``               one at t = 0: a pose per point
-                                                                 (TCP, tool orientation) in
-                                                                 ``world``, stamped at its time
-``/mwr/arc_on``              ``std_msgs/msg/Bool``               at t = 0 and at every change
-                                                                 (the first sample of the new
-                                                                 state, arc on in dwell and weld)
-============================ =================================== ===============================
+- ``/mwr/joint_trajectory`` (``trajectory_msgs/msg/JointTrajectory``): one message at t = 0,
+  the whole motion, as the YAML;
+- ``/joint_states`` (``sensor_msgs/msg/JointState``): one message per exported point at its
+  time: ``name``, ``position``, ``velocity``, no ``effort``;
+- ``/mwr/tcp_path`` (``nav_msgs/msg/Path``): one message at t = 0 in frame ``world`` (the
+  URDF's root link), a pose per point (the TCP, the tool orientation as a quaternion x, y,
+  z, w; its z axis is the torch direction) stamped at the point's time;
+- ``/mwr/arc_on`` (``std_msgs/msg/Bool``): the arc state at t = 0 and at every change, at
+  the first servo sample of the new state (the arc burns in the dwell and weld phases).
 
 The bag's ``custom_data`` key ``mwr_opt`` holds the same JSON provenance as the Parquet
 schema metadata.
@@ -40,7 +37,6 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-import yaml
 
 from mwr_opt.coordinates import JOINT_NAMES
 from mwr_opt.problem import Geometry
@@ -96,12 +92,49 @@ def joint_trajectory(servo: ServoSamples, rows: np.ndarray) -> dict[str, Any]:
     }
 
 
-def trajectory_yaml(message: dict[str, Any], comments: list[str], handle: IO[bytes]) -> None:
-    """Write the JointTrajectory ``message`` as YAML to ``handle``, ``comments`` first."""
-    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
-    head = "".join(f"# {line}\n" for line in comments)
-    body = yaml.dump(message, Dumper=dumper, default_flow_style=None, sort_keys=False, width=120)
-    handle.write((head + body).encode("utf-8"))
+def trajectory_yaml(
+    servo: ServoSamples, rows: np.ndarray, comments: list[str], handle: IO[bytes]
+) -> None:
+    """Write the JointTrajectory of the servo samples ``rows`` as YAML to ``handle``.
+
+    The text is what ``yaml.safe_dump(joint_trajectory(servo, rows), default_flow_style=None,
+    sort_keys=False)`` gives (floats as PyYAML writes them: the shortest round-trip repr,
+    ``1.0e-05`` for ``1e-05``), ``comments`` first, written in blocks of points without
+    PyYAML's emitter (a 221 075-point job takes it minutes).
+    """
+    handle.write("".join(f"# {line}\n" for line in comments).encode("utf-8"))
+    head = (
+        "header:\n  stamp: {sec: 0, nanosec: 0}\n  frame_id: ''\n"
+        f"joint_names: [{', '.join(JOINT_NAMES)}]\npoints:\n"
+    )
+    handle.write(head.encode("utf-8"))
+    sec, nanosec = duration(servo.t[rows] - servo.t[0])
+    for start in range(0, len(rows), _YAML_BLOCK):
+        block = rows[start : start + _YAML_BLOCK]
+        q, qd, qdd = (values[block].tolist() for values in (servo.q, servo.qd, servo.qdd))
+        seconds = sec[start : start + _YAML_BLOCK].tolist()
+        nanoseconds = nanosec[start : start + _YAML_BLOCK].tolist()
+        lines = [
+            f"- positions: {_floats(q[k])}\n  velocities: {_floats(qd[k])}\n"
+            f"  accelerations: {_floats(qdd[k])}\n  effort: []\n"
+            f"  time_from_start: {{sec: {seconds[k]}, nanosec: {nanoseconds[k]}}}\n"
+            for k in range(len(block))
+        ]
+        handle.write("".join(lines).encode("utf-8"))
+
+
+_YAML_BLOCK = 8192
+"""Points written to the YAML file at once."""
+
+
+def _floats(values: list[float]) -> str:
+    """A YAML flow sequence of finite floats, each as PyYAML's SafeDumper writes it."""
+    return "[" + ", ".join(map(_float, values)) + "]"
+
+
+def _float(value: float) -> str:
+    text = repr(value)
+    return text.replace("e", ".0e", 1) if "e" in text and "." not in text else text
 
 
 def write_bag(

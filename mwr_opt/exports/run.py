@@ -29,7 +29,7 @@ from mwr_opt import text
 from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
 from mwr_opt.exports.decimate import Decimation, decimate, servo_rate_hz
 from mwr_opt.exports.errors import ExportError
-from mwr_opt.exports.ros import joint_trajectory, trajectory_yaml, write_bag
+from mwr_opt.exports.ros import trajectory_yaml, write_bag
 from mwr_opt.exports.tables import COLUMN_UNITS, sample_columns, write_csv, write_parquet
 from mwr_opt.files import atomic_write
 from mwr_opt.problem import Problem
@@ -207,7 +207,6 @@ def export_solution(
             else:
                 write_parquet(out, columns, {**provenance, "units": COLUMN_UNITS})
         elif format == "jtraj-yaml":
-            message = joint_trajectory(servo, rows)
             comments = [
                 "trajectory_msgs/msg/JointTrajectory (the trajectory of a "
                 "control_msgs/action/FollowJointTrajectory goal)",
@@ -219,7 +218,7 @@ def export_solution(
                 f"{text.length(decimation.max_tcp_deviation_m)}",
                 "units: m, rad, m/s, rad/s, m/s^2, rad/s^2 (joint y prismatic, theta1..5 revolute)",
             ]
-            atomic_write(out, lambda handle: trajectory_yaml(message, comments, handle))
+            atomic_write(out, lambda handle: trajectory_yaml(servo, rows, comments, handle))
         else:
             write_bag(out, servo, problem.geometry, rows, provenance)
     except OSError as error:
