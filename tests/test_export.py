@@ -629,6 +629,32 @@ def test_the_command_refuses_in_one_line_with_exit_2(saved, tmp_path, capsys, ar
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+def test_the_command_refuses_the_problem_of_another_robot(saved, tmp_path, capsys):
+    import re
+
+    other = tmp_path / "other.toml"
+    other.write_text(re.sub(r"(?m)^a2 = .*$", "a2 = 0.45", PAPER.read_text("utf-8")), "utf-8")
+    out = tmp_path / "x.csv"
+    code = main(
+        ["export", str(saved), "--format", "csv", "--problem", str(other), "--out", str(out)]
+    )
+    assert code == EXIT_INVALID
+    assert "planned for another robot" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_name_with_a_line_break_stays_in_the_yaml_comment(short, tmp_path):
+    import dataclasses
+
+    problem, solution = short
+    renamed = dataclasses.replace(solution, problem_name="seam\nheader: 1\u2028x")
+    path = tmp_path / "s.yaml"
+    export_solution(renamed, path, "jtraj-yaml", problem=problem, rate_hz=20)
+    message = yaml.safe_load(path.read_text("utf-8"))
+    assert message["header"] == {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}
+    assert set(message) == {"header", "joint_names", "points"}
+
+
 def test_the_command_refuses_a_plan_without_servo_samples(tmp_path, capsys):
     solution_file = tmp_path / "hybrid.json"
     assert main(["plan", str(PAPER), "--strategy", "hybrid", "--out", str(solution_file)]) == 0

@@ -210,8 +210,9 @@ def export_solution(
             comments = [
                 "trajectory_msgs/msg/JointTrajectory (the trajectory of a "
                 "control_msgs/action/FollowJointTrajectory goal)",
-                f"written by mwr-opt {provenance['package_version']} from "
-                f"{solution.problem_name!r} ({solution.strategy})",
+                # !a (ascii): a name from a file may hold a line break, which would end the comment
+                f"written by mwr-opt {provenance['package_version']!a} from "
+                f"{solution.problem_name!a} ({solution.strategy!a})",
                 f"{len(rows)} points at {text.number(decimation.rate_hz)} Hz of the "
                 f"{text.number(decimation.servo_rate_hz)} Hz servo trajectory; quintic replay: "
                 f"max joint error {float(decimation.max_joint_error.max()):.3g}, TCP within "
