@@ -232,7 +232,7 @@ def test_parquet_of_the_job_has_its_phases_seams_and_units(job, tmp_path):
     assert info["joint_names"] == list(JOINT_NAMES)
     assert info["arc_on_phases"] == list(ARC_ON_NAMES)
     assert info["problem_hash"] == solution.metadata["problem_hash"]
-    assert info["decimation"]["servo_rate_hz"] == pytest.approx(1 / servo_period(solution))
+    assert info["decimation"]["servo_rate_hz"] == 1 / problem.planner.servo_period  # 1000 Hz
     assert info["units"]["theta3_acc[rad/s^2]"] == "rad/s^2"
 
 

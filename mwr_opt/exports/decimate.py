@@ -96,10 +96,11 @@ class Decimation:
 
 
 def servo_rate_hz(t: np.ndarray) -> float:
-    """The servo rate [Hz] of sample times ``t`` (S,) [s]: (S − 1) / duration."""
+    """The servo rate [Hz] of sample times ``t`` (S,) [s]: (S − 1) / duration, to nine
+    significant digits (1000 Hz, not the 999.9999999999999 of the sum of 1 ms steps)."""
     if len(t) < 2 or not t[-1] > t[0]:
         raise ExportError("the servo trajectory has fewer than two samples; nothing to export")
-    return float((len(t) - 1) / (t[-1] - t[0]))
+    return float(f"{(len(t) - 1) / (t[-1] - t[0]):.9g}")
 
 
 def knot_indices(t: np.ndarray, phase: np.ndarray, seam: np.ndarray, rate_hz: float) -> np.ndarray:
