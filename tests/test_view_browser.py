@@ -273,7 +273,7 @@ def test_play_moves_the_robot_to_the_end(at_start: Page):
     page.page.wait_for_function(
         f"() => document.getElementById('{DIV_ID}')._fullLayout.sliders[0].active"
         f" === {page.frames - 1}",
-        timeout=30_000,
+        timeout=180_000,  # software WebGL redraws each frame: seconds on a busy machine
     )
     end = robot_mask(page.screenshot(), page.arm_colour)
     page.drag_slider_to(1.0)
