@@ -453,17 +453,22 @@ def test_a_rate_breaking_a_limit_is_refused_and_nothing_written(small_job, tmp_p
     problem, solution = small_job
     out = tmp_path / "job.yaml"
     with pytest.raises(RateError) as caught:
-        export_solution(solution, out, "jtraj-yaml", problem=problem)  # 100 Hz
+        export_solution(solution, out, "jtraj-yaml", problem=problem, rate_hz=10)
     error = caught.value
-    assert error.rate_hz == 100.0 and error.time_s is not None
+    assert error.rate_hz == 10.0 and error.time_s is not None
     assert error.what.split()[0] in JOINT_NAMES
     assert error.what.split()[1] in ("velocity_max", "velocity_min", "acceleration")
-    assert "transit" in str(error) and "1000 Hz" in str(error)
-    assert error.suggested_rate_hz == pytest.approx(1000.0)
-    # independent: the replay of the 100 Hz knots breaks a limit (the transits run at them)
+    assert "transit" in str(error) and "Hz holds" in str(error)
+    assert error.suggested_rate_hz is not None and 10.0 < error.suggested_rate_hz <= 1000.0
+    # independent: the replay of the 10 Hz knots breaks a limit, that of the rate suggested
+    # none (the free moves keep 1 % below the limits: 100 Hz holds too)
     assert {"velocity", "acceleration"} & set(
-        replay_breaks(problem, solution, expected_knots(solution, 100))
+        replay_breaks(problem, solution, expected_knots(solution, 10))
     )
+    for rate in (error.suggested_rate_hz, 100.0):
+        assert not {"velocity", "acceleration"} & set(
+            replay_breaks(problem, solution, expected_knots(solution, rate))
+        )
     assert list(tmp_path.iterdir()) == []
 
 

@@ -32,6 +32,7 @@ def test_the_notebooks_exist():
         "04_regression_testing",
         "05_seams_from_geometry",
         "06_weld_job",
+        "07_to_the_robot",
     }
 
 

@@ -26,6 +26,7 @@ process"):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -71,6 +72,11 @@ LINE_KNOTS = 41
 
 LINE_SPEED_CAP = 0.5
 """Fastest TCP speed of an approach or retract [m/s] (the joint limits usually bind first)."""
+
+TRANSIT_SHARE = 0.99
+"""Share of the velocity and acceleration limits a free move uses: a time-optimal move rides
+its limits, and a controller replaying it from fewer points (a 100 Hz JointTrajectory,
+quintic between them: mwr-opt export) overshoots them by up to about 0.2 %."""
 
 
 class ProcessError(MwrError):
@@ -495,9 +501,16 @@ def _check_line(
 def _transit(
     start: np.ndarray, goal: np.ndarray, problem: Problem, index: int, label: str
 ) -> _Piece:
-    """A free-space move from ``start`` to ``goal``, at rest at both."""
-    period = problem.planner.servo_period
-    move = free_move(start, goal, problem.limits, period, label=label)
+    """A free-space move from ``start`` to ``goal``, at rest at both, within
+    :data:`TRANSIT_SHARE` of the velocity and acceleration limits."""
+    period, limits = problem.planner.servo_period, problem.limits
+    share = dataclasses.replace(
+        limits,
+        velocity_min=limits.velocity_min * TRANSIT_SHARE,
+        velocity_max=limits.velocity_max * TRANSIT_SHARE,
+        acceleration=limits.acceleration * TRANSIT_SHARE,
+    )
+    move = free_move(start, goal, share, period, label=label)
     t = move.t
     if len(t) > 1 and not math.isclose(t[-1] / period, round(t[-1] / period), abs_tol=1e-9):
         t = np.r_[
