@@ -1,45 +1,56 @@
-"""The weld NLP: joint and vehicle velocities per seam segment, Eq. 4 limits as bounds.
+"""The weld NLP: the vehicle and joint velocities per seam segment, Eq. 4 limits as bounds.
 
-The seam is cut into K segments of arc length Δσ_k. Decision variables:
+The seam is cut into K segments of arc length Δσ_k, knots at σ_0..σ_K. Along the
+seam at the torch's hold every knot is the closed-form IK
+(:func:`mwr_opt.kinematics.arm_position_ik`) of its seam point, θ1, φ = θ2+θ3+θ4
+and θ5, so the unknowns are only what the hold leaves free (:data:`KINDS`):
 
-- q_k (K+1 knots, 6 each): configurations; q_0 is the start;
-- q̇_k (K segments, 6 each): the vehicle and joint velocities of segment k, with
-  the velocity limits (the paper's Eq. 4, asymmetric min/max allowed) as
-  **bounds**;
-- s: the weld speed [m/s] (fixed for ``track``, free for ``min_time``);
-- μ: the largest limit-normalised rate over the seam (``track`` only).
+- ``fixed`` (a tilted torch, or one following the seam without angle tolerances,
+  or θ1 held by ``planner.theta1_redundancy = "fixed"``): nothing; the knots are
+  fixed by the seam (the problem is square in q);
+- ``theta1`` (a vertical torch, J1 ∥ J5): θ1_k at knots 1..K, θ5 following it as
+  the hold requires (θ5 − cos φ·θ1 fixed for "hold", θ5 fixed for a vertical "seam");
+- ``angles`` (torch-angle tolerances): the travel and work angles α_k, β_k within
+  them, θ1 and φ the torch direction's (:func:`mwr_opt.kinematics.torch_angles`);
 
-Constraints:
+plus the weld speed s (``min_time``; ``track`` holds the requested one) or the
+utilisation μ (``track``), one per segment, chained equal (a single one would be
+a dense column in IPOPT's linear systems). Knot 0 is the start configuration.
+The velocities are expressions of those unknowns,
+``q̇_k = s·(q_{k+1} − q_k)/Δσ_k`` (the TCP moves along the seam at s, the torch
+does not turn), and the NLP's rows bound them (:data:`_BLOCKS`):
 
-- every knot's TCP lies on the seam, ``p(q_k) = p_0 + d·σ_k``, with the start
-  orientation (three linear equations in q: θ1, θ2+θ3+θ4 and θ5 fixed for a
-  tilted torch; θ2+θ3+θ4 and θ5 − cos φ·θ1 fixed for a vertical one, where J1
-  and J5 counter-rotating leave θ1 free);
-- the segment's velocities move between its knots in the segment's time
-  ``Δσ_k / s``: ``Δσ_k·q̇_k = s·(q_{k+1} − q_k)``, so the TCP moves along the
-  seam at speed s and the torch does not turn;
-- acceleration limits between segments: ``s·|q̇_{k+1} − q̇_k| ≤ a·Δσ_k``;
-- ``min_time`` only: the screw model's instantaneous rates at every knot inside
-  the same box, as two-sided rows (the mean rates alone let a segment whose
-  rates grow fast, towards a singular set, pass the limit inside it: on
-  long_seam_y the NLP's 90.7 mm/s was lowered to 78.4 mm/s by the tracking);
-- joint position limits as bounds on the knots, narrowed so that θ1 and θ3
+- ``velocity``: q̇_k inside the velocity box (the paper's Eq. 4, asymmetric
+  min/max allowed) shrunk by :data:`VELOCITY_HEADROOM`, as expression bounds;
+- ``acceleration``: ``s·|q̇_{k+1} − q̇_k| ≤ a·Δσ_k``;
+- ``position``: the knots inside the position limits, narrowed so that θ1 and θ3
   stay on the start's side of the singular sets cos θ1 = 0 and sin θ3 = 0
-  (``SINGULARITY_CLEARANCE``; the constraints hold at the knots only, so a knot
-  must not land across one).
+  (:data:`SINGULARITY_CLEARANCE`; the rows hold at the knots only, so a knot must
+  not land across one); θ1 of the ``theta1`` kind by its variable bounds;
+- ``angle_rate`` (``angles``): the angles change by at most ``max_angle_rate``·Δσ;
+- ``margin`` (``track``): ``μ·v_min ≤ q̇_k ≤ μ·v_max`` for two-sided boxes;
+- ``knot_rates`` (``min_time``): the screw model's instantaneous rates at every
+  knot inside the same box (the mean rates alone let a segment whose rates grow
+  fast, towards a singular set, pass the limit inside it: on long_seam_y the
+  NLP's 90.7 mm/s was lowered to 78.4 mm/s by the tracking).
 
 Objectives: ``track`` minimises normalised effort, vehicle rate, rate changes
 and μ (maximising the minimum speed margin 1/μ − 1) at the requested speed;
-``min_time`` maximises the constant weld speed s. The bilinear equalities make
-this an NLP, solved with IPOPT through CasADi, warm-started from a screw-model
-(hybrid) path (``min_time``: at the fastest speed that path allows). With a
-tilted torch the knots are fixed by the seam (the problem is square in q) and
-the NLP reproduces the screw model's rates; with a vertical torch it uses the
-J1/J5 redundancy when that helps the objective.
+``min_time`` maximises the constant weld speed s (the effort terms at 1e-6).
+
+This is the same problem as the full formulation :mod:`mwr_opt.nlp_full` (knots,
+velocities, speed and μ all variables, the seam and the motion as equalities),
+with the equalities solved in closed form; the tests compare the two. Solving:
+the ``fixed`` kind needs no solver (:func:`_solve_fixed`: the rows at s = 1 give
+the speed interval in closed form); the others IPOPT through CasADi, started
+from the guess path's redundancy (``min_time``: at the fastest speed the rows
+allow there), with the rows far from their bounds screened out and checked
+after the solve (:func:`_solve_slots`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
@@ -52,11 +63,11 @@ import numpy as np
 from mwr_opt.errors import MwrError
 from mwr_opt.feasibility import speed_profile
 from mwr_opt.ik import VERTICAL_TOLERANCE
-from mwr_opt.kinematics import torch_angles
+from mwr_opt.kinematics import arm_position_ik, torch_angles
 from mwr_opt.ops import ARRAY_OPS, SYMBOLIC_OPS
 from mwr_opt.path import SeamPath, torch_direction, torch_direction_rate
 from mwr_opt.problem import Geometry, Problem
-from mwr_opt.screw import linear_rates_expr, path_rates_expr, tcp_position_expr
+from mwr_opt.screw import linear_rates_expr, path_rates_expr
 from mwr_opt.solution import NLPSummary
 
 __all__ = [
@@ -76,6 +87,11 @@ SEGMENTS_PER_WAVELENGTH = 8
 
 MAX_ITERATIONS = 200
 """IPOPT's iteration limit (``ipopt.max_iter``), read at each solve (in the solver cache key)."""
+
+TOLERANCE = 1e-11
+"""IPOPT's ``tol``. The full formulation's 1e-9 left the segments' fastest speeds of a
+``min_time`` weld with the redundancy 2e-5 (relative) from their converged values on
+long_seam_y; at 1e-11 they are within 1e-7, for one more iteration or none."""
 
 VELOCITY_HEADROOM = 1e-3
 """Fraction of each velocity box the NLP leaves free for the tracking that follows it."""
@@ -277,27 +293,25 @@ class Layout:
         return np.asarray(vector[start : start + rows * cols]).reshape((rows, cols), order="F")
 
 
-SEGMENT_ROWS = {"q": slice(0, 6), "qd": slice(6, 12), "speed": slice(12, 13), "mu": slice(13, 14)}
-"""The rows of each segment's block of decision variables: its start knot q_k, its rates
-q̇_k, the weld speed s and the utilisation μ (a per-segment copy each, see below)."""
+KINDS = ("fixed", "theta1", "angles")
+"""What the reduced NLP leaves free at each knot: nothing (the seam and the torch fix
+the knot), θ1 (a vertical torch, J1 ∥ J5) or the torch angles α, β (tolerances)."""
+
+_REDUNDANCY = {"fixed": 0, "theta1": 1, "angles": 2}
+
+_BLOCKS = ("chain", "position", "velocity", "acceleration", "angle_rate", "margin", "knot_rates")
+"""The constraint blocks, in the order of the NLP's rows (those a solver has)."""
 
 
-def variable_layout(segments: int, free_angles: bool = False) -> Layout:
-    """The decision variables: per segment [q_k; q̇_k; s_k; μ_k] (14, K), then the last knot q_K,
-    and with ``free_angles`` the torch angles (α_k; β_k) at every knot (2, K+1).
-
-    The speed s and the utilisation μ are single numbers, held equal along the
-    seam by s_{k+1} = s_k and μ_{k+1} = μ_k: one shared variable would couple every
-    segment (a dense column in IPOPT's linear systems), the chain keeps them banded.
-    """
-    blocks = [("segments", (14, segments)), ("q_last", (6, 1))]
-    if free_angles:
-        blocks.append(("angles", (2, segments + 1)))
-    return Layout(blocks)
+def kind_of(orientation: Orientation) -> str:
+    """The :data:`KINDS` entry of an :class:`Orientation`: what is free at its knots."""
+    if orientation.free_angles:
+        return "angles"
+    return "theta1" if orientation.vertical else "fixed"
 
 
-def parameter_layout(segments: int, orientation_rows: int) -> Layout:
-    """The NLP's parameters (see :func:`nlp_inputs` for their values)."""
+def parameter_layout(segments: int) -> Layout:
+    """The reduced NLP's parameters (see :func:`nlp_inputs` for their values)."""
     knots = segments + 1
     return Layout(
         [
@@ -306,12 +320,16 @@ def parameter_layout(segments: int, orientation_rows: int) -> Layout:
             ("direction_rates", (3, knots)),  # the torch direction's rate d'(σ) there [1/m]
             ("frames", (18, knots)),  # the seam frame and its rate (free angles)
             ("angle_references", (2, knots)),  # θ1, φ near which the free angles' lie
-            ("angle_bounds", (2, 1)),  # the most α and β change per metre [rad/m]
+            ("targets", (3, knots)),  # θ1, φ, θ5 (fixed), φ, θ5₀ (theta1), θ5 (angles)
+            ("wraps", (2, knots)),  # the turns added to θ2, θ3 of the closed-form IK [rad]
             ("arc", (1, knots)),  # their arc length [m]
-            ("A", (orientation_rows, 6)),  # the orientation as A·q_k = b_k
-            ("b", (orientation_rows, knots)),
-            ("acceleration", (6, 1)),  # the acceleration limits
+            ("start", (6, 1)),  # knot 0: the start configuration
+            ("start_angles", (2, 1)),  # the torch angles there (free angles)
+            ("roll", (1, 1)),  # theta1: θ5 = θ5₀ − roll·θ1 (roll = −cos φ, or 0)
+            ("elbow", (1, 1)),  # the sign of θ3's branch (±1)
+            ("speed", (1, 1)),  # the weld speed (track) [m/s]
             ("velocity_scale", (6, 1)),  # max(|velocity_min|, velocity_max)
+            ("acceleration", (6, 1)),  # the acceleration limits
             ("margin_lo", (6, 1)),  # velocity_min where it is < 0, else 0
             ("margin_hi", (6, 1)),  # velocity_max where it is > 0, else 0
             ("weights", (6, 1)),  # effort, vehicle, smoothness, margin, time, theta1
@@ -319,167 +337,234 @@ def parameter_layout(segments: int, orientation_rows: int) -> Layout:
     )
 
 
-@dataclass(frozen=True)
-class WeldNLP:
-    """A compiled IPOPT solver for one geometry, segment count and orientation structure.
+def variable_layout(segments: int, kind: str, free_speed: bool) -> Layout:
+    """The decision variables: the redundancy at knots 1..K ((1 or 2, K), none for
+    ``fixed``), then the weld speed s (``min_time``) or the utilisation μ (``track``)."""
+    blocks: list[tuple[str, tuple[int, int]]] = []
+    if _REDUNDANCY[kind]:
+        blocks.append(("redundancy", (_REDUNDANCY[kind], segments)))
+    blocks.append(("speed", (1, segments)) if free_speed else ("mu", (1, segments)))
+    return Layout(blocks)
 
-    variables, parameters: the layouts of its decision vector and parameter
-    vector; equalities: how many of its constraint rows are equalities (they
-    come first); free_speed: whether the weld speed is free (``min_time``);
-    free_angles: whether the torch angles are variables.
+
+def _knot_function(geometry: Geometry, kind: str) -> ca.Function:
+    """``knot(r, point, frame, reference, target, wrap, roll, elbow) -> q (6), θ1, φ``.
+
+    The closed-form IK (:func:`mwr_opt.kinematics.arm_position_ik`) of one knot: the
+    TCP at ``point`` (3,) with θ1, φ, θ5 from the knot's redundancy r and its targets,
+    θ2 and θ3 turned by ``wrap`` (2,) onto the guess path's branch.
+    """
+    r = ca.SX.sym("r", _REDUNDANCY[kind])
+    point, frame = ca.SX.sym("point", 3), ca.SX.sym("frame", 18)
+    reference, target = ca.SX.sym("reference", 2), ca.SX.sym("target", 3)
+    wrap, roll, elbow = ca.SX.sym("wrap", 2), ca.SX.sym("roll"), ca.SX.sym("elbow")
+    if kind == "fixed":
+        theta1, phi, theta5 = target[0], target[1], target[2]
+    elif kind == "theta1":
+        theta1, phi = r[0], target[0]
+        theta5 = target[1] - roll * theta1
+    else:
+        axes = tuple(frame[3 * i : 3 * i + 3] for i in range(3))
+        d = torch_direction(SYMBOLIC_OPS, axes[0], axes[1], axes[2], r[0], r[1])
+        theta1, phi = torch_angles(SYMBOLIC_OPS, d, reference[0], reference[1])
+        theta5 = target[0]
+    y, t1, t2, t3, t4, t5 = arm_position_ik(
+        SYMBOLIC_OPS, geometry, theta1, phi, theta5, point, elbow
+    )
+    q = ca.vertcat(y, t1, t2 + wrap[0], t3 + wrap[1], t4 - wrap[0] - wrap[1], t5)
+    inputs = [r, point, frame, reference, target, wrap, roll, elbow]
+    return ca.Function("knot", inputs, [q])
+
+
+def _direction_rate_function() -> ca.Function:
+    """``rate(angle, slope, frame) -> d'`` (3,) [1/m]: the torch direction's rate along the
+    seam at torch angles ``angle`` (2,) changing at ``slope`` (2,) [rad/m]."""
+    angle, slope, frame = ca.SX.sym("angle", 2), ca.SX.sym("slope", 2), ca.SX.sym("frame", 18)
+    axes = tuple(frame[3 * i : 3 * i + 3] for i in range(6))
+    rate = torch_direction_rate(SYMBOLIC_OPS, axes, angle[0], angle[1], slope[0], slope[1])
+    return ca.Function("direction_rate", [angle, slope, frame], [rate])
+
+
+@dataclass(frozen=True, eq=False)  # hashed by identity: the solver cache's key
+class WeldNLP:
+    """The reduced weld NLP for one geometry, segment count, kind and objective.
+
+    x, p: its CasADi symbols (layouts ``variables``, ``parameters``); f: the objective;
+    blocks: every constraint block as a matrix expression (rows per segment or knot ×
+    segments or knots), in :data:`_BLOCKS` order; configuration: ``(x, p) -> (q (6,
+    K+1), qd (6, K))`` the knots and the velocities as expressions of the unknowns;
+    rows: ``(x, p) -> blocks`` (numbers, every row); objective: ``(x, p) -> (f, ∂f/∂x)``.
     """
 
-    solver: ca.Function
+    x: ca.MX
+    p: ca.MX
+    f: ca.MX
+    blocks: dict[str, ca.MX]
+    configuration: ca.Function
+    rows: ca.Function
+    objective: ca.Function
+    kind: str
     segments: int
     variables: Layout
     parameters: Layout
-    equalities: int
     free_speed: bool
+    max_iterations: int
     build_time_s: float
-    free_angles: bool = False
 
 
 @functools.lru_cache(maxsize=16)
 def build_weld_nlp(
     geometry: Geometry,
     segments: int,
-    orientation_rows: int,
+    kind: str,
     free_speed: bool,
     max_iterations: int = MAX_ITERATIONS,
     orientation: str = "hold",
-    vertical: bool = False,
-    free_angles: bool = False,
 ) -> WeldNLP:
-    """Build (once per arguments and process) the weld NLP's solver; see the module docstring.
+    """Build (once per arguments and process) the reduced weld NLP; see the module docstring.
 
-    orientation_rows, vertical, free_angles: the :class:`Orientation`'s structure
-    (its row count, a vertical torch's free θ1, the torch angles as variables);
-    orientation: the path's ("hold" or "seam", for the knots' instantaneous rates).
+    kind: :data:`KINDS` (what is free at the knots); orientation: the path's
+    ("hold" or "seam", for the knots' instantaneous rates of ``min_time``).
     """
     started = time.perf_counter()
     K = segments
-    q = ca.SX.sym("q", 6)
-    tcp = ca.Function("tcp", [q], [tcp_position_expr(geometry, q)]).map(K + 1)
-
-    variables = variable_layout(K, free_angles)
+    variables = variable_layout(K, kind, free_speed)
+    parameters = parameter_layout(K)
     x, blocks = variables.symbols("x")
-    z = blocks["segments"]
-    knots = ca.horzcat(z[SEGMENT_ROWS["q"], :], blocks["q_last"])
-    rates = z[SEGMENT_ROWS["qd"], :]
-    speed, mu = z[SEGMENT_ROWS["speed"], :], z[SEGMENT_ROWS["mu"], :]
-    parameters = parameter_layout(K, orientation_rows)
     p, par = parameters.symbols("p")
-    arc, acceleration = par["arc"], par["acceleration"]
-    margin_lo, margin_hi, weights = par["margin_lo"], par["margin_hi"], par["weights"]
-
+    # the speed and μ: one per segment, chained equal (a shared one is a dense column)
+    chained = blocks["speed"] if free_speed else blocks["mu"]
+    speed = chained if free_speed else ca.repmat(par["speed"], 1, K)
+    arc = par["arc"]
     delta = arc[1:] - arc[:-1]
-    on_seam = tcp(knots) - par["points"]
-    orientation_rows_values = [ca.mtimes(par["A"], knots) - par["b"]]
-    direction_rates = par["direction_rates"]
-    angle_rows: list[ca.MX] = []
-    if free_angles:
-        angles = blocks["angles"]
-        slopes = (angles[:, 1:] - angles[:, :-1]) / ca.repmat(delta, 2, 1)
-        inner = [0.5 * (slopes[:, :-1] + slopes[:, 1:])] if K > 1 else []
-        knot_slopes = ca.horzcat(slopes[:, 0], *inner, slopes[:, K - 1])
-        turned, direction_rates = _free_torch(
-            knots, angles, knot_slopes, par["frames"], par["angle_references"]
-        )
-        orientation_rows_values.append(turned)
-        reach_angle = ca.repmat(par["angle_bounds"], 1, K) * ca.repmat(delta, 2, 1)
-        change_angle = angles[:, 1:] - angles[:, :-1]
-        angle_rows = [ca.vec(change_angle - reach_angle), ca.vec(-change_angle - reach_angle)]
-    motion = ca.repmat(delta, 6, 1) * rates - ca.repmat(speed, 6, 1) * (
-        knots[:, 1:] - knots[:, :-1]
+    width = _REDUNDANCY[kind]
+    redundancy = blocks["redundancy"] if width else ca.MX(0, K)
+    inner = ca.Slice(1, K + 1)
+    knot = _knot_function(geometry, kind).map(K)
+    moved = knot(
+        redundancy,
+        par["points"][:, inner],
+        par["frames"][:, inner],
+        par["angle_references"][:, inner],
+        par["targets"][:, inner],
+        par["wraps"][:, inner],
+        par["roll"],
+        par["elbow"],
     )
+    knots = ca.horzcat(par["start"], moved)
+    rates = ca.repmat(speed, 6, 1) * (knots[:, 1:] - knots[:, :-1]) / ca.repmat(delta, 6, 1)
     change = rates[:, 1:] - rates[:, :-1]
-    reach = ca.repmat(acceleration, 1, K - 1) * ca.repmat(delta[:-1], 6, 1)
-    step_speed = ca.repmat(speed[:-1], 6, 1)
-    accel_upper = step_speed * change - reach
-    accel_lower = -step_speed * change - reach
-    margin_upper = rates - ca.repmat(mu, 6, 1) * ca.repmat(margin_hi, 1, K)
-    margin_lower = ca.repmat(mu, 6, 1) * ca.repmat(margin_lo, 1, K) - rates
-    # track: the speed is fixed by its bounds (its chain would be redundant rows);
-    # min_time: the margin has no weight, μ is fixed at 0 by its bounds, no margin rows,
-    # but the instantaneous rates at the knots inside the box (two-sided rows)
+    rows: dict[str, ca.MX] = {
+        "chain": chained[:, 1:] - chained[:, :-1],
+        # θ1 of the theta1 kind is a variable, bounded as such (a row too would be degenerate)
+        "position": moved[[0, 2, 3, 4, 5], :] if kind == "theta1" else moved,
+        "velocity": rates,
+        "acceleration": ca.repmat(speed[:, :-1], 6, 1) * change,
+    }
+    direction_rates = par["direction_rates"]
+    if kind == "angles":
+        angles = ca.horzcat(par["start_angles"], redundancy)
+        slopes = (angles[:, 1:] - angles[:, :-1]) / ca.repmat(delta, 2, 1)
+        middle = [0.5 * (slopes[:, :-1] + slopes[:, 1:])] if K > 1 else []
+        knot_slopes = ca.horzcat(slopes[:, 0], *middle, slopes[:, K - 1])
+        direction_rates = _direction_rate_function().map(K + 1)(angles, knot_slopes, par["frames"])
+        rows["angle_rate"] = angles[:, 1:] - angles[:, :-1]
     if free_speed:
-        chain = ca.vec(speed[1:] - speed[:-1])
-        knot_rates = _knot_rates(
-            geometry, orientation, vertical, knots, rates, speed, par["tangents"], direction_rates
+        rows["knot_rates"] = _knot_rates(
+            geometry,
+            orientation,
+            kind == "theta1",
+            knots,
+            rates,
+            speed,
+            par["tangents"],
+            direction_rates,
         )
-        rate_rows = [ca.vec(knot_rates)]
     else:
-        chain = ca.vec(mu[1:] - mu[:-1])
-        rate_rows = [ca.vec(margin_upper), ca.vec(margin_lower)]
-    # knot 0 is fixed (the start): its rows would hold no variable
-    equalities = ca.vertcat(
-        ca.vec(on_seam[:, 1:]),
-        *(ca.vec(rows[:, 1:]) for rows in orientation_rows_values),
-        ca.vec(motion),
-        chain,
-    )
-    # the rate rows of min_time are two-sided and come last (nlp_inputs sets their box)
-    inequalities = ca.vertcat(ca.vec(accel_upper), ca.vec(accel_lower), *angle_rows, *rate_rows)
+        mu = ca.repmat(blocks["mu"], 6, 1)
+        rows["margin"] = ca.vertcat(
+            rates - mu * ca.repmat(par["margin_hi"], 1, K),
+            mu * ca.repmat(par["margin_lo"], 1, K) - rates,
+        )
+    ordered = {name: rows[name] for name in _BLOCKS if name in rows}
 
+    weights = par["weights"]
     normalised = rates / ca.repmat(par["velocity_scale"], 1, K)
-    smooth = step_speed * change / reach  # rate change over what the acceleration allows
-    objective = (
+    reach = ca.repmat(par["acceleration"], 1, K - 1) * ca.repmat(delta[:-1], 6, 1)
+    smooth = ca.repmat(speed[:, :-1], 6, 1) * change / reach
+    f = (
         weights[0] * ca.sumsqr(normalised) / K
         + weights[1] * ca.sumsqr(normalised[0, :]) / K
         + weights[2] * (ca.sumsqr(smooth) / max(K - 1, 1))
-        + weights[3] * mu[0]
-        - weights[4] * speed[0]
+        + (weights[3] * blocks["mu"][0] if not free_speed else 0)
+        - (weights[4] * blocks["speed"][0] if free_speed else 0)
         + weights[5] * ca.sumsqr(normalised[1, :]) / K
     )
-    nlp: dict[str, Any] = {
-        "x": x,
-        "p": p,
-        "f": objective,
-        "g": ca.vertcat(equalities, inequalities),
-    }
-    options: dict[str, Any] = {
-        "print_time": False,
-        "ipopt.print_level": 0,
-        "ipopt.sb": "yes",
-        "ipopt.tol": 1e-9,
-        "ipopt.mu_strategy": "adaptive",
-        "ipopt.constr_viol_tol": 1e-12,
-        "ipopt.max_iter": int(max_iterations),
-    }
-    solver = ca.nlpsol("mwr_weld_nlp", "ipopt", nlp, options)
+    configuration = ca.Function("configuration", [x, p], [knots, rates]).expand()
+    row_function = ca.Function("rows", [x, p], list(ordered.values())).expand()
+    objective = ca.Function("objective", [x, p], [f, ca.gradient(f, x)]).expand()
     return WeldNLP(
-        solver,
+        x,
+        p,
+        f,
+        ordered,
+        configuration,
+        row_function,
+        objective,
+        kind,
         K,
         variables,
         parameters,
-        int(equalities.shape[0]),
         free_speed,
+        int(max_iterations),
         time.perf_counter() - started,
-        free_angles,
     )
 
 
-def _free_torch(
-    knots: ca.MX, angles: ca.MX, slopes: ca.MX, frames: ca.MX, references: ca.MX
-) -> tuple[ca.MX, ca.MX]:
-    """(rows (2, K+1), direction rates (3, K+1)) of a torch at free angles α_k, β_k.
+@functools.lru_cache(maxsize=32)
+def _slot_solver(built: WeldNLP, slots: tuple[tuple[str, int], ...]) -> ca.Function:
+    """IPOPT on ``built`` with ``slots`` rows per column of each block (see :func:`_slot_rows`).
 
-    rows: θ1_k and φ_k minus those that put the torch along d(σ_k; α_k, β_k)
-    (:func:`mwr_opt.kinematics.torch_angles`, near ``references`` (2, K+1)); the
-    direction's rate d'(σ_k) with the angles' rates ``slopes`` (2, K+1) [rad/m],
-    from the seam frame and its rate ``frames`` (18, K+1).
+    A block's count 0 leaves it out, its full row count keeps every row; in between,
+    each slot is the sum of the block's rows weighted by a 0/1 parameter column (which
+    row it holds: :func:`_select`), so the solver is built once per slot pattern and
+    the rows it holds change with its parameters. Its parameters: ``p`` then the
+    selections, block by block.
     """
-    q, angle, slope = ca.SX.sym("q", 6), ca.SX.sym("angle", 2), ca.SX.sym("slope", 2)
-    frame, reference = ca.SX.sym("frame", 18), ca.SX.sym("reference", 2)
-    axes = tuple(frame[3 * i : 3 * i + 3] for i in range(6))
-    d = torch_direction(SYMBOLIC_OPS, axes[0], axes[1], axes[2], angle[0], angle[1])
-    theta1, phi = torch_angles(SYMBOLIC_OPS, d, reference[0], reference[1])
-    rows = ca.vertcat(q[1] - theta1, q[2] + q[3] + q[4] - phi)
-    rate = torch_direction_rate(SYMBOLIC_OPS, axes, angle[0], angle[1], slope[0], slope[1])
-    function = ca.Function("free_torch", [q, angle, slope, frame, reference], [rows, rate])
-    mapped = function.map(knots.shape[1])
-    turned, direction_rates = mapped(knots, angles, slopes, frames, references)
-    return turned, direction_rates
+    selections, g = [], []
+    full = all(count >= built.blocks[name].shape[0] for name, count in slots)
+    for name, count in slots:
+        matrix = built.blocks[name]
+        rows = matrix.shape[0]
+        if count == 0:
+            continue
+        if count >= rows:
+            g.append(ca.vec(matrix))
+            continue
+        select = ca.MX.sym(f"select_{name}", count * rows, matrix.shape[1])
+        selections.append(ca.vec(select))
+        slot = [ca.sum1(select[i * rows : (i + 1) * rows, :] * matrix) for i in range(count)]
+        g.append(ca.vec(ca.vertcat(*slot)))
+    options: dict[str, Any] = {
+        "print_time": False,
+        "expand": True,
+        "show_eval_warnings": False,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.tol": TOLERANCE,
+        "ipopt.mu_strategy": "adaptive",
+        "ipopt.constr_viol_tol": 1e-12,
+        "ipopt.max_iter": built.max_iterations
+        if full
+        else min(built.max_iterations, SCREENED_ITERATIONS),
+    }
+    problem = {
+        "x": built.x,
+        "p": ca.vertcat(built.p, *selections),
+        "f": built.f,
+        "g": ca.vertcat(*g),
+    }
+    return ca.nlpsol("mwr_weld_nlp", "ipopt", problem, options)
 
 
 def _knot_rates(
@@ -524,14 +609,14 @@ def _knot_rates(
 
 @dataclass(frozen=True)
 class NLPInputs:
-    """The numbers one solve of a :class:`WeldNLP` takes (CasADi's nlpsol arguments)."""
+    """The numbers one solve of a :class:`WeldNLP` takes: start, parameters, bounds."""
 
     x0: np.ndarray
     p: np.ndarray
     lbx: np.ndarray
     ubx: np.ndarray
-    lbg: np.ndarray
-    ubg: np.ndarray
+    bounds: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
+    """(lower, upper, scale) of each constraint block, (rows, columns) like the block."""
 
 
 def nlp_inputs(
@@ -553,13 +638,9 @@ def nlp_inputs(
     limits = problem.limits
     start_q = problem.start_q
     assert start_q is not None  # plan() has found the start
-    segments, track = built.segments, not built.free_speed
-    delta = np.diff(arc)
-    guess_rates = speed * np.diff(knots, axis=0) / delta[:, None]
+    K, kind, track = built.segments, built.kind, not built.free_speed
     lo, hi = limits.velocity_min, limits.velocity_max
     scale = np.maximum(np.abs(lo), np.abs(hi))
-    # μ bounds a rate by μ·max where the max is a speed-up's limit (> 0), by μ·min where
-    # the min is (< 0); elsewhere the row reads rate ≤ 0 (or ≥ 0), implied by the bounds
     limits_speed_up = (lo < 0) | (hi > 0)
     w = problem.planner.weights
     weights = (
@@ -567,48 +648,18 @@ def nlp_inputs(
         if track
         else [1e-6 * w.effort, 1e-6 * w.vehicle, 1e-6 * w.smoothness, 0.0, 1.0, 1e-6 * w.theta1]
     )
+    torch = problem.torch
     frames = (
         np.hstack(path.frame(arc)).T if path.orientation == "seam" else np.zeros((18, len(arc)))
     )
-    torch = problem.torch
-    parameters = built.parameters.pack(
-        points=path.position(arc).T,
-        tangents=path.tangent(arc).T,
-        direction_rates=path.direction_rate(arc).T,
-        frames=frames,
-        angle_references=np.vstack([knots[:, 1], knots[:, 2] + knots[:, 3] + knots[:, 4]]),
-        angle_bounds=np.full((2, 1), torch.max_angle_rate),
-        arc=arc[None, :],
-        A=orientation.rows,
-        b=orientation.targets,
-        acceleration=limits.acceleration[:, None],
-        velocity_scale=scale[:, None],
-        margin_lo=np.where(lo < 0, lo, 0.0)[:, None],
-        margin_hi=np.where(hi > 0, hi, 0.0)[:, None],
-        weights=np.array(weights)[:, None],
-    )
-    # the box shrunk by VELOCITY_HEADROOM about its centre: the step loop that follows
-    # the NLP uses instantaneous rates, a little off the segments' mean rates
-    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * (1 - VELOCITY_HEADROOM)
-    speed_bounds = (speed, speed) if track else (1e-9, np.inf)
-    branch_lower, branch_upper = _branch_bounds(start_q)
-    knot_lower = np.maximum(limits.position_min, branch_lower)
-    knot_upper = np.minimum(limits.position_max, branch_upper)
-
-    def per_segment(q: object, qd: object, s: object, mu: object) -> np.ndarray:
-        """The (14, K) block of the segments' variables; each value (K, n), (n,) or a number."""
-        block = np.empty((14, segments))
-        for name, value in (("q", q), ("qd", qd), ("speed", s), ("mu", mu)):
-            rows = SEGMENT_ROWS[name]
-            width = rows.stop - rows.start
-            block[rows, :] = np.broadcast_to(np.asarray(value, dtype=float), (segments, width)).T
-        return block
-
-    z_lower = per_segment(knot_lower, centre - half, speed_bounds[0], 0.0)
-    z_upper = per_segment(knot_upper, centre + half, speed_bounds[1], np.inf if track else 0.0)
-    z_lower[SEGMENT_ROWS["q"], 0] = z_upper[SEGMENT_ROWS["q"], 0] = start_q
+    targets = np.zeros((3, K + 1))
+    rows, values = orientation.rows, orientation.targets
+    targets[: len(rows)] = values
+    roll = rows[-1, 1] if kind == "theta1" else 0.0  # the θ5 row: θ5 + roll·θ1 = target
+    floor = math.floor(start_q[3] / math.pi)
+    elbow = 1.0 if floor % 2 == 0 else -1.0  # θ3 on the start's side of sin θ3 = 0
     angles: dict[str, np.ndarray] = {}
-    if built.free_angles:
+    if kind == "angles":
         nominal = np.vstack(path.angles_at(arc)[:2])
         tolerance = np.array([[torch.travel_angle_tolerance], [torch.work_angle_tolerance]])
         # the servo path's spline through the tracked knots overshoots the angles' kinks
@@ -617,42 +668,331 @@ def nlp_inputs(
         if path.feature_length is not None:
             spacing = min(spacing, path.feature_length / 16)
         tolerance = tolerance - np.minimum(tolerance / 2, torch.max_angle_rate * spacing / 2)
-        low, high = nominal - tolerance, nominal + tolerance
-        low[:, 0] = high[:, 0] = nominal[:, 0]  # the start's torch: the nominal angles
-        angles = {"low": low, "high": high, "guess": nominal}
-    lbx = built.variables.pack(
-        segments=z_lower, q_last=knot_lower[:, None], **_angle_block(angles, "low")
-    )
-    ubx = built.variables.pack(
-        segments=z_upper, q_last=knot_upper[:, None], **_angle_block(angles, "high")
-    )
-    utilisation = np.max(np.abs(guess_rates) / scale) if track and limits_speed_up.any() else 0.0
+        angles = {"low": nominal - tolerance, "high": nominal + tolerance, "guess": nominal}
+    guess_redundancy = {
+        "fixed": np.zeros((0, K)),
+        "theta1": knots[1:, 1][None, :],
+        "angles": angles["guess"][:, 1:] if angles else np.zeros((2, K)),
+    }[kind]
+
+    def parameters(wraps: np.ndarray, weld_speed: float) -> np.ndarray:
+        return built.parameters.pack(
+            points=path.position(arc).T,
+            tangents=path.tangent(arc).T,
+            direction_rates=path.direction_rate(arc).T,
+            frames=frames,
+            angle_references=np.vstack([knots[:, 1], knots[:, 2] + knots[:, 3] + knots[:, 4]]),
+            targets=targets,
+            wraps=wraps,
+            arc=arc[None, :],
+            start=start_q[:, None],
+            start_angles=angles["guess"][:, :1] if angles else np.zeros((2, 1)),
+            roll=roll,
+            elbow=elbow,
+            speed=weld_speed,
+            velocity_scale=scale[:, None],
+            acceleration=limits.acceleration[:, None],
+            margin_lo=np.where(lo < 0, lo, 0.0)[:, None],
+            margin_hi=np.where(hi > 0, hi, 0.0)[:, None],
+            weights=np.array(weights)[:, None],
+        )
+
+    def pack(redundancy: np.ndarray, last: float) -> np.ndarray:
+        values: dict[str, Any] = {"speed" if built.free_speed else "mu": last}
+        if kind != "fixed":
+            values["redundancy"] = redundancy
+        return built.variables.pack(**values)
+
+    # the closed-form IK at the guess redundancy picks θ2 and θ3 on the guess path's turns
+    unit = pack(guess_redundancy, 1.0)
+    bare, unit_rates = built.configuration(unit, parameters(np.zeros((2, K + 1)), 1.0))
+    turns = np.round((knots[:, 2:4].T - np.asarray(bare)[2:4]) / (2 * math.pi))
+    turns[:, 0] = 0.0  # the start is a parameter, not a knot of the IK
+    wraps = 2 * math.pi * turns
+    p = parameters(wraps, speed)
+    _, unit_rates = built.configuration(unit, parameters(wraps, 1.0))
+    guess_rates = speed * np.asarray(unit_rates).T  # (K, 6) at the requested speed
+
+    # the box shrunk by VELOCITY_HEADROOM about its centre: the step loop that follows
+    # the NLP uses instantaneous rates, a little off the segments' mean rates
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * (1 - VELOCITY_HEADROOM)
+    branch_lower, branch_upper = _branch_bounds(start_q)
+    knot_lower = np.maximum(limits.position_min, branch_lower)
+    knot_upper = np.minimum(limits.position_max, branch_upper)
+    utilisation = np.max(np.abs(guess_rates) / scale) if limits_speed_up.any() else 0.0
+    joints = [0, 2, 3, 4, 5] if kind == "theta1" else list(range(6))
+    reach = limits.acceleration[:, None] * np.diff(arc)[None, :-1]
+    tile = np.tile
+    # each block's bounds and the scale of its slack (what 1 of it means), row × column
+    bounds: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {
+        "chain": (np.zeros((1, K - 1)), np.zeros((1, K - 1)), np.ones((1, K - 1))),
+        "position": (
+            tile(knot_lower[joints, None], K),
+            tile(knot_upper[joints, None], K),
+            np.ones((len(joints), K)),
+        ),
+        "velocity": (
+            tile((centre - half)[:, None], K),
+            tile((centre + half)[:, None], K),
+            tile(half[:, None], K),
+        ),
+        "acceleration": (-reach, reach, reach),
+        "margin": (  # slack in fractions of the start's utilisation μ0
+            np.full((12, K), -np.inf),
+            np.zeros((12, K)),
+            tile(np.concatenate([scale, scale])[:, None], K) * max(utilisation, 1e-12),
+        ),
+        "knot_rates": (
+            tile((centre - half)[:, None], K + 1),
+            tile((centre + half)[:, None], K + 1),
+            tile(half[:, None], K + 1),
+        ),
+    }
+    if kind == "angles":
+        angle_reach = np.tile(torch.max_angle_rate * np.diff(arc), (2, 1))
+        bounds["angle_rate"] = (-angle_reach, angle_reach, np.maximum(angle_reach, 1e-12))
+    bounds = {name: bounds[name] for name in built.blocks}
+
+    if track:
+        x0 = pack(guess_redundancy, utilisation)
+        lbx, ubx = _pack_bounds(built, kind, knot_lower, knot_upper, angles, (0.0, np.inf))
+        return NLPInputs(x0=x0, p=p, lbx=lbx, ubx=ubx, bounds=bounds)
+    # min_time starts from the fastest speed the rows allow at the guess redundancy (the
+    # closed form of the fixed kind), else from the fastest the guess path's rates allow
     start_speed = speed
-    if not track:  # start from the fastest speed the guess path itself allows
-        rest = np.zeros(segments)
-        fastest = speed_profile(rest, rest, guess_rates / speed, lo, hi).fastest
-        if np.isfinite(fastest) and fastest > 0:
-            start_speed = fastest * (1 - VELOCITY_HEADROOM)
-            guess_rates = guess_rates * (start_speed / speed)
-    x0 = built.variables.pack(
-        segments=per_segment(knots[:-1], np.clip(guess_rates, lo, hi), start_speed, utilisation),
-        q_last=knots[-1][:, None],
-        **_angle_block(angles, "guess"),
+    rest = np.zeros(K)
+    fastest = speed_profile(rest, rest, guess_rates / speed, lo, hi).fastest
+    if np.isfinite(fastest) and fastest > 0:
+        start_speed = fastest * (1 - VELOCITY_HEADROOM)
+    lbx, ubx = _pack_bounds(built, kind, knot_lower, knot_upper, angles, (1e-9, np.inf))
+    inputs = NLPInputs(x0=pack(guess_redundancy, start_speed), p=p, lbx=lbx, ubx=ubx, bounds=bounds)
+    low, high = _speed_interval(built, inputs, inputs.x0)
+    if low <= high < np.inf:
+        inputs = dataclasses.replace(inputs, x0=pack(guess_redundancy, high))
+    return inputs
+
+
+def _pack_bounds(
+    built: WeldNLP,
+    kind: str,
+    knot_lower: np.ndarray,
+    knot_upper: np.ndarray,
+    angles: dict[str, np.ndarray],
+    last: tuple[float, float],
+) -> tuple[np.ndarray, np.ndarray]:
+    """(lbx, ubx): θ1's position bounds (theta1), the angles' tolerances (angles) and
+    ``last`` for the speed (min_time) or μ (track)."""
+    name = "speed" if built.free_speed else "mu"
+    lower: dict[str, Any] = {name: last[0]}
+    upper: dict[str, Any] = {name: last[1]}
+    if kind == "theta1":
+        lower["redundancy"], upper["redundancy"] = knot_lower[1], knot_upper[1]
+    elif kind == "angles":
+        lower["redundancy"], upper["redundancy"] = angles["low"][:, 1:], angles["high"][:, 1:]
+    return built.variables.pack(**lower), built.variables.pack(**upper)
+
+
+SCREEN_SLACK = 0.5
+"""Slack (in the rows' scale: the box's half width, the acceleration reach, 1 m or rad,
+the start's utilisation for the margin rows) within which a row counts as near its
+bound: a block enters the solver with as many slots per column as the column with most
+near rows has (none: the block is left out), see :func:`_solve_slots`."""
+
+VIOLATION = 1e-9
+"""Slack (in the rows' scale) below which a row left out of the solver counts as violated."""
+
+ACTIVE = 1e-6
+"""Slack below which a row held in a slot counts as active (a second slot is then needed)."""
+
+FULL_BLOCKS = ("chain", "knot_rates")
+"""Blocks held whole: the speed chain (equalities), and min_time's knot rates, which bind
+beside the velocity rows of the same joints (one slot of each took IPOPT 33 iterations
+instead of 8 on paper_line, 100 segments)."""
+
+SCREENED_ITERATIONS = 25
+"""IPOPT's iteration limit on a screened solve; past it every row is held."""
+
+SLOT_ROUNDS = 6
+"""Solves with rows left out before every row is held (the full reduced NLP)."""
+
+
+def _slacks(built: WeldNLP, inputs: NLPInputs, x: np.ndarray) -> dict[str, np.ndarray]:
+    """Each block's slack to its nearer bound at x, in the rows' scale (< 0: violated)."""
+    values = built.rows(x, inputs.p)
+    slacks = {}
+    for (name, (lower, upper, scale)), value in zip(inputs.bounds.items(), values, strict=True):
+        value = np.asarray(value)
+        with np.errstate(invalid="ignore"):
+            slack = np.minimum(upper - value, value - lower) / scale
+        slacks[name] = np.where(np.isnan(slack), -np.inf, slack)
+    return slacks
+
+
+def _solve_fixed(built: WeldNLP, inputs: NLPInputs) -> tuple[np.ndarray, str]:
+    """(x, status) of the ``fixed`` kind, where the seam fixes every knot (square in q).
+
+    ``track``: nothing is free; the rows are checked against their bounds at the
+    requested speed (μ, which no result keeps, is the largest utilisation).
+    ``min_time``: the velocity and knot-rate rows are s times their values at s = 1,
+    the acceleration rows s² times theirs, the position rows do not depend on s; the
+    speeds they allow form one interval, and on it the objective (−s plus the
+    1e-6-weighted effort terms, convex in s) has its least value at the interval's
+    top unless its derivative vanishes below, found by bisection.
+    """
+    x = np.array(inputs.x0, dtype=float)
+    if not built.free_speed:
+        slacks = _slacks(built, inputs, x)
+        held = [name for name in slacks if name not in ("margin", "chain")]
+        feasible = all(np.all(slacks[name] >= 0) for name in held)
+        return x, "Solve_Succeeded" if feasible else "Infeasible_Problem_Detected"
+    unit = np.ones(built.segments)  # the speed of every segment (chained equal)
+    low, high = _speed_interval(built, inputs, x)
+    if not low <= high:
+        return x, "Infeasible_Problem_Detected"
+    if not np.isfinite(high):
+        return x, "Diverging_Iterates"
+
+    def slope(speed: float) -> float:
+        return float(np.sum(built.objective(speed * unit, inputs.p)[1]))
+
+    if slope(high) > 0:  # the objective rises towards the top: its least value is inside
+        below, above = low, high
+        for _ in range(200):
+            middle = 0.5 * (below + above)
+            below, above = (middle, above) if slope(middle) < 0 else (below, middle)
+        high = below
+    return high * unit, "Solve_Succeeded"
+
+
+def _speed_interval(built: WeldNLP, inputs: NLPInputs, x: np.ndarray) -> tuple[float, float]:
+    """The speeds [m/s] the rows allow at the redundancy of x (``min_time``); low > high
+    when none (the position or torch-angle rows violated, or a rate the box excludes).
+
+    At a fixed redundancy the velocity and knot-rate rows are s times their values
+    at s = 1, the acceleration rows s² times theirs; the others do not depend on s.
+    """
+    unit = built.variables.pack(
+        **{
+            name: (built.variables.unpack(x, name) if name == "redundancy" else 1.0)
+            for name in built.variables.blocks
+        }
     )
-    n_eq = built.equalities
-    n_g = built.solver.size1_out("g")
-    lbg = np.concatenate([np.zeros(n_eq), np.full(n_g - n_eq, -np.inf)])
-    ubg = np.zeros(n_g)
-    if not track:  # the knots' instantaneous rates, last: inside the same box
-        knot_rows = 6 * (segments + 1)
-        lbg[n_g - knot_rows :] = np.tile(centre - half, segments + 1)
-        ubg[n_g - knot_rows :] = np.tile(centre + half, segments + 1)
-    return NLPInputs(x0=x0, p=parameters, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    values = dict(zip(inputs.bounds, built.rows(unit, inputs.p), strict=True))
+    low, high = float(inputs.lbx[-1]), float(inputs.ubx[-1])
+    for name in ("position", "angle_rate"):
+        if name in values:
+            lower, upper, _ = inputs.bounds[name]
+            value = np.asarray(values[name])
+            if not np.all((value >= lower) & (value <= upper)):
+                return np.inf, 0.0
+    for name, power in (("velocity", 1), ("knot_rates", 1), ("acceleration", 2)):
+        value = np.asarray(values[name]).ravel()
+        lower, upper = (bound.ravel() for bound in inputs.bounds[name][:2])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a, b = lower / value, upper / value
+        rising, falling = value > 0, value < 0
+        flat = ~(rising | falling)
+        if np.any(flat & ((lower > 0) | (upper < 0))):
+            return np.inf, 0.0
+        floor = np.concatenate([a[rising], b[falling]])
+        ceiling = np.concatenate([b[rising], a[falling]])
+        floor = floor[floor > 0] ** (1 / power)
+        ceiling = np.where(ceiling > 0, ceiling, 0.0) ** (1 / power)
+        low = max(low, float(floor.max(initial=0.0)))
+        high = min(high, float(ceiling.min(initial=np.inf)))
+    return low, high
 
 
-def _angle_block(angles: dict[str, np.ndarray], which: str) -> dict[str, np.ndarray]:
-    """The ``angles`` block of the variables (``which``: low, high or guess), if it has one."""
-    return {"angles": angles[which]} if angles else {}
+def _near(slack: np.ndarray) -> int:
+    """The most rows of one column within :data:`SCREEN_SLACK` of their bounds."""
+    return int(np.max(np.sum(slack < SCREEN_SLACK, axis=0), initial=0))
+
+
+def _select(slack: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(one-hot weights (count·rows, columns), chosen row (count, columns)): per column
+    the ``count`` rows of least slack."""
+    rows, columns = slack.shape
+    chosen = np.argsort(slack, axis=0, kind="stable")[:count]
+    weights = np.zeros((count, rows, columns))
+    for i in range(count):
+        weights[i, chosen[i], np.arange(columns)] = 1.0
+    return weights.reshape(count * rows, columns), chosen
+
+
+def _solve_slots(built: WeldNLP, inputs: NLPInputs) -> tuple[np.ndarray, str, bool, int]:
+    """(x, status, success, iterations) of IPOPT on the reduced NLP, rows screened.
+
+    Most rows are far from their bounds (the position limits, the velocity and
+    acceleration limits at a slow ``track`` weld). A block starts in the solver
+    with one slot per column, holding the column's row of least slack at the
+    start, or none if all its rows keep :data:`SCREEN_SLACK`. After each solve
+    every row is evaluated: if one left out is violated, the block gains a slot
+    (none → one; one → two where the held row is active too) or the slots take
+    the rows of least slack at the new point, and IPOPT solves again from there.
+    An answer is returned only when no row is violated: a KKT point of the full
+    reduced NLP (the rows left out are inactive, their multipliers zero). After
+    :data:`SLOT_ROUNDS` solves, or when a screened solve fails, every row is held.
+    """
+    x = np.array(inputs.x0, dtype=float)
+    counts = {}
+    for name, slack in _slacks(built, inputs, x).items():
+        rows = slack.shape[0]
+        full = name in FULL_BLOCKS or rows == 1
+        counts[name] = rows if full else _near(slack)
+    iterations = 0
+    for round_ in range(SLOT_ROUNDS + 1):
+        if round_ == SLOT_ROUNDS:
+            counts = {name: slack.shape[0] for name, slack in _slacks(built, inputs, x).items()}
+        slots = tuple(counts.items())
+        solver = _slot_solver(built, slots)
+        slacks = _slacks(built, inputs, x)
+        selections, lbg, ubg = [], [], []
+        held = {name: np.zeros(slack.shape, dtype=bool) for name, slack in slacks.items()}
+        for name, count in slots:
+            lower, upper, _ = inputs.bounds[name]
+            if count == 0:
+                continue
+            if count >= lower.shape[0]:
+                held[name][:] = True
+                lbg.append(lower.ravel(order="F"))
+                ubg.append(upper.ravel(order="F"))
+                continue
+            weights, chosen = _select(slacks[name], count)
+            held[name][chosen, np.arange(lower.shape[1])] = True
+            selections.append(weights.ravel(order="F"))
+            columns = np.arange(lower.shape[1])
+            lbg.append(lower[chosen, columns].ravel(order="F"))
+            ubg.append(upper[chosen, columns].ravel(order="F"))
+        result = solver(
+            x0=x,
+            p=np.concatenate([inputs.p, *selections]),
+            lbx=inputs.lbx,
+            ubx=inputs.ubx,
+            lbg=np.concatenate(lbg),
+            ubg=np.concatenate(ubg),
+        )
+        stats = solver.stats()
+        status, success = str(stats["return_status"]), bool(stats["success"])
+        iterations += int(stats["iter_count"])
+        full = all(count >= inputs.bounds[name][0].shape[0] for name, count in slots)
+        if status in ("User_Requested_Stop", "NonIpopt_Exception_Thrown") or (not success and full):
+            return x, status, success, iterations
+        if not success:  # a screened solve failed: hold every row
+            counts = {name: inputs.bounds[name][0].shape[0] for name in counts}
+            continue
+        x = np.asarray(result["x"]).ravel()
+        after = _slacks(built, inputs, x)
+        # the rows IPOPT held are its to keep (within its bound relaxation)
+        violated = {name: (after[name] < -VIOLATION) & ~held[name] for name in after}
+        if full or not any(v.any() for v in violated.values()):
+            return x, status, True, iterations
+        for name, mask in violated.items():
+            if not mask.any() or counts[name] >= mask.shape[0]:
+                continue
+            least = np.sort(after[name], axis=0)[max(counts[name], 1) - 1]
+            grow = counts[name] == 0 or bool(np.any(least[mask.any(axis=0)] < ACTIVE))
+            counts[name] = max(counts[name] + int(grow), _near(after[name]))
+    return x, status, False, iterations
 
 
 def solve_weld_nlp(
@@ -672,66 +1012,61 @@ def solve_weld_nlp(
     guess samples.
 
     Raises:
-        NLPError: IPOPT did not converge (the raw status is kept).
+        NLPError: IPOPT did not converge, or the fixed knots allow no weld (the
+        raw status is kept).
     """
     objective = problem.planner.objective if objective is None else objective
-    samples = len(guess_arc)
-    wanted = problem.planner.nlp_segments
-    if path.feature_length is not None:  # a woven seam: SEGMENTS_PER_WAVELENGTH per period
-        periods = (guess_arc[-1] - guess_arc[0]) / path.feature_length
-        wanted = max(wanted, math.ceil(SEGMENTS_PER_WAVELENGTH * periods))
-    segments = max(1, min(wanted, samples - 1))
-    index = np.unique(np.round(np.linspace(0, samples - 1, segments + 1)).astype(int))
-    segments = len(index) - 1
-    arc, knots = guess_arc[index], guess_q[index]
+    arc, knots = nlp_knots(problem, path, guess_arc, guess_q)
+    segments = len(arc) - 1
     orientation = orientation_of(problem, path, arc, knots)
+    kind = kind_of(orientation)
     built = build_weld_nlp(
         problem.geometry,
         segments,
-        len(orientation.rows),
+        kind,
         objective == "min_time",
         MAX_ITERATIONS,
         path.orientation,
-        orientation.vertical,
-        orientation.free_angles,
     )
     inputs = nlp_inputs(problem, path, speed, built, arc, knots, orientation)
     started = time.perf_counter()
-    result = built.solver(
-        x0=inputs.x0, p=inputs.p, lbx=inputs.lbx, ubx=inputs.ubx, lbg=inputs.lbg, ubg=inputs.ubg
-    )
+    if kind == "fixed":
+        x, status = _solve_fixed(built, inputs)
+        iterations, success = 0, status == "Solve_Succeeded"
+    else:
+        x, status, success, iterations = _solve_slots(built, inputs)
     solve_time = time.perf_counter() - started
-    stats = built.solver.stats()
-    status = str(stats["return_status"])
     # IPOPT took the Ctrl-C, or CasADi caught it as an exception inside IPOPT (the weld NLP
     # calls no Python code, so a KeyboardInterrupt is the only exception there can be)
     if status in ("User_Requested_Stop", "NonIpopt_Exception_Thrown"):
         raise KeyboardInterrupt
-    if not stats["success"]:
+    if not success:
         hint = ""
         if status == "Maximum_Iterations_Exceeded":
             hint = (
                 f": the iteration limit mwr_opt.nlp.MAX_ITERATIONS = {MAX_ITERATIONS} was "
                 "reached (raise it, or use fewer planner.nlp_segments)"
             )
+        solver = "the closed form" if kind == "fixed" else "IPOPT"
         raise NLPError(
-            f"the weld NLP ({objective}, {segments} segments) did not converge: IPOPT "
-            f"returned {status!r} after {stats['iter_count']} iterations{hint}",
+            f"the weld NLP ({objective}, {segments} segments) did not converge: {solver} "
+            f"returned {status!r} after {iterations} iterations{hint}",
             status,
             problem,
         )
-    x = np.asarray(result["x"]).ravel()
-    z = built.variables.unpack(x, "segments")
-    q = np.vstack([z[SEGMENT_ROWS["q"], :].T, built.variables.unpack(x, "q_last").T])
-    qd = z[SEGMENT_ROWS["qd"], :].T
-    nlp_speed = float(z[SEGMENT_ROWS["speed"], 0][0])
+    knots_out, rates = built.configuration(x, inputs.p)
+    q, qd = np.asarray(knots_out).T, np.asarray(rates).T
+    nlp_speed = float(built.variables.unpack(x, "speed")[0, 0]) if built.free_speed else speed
     lo, hi = problem.limits.velocity_min, problem.limits.velocity_max
     margin, binding, side = segment_margins(qd, nlp_speed, lo, hi)
-    angles = built.variables.unpack(x, "angles") if built.free_angles else None
+    angles = None
+    if kind == "angles":
+        start_angles = built.parameters.unpack(inputs.p, "start_angles")
+        angles = np.hstack([start_angles, built.variables.unpack(x, "redundancy")])
     return NLPResult(
         status=status,
         success=True,
-        iterations=int(stats["iter_count"]),
+        iterations=iterations,
         solve_time_s=solve_time,
         build_time_s=built.build_time_s,
         objective=objective,
@@ -745,3 +1080,21 @@ def solve_weld_nlp(
         angles=angles,
         theta1_free=orientation.vertical,
     )
+
+
+def nlp_knots(
+    problem: Problem, path: SeamPath, guess_arc: np.ndarray, guess_q: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(arc (K+1,) [m], knots (K+1, 6)): the NLP's knots, at samples of the guess path.
+
+    ``planner.nlp_segments`` segments, at least :data:`SEGMENTS_PER_WAVELENGTH` per
+    period of a weave, at most one per guess sample.
+    """
+    samples = len(guess_arc)
+    wanted = problem.planner.nlp_segments
+    if path.feature_length is not None:  # a woven seam: SEGMENTS_PER_WAVELENGTH per period
+        periods = (guess_arc[-1] - guess_arc[0]) / path.feature_length
+        wanted = max(wanted, math.ceil(SEGMENTS_PER_WAVELENGTH * periods))
+    segments = max(1, min(wanted, samples - 1))
+    index = np.unique(np.round(np.linspace(0, samples - 1, segments + 1)).astype(int))
+    return guess_arc[index], guess_q[index]
