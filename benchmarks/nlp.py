@@ -68,10 +68,11 @@ HEADER = (
 
 def _case(problem: Any) -> tuple[Any, ...]:
     """(problem, path, speed, guess arc, guess q): the NLP's arguments as the pipeline's."""
-    from mwr_opt.path import seam_path
+    from mwr_opt.start import started
     from mwr_opt.strategies.reference import reference_path
 
-    path, speed = seam_path(problem), problem.seam.speed
+    ready = started(problem)  # the start found by IK where the file leaves it out
+    problem, path, speed = ready.problem, ready.path, problem.seam.speed
     reference = reference_path(problem, path, speed).tracked
     return problem, path, speed, speed * reference.t, reference.q
 

@@ -675,27 +675,27 @@ def nlp_inputs(
         "angles": angles["guess"][:, 1:] if angles else np.zeros((2, K)),
     }[kind]
 
+    fixed = {
+        "points": path.position(arc).T,
+        "tangents": path.tangent(arc).T,
+        "direction_rates": path.direction_rate(arc).T,
+        "frames": frames,
+        "angle_references": np.vstack([knots[:, 1], knots[:, 2] + knots[:, 3] + knots[:, 4]]),
+        "targets": targets,
+        "arc": arc[None, :],
+        "start": start_q[:, None],
+        "start_angles": angles["guess"][:, :1] if angles else np.zeros((2, 1)),
+        "roll": roll,
+        "elbow": elbow,
+        "velocity_scale": scale[:, None],
+        "acceleration": limits.acceleration[:, None],
+        "margin_lo": np.where(lo < 0, lo, 0.0)[:, None],
+        "margin_hi": np.where(hi > 0, hi, 0.0)[:, None],
+        "weights": np.array(weights)[:, None],
+    }
+
     def parameters(wraps: np.ndarray, weld_speed: float) -> np.ndarray:
-        return built.parameters.pack(
-            points=path.position(arc).T,
-            tangents=path.tangent(arc).T,
-            direction_rates=path.direction_rate(arc).T,
-            frames=frames,
-            angle_references=np.vstack([knots[:, 1], knots[:, 2] + knots[:, 3] + knots[:, 4]]),
-            targets=targets,
-            wraps=wraps,
-            arc=arc[None, :],
-            start=start_q[:, None],
-            start_angles=angles["guess"][:, :1] if angles else np.zeros((2, 1)),
-            roll=roll,
-            elbow=elbow,
-            speed=weld_speed,
-            velocity_scale=scale[:, None],
-            acceleration=limits.acceleration[:, None],
-            margin_lo=np.where(lo < 0, lo, 0.0)[:, None],
-            margin_hi=np.where(hi > 0, hi, 0.0)[:, None],
-            weights=np.array(weights)[:, None],
-        )
+        return built.parameters.pack(**fixed, wraps=wraps, speed=weld_speed)
 
     def pack(redundancy: np.ndarray, last: float) -> np.ndarray:
         values: dict[str, Any] = {"speed" if built.free_speed else "mu": last}
@@ -853,7 +853,7 @@ def _solve_fixed(built: WeldNLP, inputs: NLPInputs) -> tuple[np.ndarray, str]:
         return x, "Diverging_Iterates"
 
     def slope(speed: float) -> float:
-        return float(np.sum(built.objective(speed * unit, inputs.p)[1]))
+        return float(np.sum(np.asarray(built.objective(speed * unit, inputs.p)[1])))
 
     if slope(high) > 0:  # the objective rises towards the top: its least value is inside
         below, above = low, high
@@ -1040,6 +1040,15 @@ def solve_weld_nlp(
     # calls no Python code, so a KeyboardInterrupt is the only exception there can be)
     if status in ("User_Requested_Stop", "NonIpopt_Exception_Thrown"):
         raise KeyboardInterrupt
+    if not success and kind != "fixed" and status != "Infeasible_Problem_Detected":
+        # near cos θ1 = 0 the closed-form IK's vehicle, y = w_y − tan θ1·w_x, turns a
+        # rad of θ1 into metres: IPOPT may stall on the reduced NLP where it solves
+        # the full one (the same problem, its knots as variables)
+        from mwr_opt import nlp_full
+
+        return nlp_full.solve_weld_nlp(
+            problem, path, speed, guess_arc, guess_q, objective, TOLERANCE, MAX_ITERATIONS
+        )
     if not success:
         hint = ""
         if status == "Maximum_Iterations_Exceeded":

@@ -437,6 +437,7 @@ def solve_weld_nlp(
     guess_q: np.ndarray,
     objective: str | None = None,
     tolerance: float = 1e-9,
+    max_iterations: int = MAX_ITERATIONS,
 ) -> NLPResult:
     """Solve the weld NLP of ``problem`` along ``path``, warm-started from a path on the seam.
 
@@ -465,7 +466,7 @@ def solve_weld_nlp(
         segments,
         len(orientation.rows),
         objective == "min_time",
-        MAX_ITERATIONS,
+        max_iterations,
         tolerance,
         path.orientation,
         orientation.vertical,
@@ -487,7 +488,7 @@ def solve_weld_nlp(
         hint = ""
         if status == "Maximum_Iterations_Exceeded":
             hint = (
-                f": the iteration limit mwr_opt.nlp.MAX_ITERATIONS = {MAX_ITERATIONS} was "
+                f": the iteration limit mwr_opt.nlp.MAX_ITERATIONS = {max_iterations} was "
                 "reached (raise it, or use fewer planner.nlp_segments)"
             )
         raise NLPError(
