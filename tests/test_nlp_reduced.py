@@ -27,7 +27,9 @@ from conftest import REPO, contract_fk
 from mwr_opt import nlp, nlp_full
 from mwr_opt.nlp import VELOCITY_HEADROOM, NLPError, kind_of, orientation_of
 from mwr_opt.problem import Problem, load_problem, with_values
+from mwr_opt.solution import load_solution
 from mwr_opt.strategies import optimal, plan
+from mwr_opt.testing import assert_solution_close
 
 RELATIVE = 1e-6
 TOLERANCE_ANGLES = {"torch.travel_angle_tolerance": 0.03, "torch.work_angle_tolerance": 0.03}
@@ -137,3 +139,30 @@ def test_screened_rows_are_checked_after_the_solve(monkeypatch: pytest.MonkeyPat
     screened = nlp.solve_weld_nlp(*arguments, "min_time")
     _, reference = _both("long_seam_y", "min_time")
     assert screened.speed == pytest.approx(reference.speed, rel=RELATIVE)
+
+
+GOLDEN = REPO / "tests" / "golden"
+
+
+@pytest.mark.parametrize(
+    "name", ["diagonal_seam", "long_seam_y", "paper_line", "runs_into_limit", "vertical_seam"]
+)
+def test_regenerated_goldens_are_within_the_tolerance_of_the_full_nlps(name):
+    """tests/golden/full_nlp/ keeps the goldens as the full NLP planned them; the goldens
+    regenerated with the reduced NLP are within 1e-6 rad of them at every sample (the
+    comparison's own tolerances, tighter, too) and weld at the same speed (1e-6 relative),
+    the NLP segments' fastest speeds within 1e-6 relative."""
+    new = load_solution(GOLDEN / f"{name}.npz")
+    old = load_solution(GOLDEN / "full_nlp" / f"{name}.npz")
+    assert_solution_close(new, old, check_metadata=False)
+    assert new.q.shape == old.q.shape
+    np.testing.assert_allclose(new.q, old.q, rtol=0, atol=1e-6)
+    assert (new.weld is None) == (old.weld is None)
+    if new.weld is not None:
+        assert new.weld.speed_m_s == pytest.approx(old.weld.speed_m_s, rel=RELATIVE)
+    if new.nlp is not None:
+        np.testing.assert_allclose(
+            (1 + new.nlp.margin) * new.nlp.speed_m_s,
+            (1 + old.nlp.margin) * old.nlp.speed_m_s,
+            rtol=RELATIVE,
+        )
