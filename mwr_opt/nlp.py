@@ -553,6 +553,9 @@ def _slot_solver(built: WeldNLP, slots: tuple[tuple[str, int], ...]) -> ca.Funct
         "ipopt.sb": "yes",
         "ipopt.tol": TOLERANCE,
         "ipopt.mu_strategy": "adaptive",
+        # probing (Mehrotra's predictor) rather than the quality function: 8 instead of 10
+        # iterations on paper_line (500 segments, track), 7 instead of 8 (min_time)
+        "ipopt.mu_oracle": "probing",
         "ipopt.constr_viol_tol": 1e-12,
         "ipopt.max_iter": built.max_iterations
         if full
@@ -935,17 +938,17 @@ def _solve_slots(built: WeldNLP, inputs: NLPInputs) -> tuple[np.ndarray, str, bo
     """
     x = np.array(inputs.x0, dtype=float)
     counts = {}
-    for name, slack in _slacks(built, inputs, x).items():
+    slacks = _slacks(built, inputs, x)
+    for name, slack in slacks.items():
         rows = slack.shape[0]
         full = name in FULL_BLOCKS or rows == 1
         counts[name] = rows if full else _near(slack)
     iterations = 0
     for round_ in range(SLOT_ROUNDS + 1):
         if round_ == SLOT_ROUNDS:
-            counts = {name: slack.shape[0] for name, slack in _slacks(built, inputs, x).items()}
+            counts = {name: slack.shape[0] for name, slack in slacks.items()}
         slots = tuple(counts.items())
         solver = _slot_solver(built, slots)
-        slacks = _slacks(built, inputs, x)
         selections, lbg, ubg = [], [], []
         held = {name: np.zeros(slack.shape, dtype=bool) for name, slack in slacks.items()}
         for name, count in slots:
@@ -981,7 +984,7 @@ def _solve_slots(built: WeldNLP, inputs: NLPInputs) -> tuple[np.ndarray, str, bo
             counts = {name: inputs.bounds[name][0].shape[0] for name in counts}
             continue
         x = np.asarray(result["x"]).ravel()
-        after = _slacks(built, inputs, x)
+        slacks = after = _slacks(built, inputs, x)
         # the rows IPOPT held are its to keep (within its bound relaxation)
         violated = {name: (after[name] < -VIOLATION) & ~held[name] for name in after}
         if full or not any(v.any() for v in violated.values()):
