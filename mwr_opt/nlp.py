@@ -523,7 +523,7 @@ def build_weld_nlp(
 
 @functools.lru_cache(maxsize=32)
 def _slot_solver(built: WeldNLP, slots: tuple[tuple[str, int], ...]) -> ca.Function:
-    """IPOPT on ``built`` with ``slots`` rows per column of each block (see :func:`_slot_rows`).
+    """IPOPT on ``built`` with ``slots`` rows per column of each block (see :func:`_solve_slots`).
 
     A block's count 0 leaves it out, its full row count keeps every row; in between,
     each slot is the sum of the block's rows weighted by a 0/1 parameter column (which
@@ -635,8 +635,9 @@ def nlp_inputs(
 
     knots: (K+1, 6) the guess path's configurations there (knot 0 is the start);
     speed: the requested weld speed [m/s] (``track`` holds it, ``min_time`` starts
-    from the fastest speed the guess path allows); orientation: the torch's hold
-    (:func:`orientation_of`).
+    from the fastest speed the rows allow at the guess redundancy); orientation: the
+    torch's hold (:func:`orientation_of`). The guess redundancy: θ1 of the guess knots
+    (``theta1``), the nominal torch angles (``angles``).
     """
     limits = problem.limits
     start_q = problem.start_q
@@ -835,7 +836,7 @@ def _solve_fixed(built: WeldNLP, inputs: NLPInputs) -> tuple[np.ndarray, str]:
     """(x, status) of the ``fixed`` kind, where the seam fixes every knot (square in q).
 
     ``track``: nothing is free; the rows are checked against their bounds at the
-    requested speed (μ, which no result keeps, is the largest utilisation).
+    requested speed (μ, which no result keeps, is not solved for).
     ``min_time``: the velocity and knot-rate rows are s times their values at s = 1,
     the acceleration rows s² times theirs, the position rows do not depend on s; the
     speeds they allow form one interval, and on it the objective (−s plus the
