@@ -142,6 +142,7 @@ def measure_nlp(repeat: int) -> list[dict[str, Any]]:
         guess_arc, guess_q = speed * reference.t, reference.q
         for objective in NLP_OBJECTIVES:
             nlp.build_weld_nlp.cache_clear()
+            nlp._slot_solver.cache_clear()  # the IPOPT solvers (built inside the first solve)
             cold = nlp.solve_weld_nlp(problem, path, speed, guess_arc, guess_q, objective)
             warm, calls = [], []
             for _ in range(repeat):
