@@ -11,7 +11,8 @@
    ``planner.step`` = 0.05 s (a 1001-sample hybrid guess) and
    ``planner.nlp_segments`` = 100 and 500, both objectives. "Cold" is the first
    solve of a new problem size: the solver cache is cleared first, so the
-   CasADi/IPOPT build is included (reported separately from the solve);
+   CasADi/IPOPT build is included (the CasADi functions reported separately from the
+   solve; the IPOPT solvers of the reduced NLP are built inside the first solve);
    "warm" is the median of ``--repeat`` further solves with the built solver.
 
 Prints the tables (plain text, or Markdown with ``--markdown``) and the
