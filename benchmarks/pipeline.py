@@ -11,7 +11,8 @@
    ``planner.step`` = 0.05 s (a 1001-sample hybrid guess) and
    ``planner.nlp_segments`` = 100 and 500, both objectives. "Cold" is the first
    solve of a new problem size: the solver cache is cleared first, so the
-   CasADi/IPOPT build is included (reported separately from the solve);
+   CasADi/IPOPT build is included (the CasADi functions reported separately from the
+   solve; the IPOPT solvers of the reduced NLP are built inside the first solve);
    "warm" is the median of ``--repeat`` further solves with the built solver.
 
 Prints the tables (plain text, or Markdown with ``--markdown``) and the
@@ -142,6 +143,7 @@ def measure_nlp(repeat: int) -> list[dict[str, Any]]:
         guess_arc, guess_q = speed * reference.t, reference.q
         for objective in NLP_OBJECTIVES:
             nlp.build_weld_nlp.cache_clear()
+            nlp._slot_solver.cache_clear()  # the IPOPT solvers (built inside the first solve)
             cold = nlp.solve_weld_nlp(problem, path, speed, guess_arc, guess_q, objective)
             warm, calls = [], []
             for _ in range(repeat):
