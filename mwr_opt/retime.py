@@ -14,13 +14,16 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import toppra
-import toppra.algorithm
-import toppra.constraint
 
 from mwr_opt.coordinates import JOINT_NAMES, JOINT_UNITS
+from mwr_opt.deferred import pyplot_deferred
 from mwr_opt.errors import MwrError
 from mwr_opt.problem import Limits
+
+with pyplot_deferred():  # toppra imports pyplot for its plotting helpers only
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
 
 __all__ = ["RetimeError", "Retimed", "require_rest", "retime"]
 

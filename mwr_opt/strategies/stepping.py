@@ -27,6 +27,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from mwr_opt.compiled import compiled_loop
 from mwr_opt.kinematics import arm_position_ik, torch_angles
 from mwr_opt.ops import SYMBOLIC_OPS
 from mwr_opt.path import SeamPath
@@ -146,7 +147,8 @@ class _ChunkRunner:
     """
 
     def __init__(self, geometry: Geometry, orientation: str, steps: int) -> None:
-        function = step_function(geometry, orientation).mapaccum("mwr_steps", steps)
+        step = step_function(geometry, orientation)
+        function = step.mapaccum("mwr_steps", steps)
         self.steps = steps
         self.x = np.zeros(7)
         self.h = np.zeros(steps)
@@ -168,6 +170,10 @@ class _ChunkRunner:
             buffer.set_arg(i, memoryview(array))
         buffer.set_res(0, memoryview(self.states))  # type: ignore[arg-type]
         buffer.set_res(1, memoryview(self.info))  # type: ignore[arg-type]
+        loop = compiled_loop(step)  # the same steps in C where a compiler is present
+        if loop is not None:
+            self._evaluate = loop.bind(steps, self.x, inputs[1:], self.states, self.info)
+        self.compiled = loop is not None
 
     def run(
         self,
