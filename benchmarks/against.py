@@ -76,17 +76,23 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--rounds", type=int, default=4, help="alternating rounds (default 4)")
     parser.add_argument("--repeat", type=int, default=30, help="timed plans per case (default 30)")
     parser.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    parser.add_argument(
+        "--peer", action="store_true", help="only the peer seam cases (screw and hybrid)"
+    )
     return parser
 
 
-def _measure(python: str, repeat: int) -> list[float]:
-    """One process of ``python`` measuring every case (median wall time [ms] each)."""
-    cases = json.dumps([list(case) for case in CASES])
+def _measure(python: str, root: Path, repeat: int, cases: Sequence[tuple] = CASES) -> list[float]:
+    """One process of ``python`` in checkout ``root`` measuring every case (median wall time
+    [ms] each). It runs in ``root``: ``python -c`` puts the working folder first on the
+    module path, so a process started elsewhere in a checkout would import that one."""
+    listed = json.dumps([list(case) for case in cases])
     result = subprocess.run(
-        [python, "-c", _MEASURE, str(REPO), cases, str(repeat)],
+        [python, "-c", _MEASURE, str(REPO), listed, str(repeat)],
         capture_output=True,
         text=True,
         check=True,
+        cwd=root,
     )
     return [float(line) for line in result.stdout.split()]
 
@@ -95,13 +101,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     baseline = Path(args.baseline).resolve()
     python = args.python or str(baseline / ".venv" / "bin" / "python")
+    cases = [case for case in CASES if case[2]] if args.peer else list(CASES)
     sides: dict[str, list[list[float]]] = {"baseline": [], "this": []}
     for _ in range(args.rounds):
-        sides["baseline"].append(_measure(python, args.repeat))
-        sides["this"].append(_measure(sys.executable, args.repeat))
+        sides["baseline"].append(_measure(python, baseline, args.repeat, cases))
+        sides["this"].append(_measure(sys.executable, REPO, args.repeat, cases))
     header = ("case", "strategy", "baseline [ms]", "this [ms]", "this / baseline")
     rows = []
-    for index, (name, strategy, changes) in enumerate(CASES):
+    for index, (name, strategy, changes) in enumerate(cases):
         before = statistics.median(run[index] for run in sides["baseline"])
         after = statistics.median(run[index] for run in sides["this"])
         label = name + (" (step 0.01 s, threshold 1e-9 m)" if changes else "")

@@ -70,13 +70,17 @@ def tool_rotation(q: np.ndarray) -> np.ndarray:
         np.cos(t5),
         np.sin(t5),
     )
-    # Rz(θ1)·Ry(φ)·Ry(π) = Rz(θ1)·[[−cφ, 0, −sφ], [0, 1, 0], [sφ, 0, −cφ]], then ·Rz(θ5)
-    columns_x = np.stack([-c1 * cp, -s1 * cp, sp], axis=-1)
-    columns_y = np.stack([-s1, c1, np.zeros_like(t1)], axis=-1)
-    columns_z = np.stack([-c1 * sp, -s1 * sp, -cp], axis=-1)
-    x = c5[..., None] * columns_x + s5[..., None] * columns_y
-    y = -s5[..., None] * columns_x + c5[..., None] * columns_y
-    return np.stack([x, y, columns_z], axis=-1)
+    # Rz(θ1)·Ry(φ)·Ry(π) = Rz(θ1)·[[−cφ, 0, −sφ], [0, 1, 0], [sφ, 0, −cφ]], then ·Rz(θ5):
+    # columns x = c5·a + s5·b, y = −s5·a + c5·b, z = c, filled row by row
+    a = (-c1 * cp, -s1 * cp, sp)
+    b = (-s1, c1, np.zeros_like(t1))
+    c = (-c1 * sp, -s1 * sp, -cp)
+    rotation = np.empty((*t1.shape, 3, 3))
+    for row in range(3):
+        rotation[..., row, 0] = c5 * a[row] + s5 * b[row]
+        rotation[..., row, 1] = -s5 * a[row] + c5 * b[row]
+        rotation[..., row, 2] = c[row]
+    return rotation
 
 
 def torch_angles(

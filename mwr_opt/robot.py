@@ -96,16 +96,23 @@ def orientation_errors(rotations: np.ndarray, reference: np.ndarray) -> np.ndarr
 
     reference: (3, 3), or (N, 3, 3) one per rotation.
     """
-    relative = np.matmul(np.swapaxes(reference, -1, -2), rotations)
-    skew = np.stack(
-        [
-            relative[:, 2, 1] - relative[:, 1, 2],
-            relative[:, 0, 2] - relative[:, 2, 0],
-            relative[:, 1, 0] - relative[:, 0, 1],
-        ],
-        axis=-1,
-    )
-    cosine = (np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0
+    reference = np.asarray(reference, dtype=float)
+    if reference.ndim == 3 and reference.strides[0] == 0:  # one reference, broadcast
+        reference = reference[0]
+
+    def relative(i: int, j: int) -> np.ndarray:
+        """Element (i, j) of referenceᵀ·rotation, (N,)."""
+        return (
+            reference[..., 0, i] * rotations[:, 0, j]
+            + reference[..., 1, i] * rotations[:, 1, j]
+            + reference[..., 2, i] * rotations[:, 2, j]
+        )
+
+    skew = np.empty((len(rotations), 3))
+    skew[:, 0] = relative(2, 1) - relative(1, 2)
+    skew[:, 1] = relative(0, 2) - relative(2, 0)
+    skew[:, 2] = relative(1, 0) - relative(0, 1)
+    cosine = (relative(0, 0) + relative(1, 1) + relative(2, 2) - 1.0) / 2.0
     return np.arctan2(np.linalg.norm(skew, axis=1) / 2.0, cosine)
 
 
@@ -300,10 +307,13 @@ def fixed_xyz_angles(rotation: np.ndarray) -> np.ndarray:
     cos_beta = np.hypot(r[..., 0, 0], r[..., 1, 0])
     beta = np.arctan2(-r[..., 2, 0], cos_beta)
     locked = cos_beta < 1e-12
-    alpha = np.where(locked, 0.0, np.arctan2(r[..., 1, 0], r[..., 0, 0]))
-    gamma = np.where(
-        locked,
-        np.sign(beta) * np.arctan2(r[..., 0, 1], r[..., 1, 1]),
-        np.arctan2(r[..., 2, 1], r[..., 2, 2]),
-    )
-    return np.stack([alpha, beta, gamma], axis=-1)
+    angles = np.empty((*beta.shape, 3))
+    angles[..., 0] = np.arctan2(r[..., 1, 0], r[..., 0, 0])
+    angles[..., 1] = beta
+    angles[..., 2] = np.arctan2(r[..., 2, 1], r[..., 2, 2])
+    if np.any(locked):  # (the gimbal-lock rows only)
+        angles[..., 0] = np.where(locked, 0.0, angles[..., 0])
+        angles[..., 2] = np.where(
+            locked, np.sign(beta) * np.arctan2(r[..., 0, 1], r[..., 1, 1]), angles[..., 2]
+        )
+    return angles

@@ -132,11 +132,12 @@ def first_violation(
             kind = "cos θ1" if cos1[k] * cos1[k - 1] < 0 else "sin θ3"
             what = f"passes through a singularity ({kind} changes sign after sample {k - 1})"
         candidates.append(Violation(PlanStatus.SINGULARITY, k, f"the arm {what} {where(k)}"))
-    lost = ~np.all(np.isfinite(q), axis=1)
-    bad = lost.copy()
-    if qd is not None:
-        bad |= ~np.all(np.isfinite(qd), axis=1)
-    if bad.any():
+    # the rows only where a value is not finite (the whole-array check is the fast one)
+    if not (np.isfinite(q).all() and (qd is None or np.isfinite(qd).all())):
+        lost = ~np.all(np.isfinite(q), axis=1)
+        bad = lost.copy()
+        if qd is not None:
+            bad |= ~np.all(np.isfinite(qd), axis=1)
         k = int(np.argmax(bad))
         point = path.position(speed * t[k])
         what = (

@@ -413,8 +413,10 @@ def _corrections(
         return Corrections.none()
     # the screw step the correction replaced, recomputed with the loop's own arithmetic
     q_euler = q[samples - 1] + step_sizes[samples, None] * qd[samples - 1]
-    corrected = contract_points(geometry, q[samples])["tcp"]
-    drifted = contract_points(geometry, q_euler)["tcp"]
+    # one FK call for both (row by row, the same numbers as two calls)
+    corrected, drifted = np.split(
+        contract_points(geometry, np.vstack([q[samples], q_euler]))["tcp"], 2
+    )
     return Corrections(
         sample=samples.astype(np.int64),
         error_before=error_before[samples],
