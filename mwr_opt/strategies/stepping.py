@@ -140,15 +140,16 @@ def step_function(geometry: Geometry, orientation: str = "hold") -> ca.Function:
 
 
 class _ChunkRunner:
-    """``steps`` compiled steps through CasADi's zero-copy buffer interface.
+    """``steps`` steps at once: the compiled C loop (:mod:`mwr_opt.compiled`) where it
+    builds, else the CasADi ``mapaccum`` of the step through its zero-copy buffer interface.
 
     Inputs and outputs live in numpy arrays owned by the runner; CasADi's
-    column-major (rows × steps) layout is a row-major (steps × rows) array.
+    column-major (rows × steps) layout is a row-major (steps × rows) array, which is
+    also the C loop's layout. ``compiled``: whether the C loop runs the steps.
     """
 
     def __init__(self, geometry: Geometry, orientation: str, steps: int) -> None:
         step = step_function(geometry, orientation)
-        function = step.mapaccum("mwr_steps", steps)
         self.steps = steps
         self.x = np.zeros(7)
         self.h = np.zeros(steps)
@@ -161,19 +162,22 @@ class _ChunkRunner:
         self.states = np.zeros((steps, 7))
         self.info = np.zeros((steps, _INFO_ROWS))
         self.path_time_s = 0.0  # spent evaluating the seam path for the steps [s]
+        inputs = [getattr(self, name) for name in _INPUTS]
+        loop = compiled_loop(step)  # the same steps in C where a compiler is present
+        self.compiled = loop is not None
+        self._evaluate: Callable[[], object]
+        if loop is not None:
+            self._evaluate = loop.bind(steps, self.x, inputs[1:], self.states, self.info)
+            return
+        function = step.mapaccum("mwr_steps", steps)
         self._function = function  # the buffer refers to it: keep it alive
         self._buffer, self._evaluate = function.buffer()
         # CasADi's stubs do not know the one-argument (memoryview) overloads
         buffer: Any = self._buffer
-        inputs = [getattr(self, name) for name in _INPUTS]
         for i, array in enumerate(inputs):
             buffer.set_arg(i, memoryview(array))
         buffer.set_res(0, memoryview(self.states))  # type: ignore[arg-type]
         buffer.set_res(1, memoryview(self.info))  # type: ignore[arg-type]
-        loop = compiled_loop(step)  # the same steps in C where a compiler is present
-        if loop is not None:
-            self._evaluate = loop.bind(steps, self.x, inputs[1:], self.states, self.info)
-        self.compiled = loop is not None
 
     def run(
         self,
