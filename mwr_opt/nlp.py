@@ -393,7 +393,8 @@ class WeldNLP:
     blocks: every constraint block as a matrix expression (rows per segment or knot ×
     segments or knots), in :data:`_BLOCKS` order; configuration: ``(x, p) -> (q (6,
     K+1), qd (6, K))`` the knots and the velocities as expressions of the unknowns;
-    rows: ``(x, p) -> blocks`` (numbers, every row); objective: ``(x, p) -> (f, ∂f/∂x)``.
+    rows: ``(x, p) -> blocks`` (numbers, every row); objective: ``(x, p) -> (f, ∂f/∂x)``
+    (built at its first use: only the closed-form ``min_time`` solve needs it).
     """
 
     x: ca.MX
@@ -402,7 +403,6 @@ class WeldNLP:
     blocks: dict[str, ca.MX]
     configuration: ca.Function
     rows: ca.Function
-    objective: ca.Function
     kind: str
     segments: int
     variables: Layout
@@ -410,6 +410,13 @@ class WeldNLP:
     free_speed: bool
     max_iterations: int
     build_time_s: float
+
+    @functools.cached_property
+    def objective(self) -> ca.Function:
+        """``(x, p) -> (f, ∂f/∂x)``, expanded (built once, at the first use)."""
+        return ca.Function(
+            "objective", [self.x, self.p], [self.f, ca.gradient(self.f, self.x)]
+        ).expand()
 
 
 @functools.lru_cache(maxsize=16)
@@ -502,7 +509,6 @@ def build_weld_nlp(
     )
     configuration = ca.Function("configuration", [x, p], [knots, rates]).expand()
     row_function = ca.Function("rows", [x, p], list(ordered.values())).expand()
-    objective = ca.Function("objective", [x, p], [f, ca.gradient(f, x)]).expand()
     return WeldNLP(
         x,
         p,
@@ -510,7 +516,6 @@ def build_weld_nlp(
         ordered,
         configuration,
         row_function,
-        objective,
         kind,
         K,
         variables,
