@@ -36,6 +36,7 @@ from mwr_opt.errors import InputError, MwrError
 from mwr_opt.feasibility import speed_profile, velocity_use
 from mwr_opt.problem import Limits
 from mwr_opt.retime import Retimed
+from mwr_opt.servo_store import PathMotion
 
 __all__ = [
     "MAX_SERVO_SAMPLES",
@@ -89,7 +90,9 @@ class ServoTrajectory:
     planned: piece_t (K+1,) their start times and the end [s], piece_arc
     (K+1,) σ there [m], piece_speed (K+1,) σ̇ there [m/s] (0 at both ends;
     σ̈ is 0 at every junction), piece_bounds (K, 3) each piece's bound on σ̇,
-    σ̈, σ⃛ [m/s, m/s², m/s³], trajectories: Ruckig's trajectory of each piece.
+    σ̈, σ⃛ [m/s, m/s², m/s³], trajectories: Ruckig's trajectory of each piece;
+    motion: the samples' exact compact form (:class:`~mwr_opt.servo_store.PathMotion`:
+    Ruckig's phases and the path's spline, from which the samples are evaluated).
     """
 
     period: float
@@ -106,16 +109,14 @@ class ServoTrajectory:
     piece_speed: np.ndarray
     piece_bounds: np.ndarray
     trajectories: tuple[Trajectory, ...]
+    motion: PathMotion
 
     def path_state(self, times: np.ndarray) -> tuple[np.ndarray, ...]:
         """σ [m], σ̇ [m/s], σ̈ [m/s²], σ⃛ [m/s³], each (S,), at ``times`` (S,) [s].
 
         After the end, the path holds its end at rest.
         """
-        times = np.asarray(times, dtype=float)
-        held = np.minimum(times, self.duration)
-        position, speed, acceleration, jerk = _evaluate(self.trajectories, self.piece_t, held)
-        return position, speed, acceleration, np.where(times < self.duration, jerk, 0.0)
+        return self.motion.path_state(times)
 
 
 def rest_to_rest_duration(length: float, speed: float, acceleration: float, jerk: float) -> float:
@@ -532,18 +533,18 @@ def _piece_index(piece_t: np.ndarray, times: np.ndarray) -> np.ndarray:
     return np.clip(np.searchsorted(piece_t, times, side="right") - 1, 0, len(piece_t) - 2)
 
 
-def _evaluate(
-    trajectories: Sequence[Trajectory], piece_t: np.ndarray, times: np.ndarray
-) -> tuple[np.ndarray, ...]:
-    """σ, σ̇, σ̈, σ⃛ (S,) of consecutive 1-DOF Ruckig trajectories at many times (S,) [s] at once.
+def _phase_table(trajectories: Sequence[Trajectory], piece_t: np.ndarray) -> np.ndarray:
+    """The constant-jerk phases (P, 5) of consecutive 1-DOF Ruckig trajectories.
 
     Piece k starts at piece_t[k] (K+1,) [s]. Ruckig's profile is seven phases
     of constant jerk with the state at each phase start, from any start state;
     where that state is outside the limits, a brake pre-profile of two such
     phases comes first (``Profile.brake``; the ``accel`` post-profile exists
     only for a target acceleration outside the limits, and the targets here
-    have none). This evaluates the cubic pieces with numpy instead of one
-    ``at_time`` call per servo sample.
+    have none). Each row: start time [s], jerk, σ, σ̇, σ̈ at the start
+    (:func:`mwr_opt.servo_store.evaluate_phases` evaluates them with numpy
+    instead of one ``at_time`` call per servo sample); phases of zero duration
+    are left out.
     """
     rows = []
     for trajectory in trajectories:
@@ -562,13 +563,7 @@ def _evaluate(
     durations = table[:, 0]
     keep = durations > 0
     starts = (piece_t[:-1, None] + np.cumsum(durations, axis=1) - durations)[keep]
-    phase = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(starts) - 1)
-    jerk, p0, v0, a0 = (table[:, i][keep][phase] for i in range(1, 5))
-    dt = times - starts[phase]
-    position = p0 + v0 * dt + a0 * dt**2 / 2 + jerk * dt**3 / 6
-    velocity = v0 + a0 * dt + jerk * dt**2 / 2
-    acceleration = a0 + jerk * dt
-    return position, velocity, acceleration, jerk
+    return np.column_stack([starts, *(table[:, i][keep] for i in range(1, 5))])
 
 
 def _sample(
@@ -578,7 +573,6 @@ def _sample(
 
     The samples lie every ``period`` across the piece boundaries.
     """
-    arc = retimed.arc
     trajectories, speeds = planner.plan(piece_arc, bounds)
     piece_t = np.concatenate([[0.0], np.cumsum([t.duration for t in trajectories])])
     duration = float(piece_t[-1])
@@ -588,25 +582,16 @@ def _sample(
             f"samples at the servo period {period:g} s, more than {MAX_SERVO_SAMPLES} (raise "
             "planner.servo_period, or the acceleration and jerk limits)"
         )
-    count = int(np.floor(duration / period)) + 2
+    motion = PathMotion.of(period, duration, _phase_table(trajectories, piece_t), retimed.path.cspl)
+    count = motion.samples
     times = np.arange(count) * period
     s = np.empty(count)
     path_speed = np.empty(count)
     q, qd, qdd = (np.empty((count, 6)) for _ in range(3))
     for block in _blocks(count):  # the spline's temporaries stay small
-        path, speed, path_acceleration, _ = _evaluate(
-            trajectories, piece_t, np.minimum(times[block], duration)
-        )
-        path = np.clip(path, arc[0], arc[-1])
-        speed = np.maximum(speed, 0.0)  # σ̇ ≥ 0 is Ruckig's bound; below it is round-off (1e-18)
-        first = retimed.path(path, 1)[:, :6]
-        s[block] = path
-        path_speed[block] = speed
-        q[block] = retimed.path(path)[:, :6]
-        qd[block] = first * speed[:, None]
-        qdd[block] = (
-            retimed.path(path, 2)[:, :6] * speed[:, None] ** 2 + first * path_acceleration[:, None]
-        )
+        samples = motion.materialise(block.start, block.stop)
+        s[block], path_speed[block] = samples.arc, samples.path_speed
+        q[block], qd[block], qdd[block] = samples.q, samples.qd, samples.qdd
     return ServoTrajectory(
         period=period,
         t=times,
@@ -622,4 +607,5 @@ def _sample(
         piece_speed=speeds,
         piece_bounds=bounds,
         trajectories=tuple(trajectories),
+        motion=motion,
     )

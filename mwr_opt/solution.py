@@ -11,7 +11,7 @@ Strategies that do more fill typed parts: ``weld`` (the speeds of the weld),
 (:func:`mwr_opt.fingerprint.problem_hash`), ``strategy`` and
 ``solver_settings`` (the planner settings as a dict).
 
-Files (JSON or NPZ, format version 2; version 1 still reads) are written and
+Files (JSON or NPZ, format version 3; versions 1 and 2 still read) are written and
 read by :mod:`mwr_opt.solution_files`: :meth:`Solution.save` and
 :func:`load_solution`.
 """
@@ -44,6 +44,7 @@ from mwr_opt.robot import (
 if TYPE_CHECKING:
     from mwr_opt.path import SeamPath
     from mwr_opt.problem import Geometry, Problem
+    from mwr_opt.servo_store import ServoStore
 
 __all__ = [
     "ARC_ON",
@@ -70,9 +71,10 @@ __all__ = [
     "servo_samples",
 ]
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 """Version of the solution file layout; bumped when a field changes meaning (1: flat
-``servo_*``/``step_*`` arrays and ``metadata["pipeline"]``; 2: typed parts)."""
+``servo_*``/``step_*`` arrays and ``metadata["pipeline"]``; 2: typed parts; 3: the servo
+samples' exact compact form ``servo.compact`` in an NPZ instead of their arrays)."""
 
 PHASES = ("approach", "run-in", "dwell", "weld", "run-out", "retract", "transit")
 """Names of the values of :attr:`Solution.phase` and of the servo samples' ``phase``: the
@@ -331,7 +333,10 @@ class ServoSamples:
     [m]; max_orientation_error_rad, the largest angle of its tool orientation
     from the seam's there [rad]. phase: (S,) each sample's phase (an index into
     :data:`PHASES`) and seam: (S,) the index of its seam in a weld job, or None for
-    one seam's weld (every sample "weld" of seam 0).
+    one seam's weld (every sample "weld" of seam 0). compact: the samples t, q, qd,
+    qdd in their exact compact form (:class:`~mwr_opt.servo_store.ServoStore`, which
+    regenerates them bit for bit; an NPZ file stores it instead of the arrays), or
+    None (the arrays are all there is).
     """
 
     t: np.ndarray = field(metadata=compared("time"))
@@ -347,10 +352,16 @@ class ServoSamples:
     max_orientation_error_rad: float | None = field(default=None, metadata=compared("q"))
     phase: np.ndarray | None = field(default=None, metadata=compared("exact"))
     seam: np.ndarray | None = field(default=None, metadata=compared("exact"))
+    compact: ServoStore | None = field(default=None, metadata=compared("ignore"))
 
     def __post_init__(self) -> None:
         _frozen(self.t, self.q, self.qd, self.qdd, self.q_end, self.qd_max_abs)
         _frozen(self.phase, self.seam)
+        if self.compact is not None and self.compact.samples != len(self.t):
+            raise SolutionError(
+                f"servo.compact: {self.compact.samples} samples, but the servo samples "
+                f"are {len(self.t)}"
+            )
 
     @classmethod
     def of(
@@ -385,6 +396,7 @@ class ServoSamples:
             qdd=np.zeros((0, 6)),
             phase=None,
             seam=None,
+            compact=None,
         )
 
     def phases(self) -> np.ndarray:
@@ -407,13 +419,14 @@ def servo_samples(
     q: np.ndarray,
     qd: np.ndarray,
     qdd: np.ndarray,
+    compact: ServoStore | None = None,
 ) -> ServoSamples:
     """The servo part of a Solution, with what the executed trajectory does along the seam.
 
     t: (S,) [s]; arc: (S,) the path coordinate σ of each sample [m]; path_speed: (S,)
-    σ̇ [m/s]; q, qd, qdd: (S, 6). The TCP of each sample (contract FK) is measured
-    against ``path.position(arc)`` and the tool orientation against ``path.rotation(arc)``,
-    in blocks.
+    σ̇ [m/s]; q, qd, qdd: (S, 6); compact: their exact compact form. The TCP of each
+    sample (contract FK) is measured against ``path.position(arc)`` and the tool
+    orientation against ``path.rotation(arc)``, in blocks.
     """
     position, orientation = 0.0, 0.0
     for start in range(0, len(t), _BLOCK):
@@ -432,6 +445,7 @@ def servo_samples(
         peak_speed_m_s=float(path_speed.max()),
         max_position_error_m=position,
         max_orientation_error_rad=orientation,
+        compact=compact,
     )
 
 
@@ -627,7 +641,7 @@ def _quintic(
 
 
 def load_solution(path: str | Path) -> Solution:
-    """Read and validate a solution file written by :meth:`Solution.save` (format 1 or 2).
+    """Read and validate a solution file written by :meth:`Solution.save` (format 1, 2 or 3).
 
     Raises:
         SolutionError: the file is missing, not a regular file, too large, unreadable,

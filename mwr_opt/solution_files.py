@@ -35,6 +35,7 @@ import numpy as np
 
 from mwr_opt.errors import InputError
 from mwr_opt.files import FileProblem, atomic_write, regular_file_size
+from mwr_opt.servo_store import RAW, PathMotion, Segment, ServoStore
 from mwr_opt.solution import (
     FORMAT_VERSION,
     LEGACY_PHASES,
@@ -54,13 +55,40 @@ from mwr_opt.solution import (
     WeldSummary,
 )
 
-__all__ = ["MAX_FILE_BYTES", "MAX_SAMPLES", "read_solution", "save_solution", "solution_to_dict"]
+__all__ = [
+    "COMPRESSION_LEVEL",
+    "MAX_COMPACT_SAMPLES",
+    "MAX_FILE_BYTES",
+    "MAX_JSON_BYTES",
+    "MAX_SAMPLES",
+    "JSONTooLargeError",
+    "read_solution",
+    "save_solution",
+    "solution_to_dict",
+]
 
 MAX_FILE_BYTES = 4 * 2**30
 """Largest solution file read [bytes] (refused before reading)."""
 
 MAX_SAMPLES = 50_000_000
 """Most rows any array of a solution file may declare (a 20 m seam has 2.5 M servo samples)."""
+
+MAX_JSON_BYTES = 20_000_000
+"""Largest JSON solution file written [bytes] (20 MB; larger plans go to .npz)."""
+
+MAX_COMPACT_SAMPLES = 10_000_000
+"""Most servo samples a file's compact form may regenerate (1.5 GB of arrays): the most
+one servo trajectory has (:data:`mwr_opt.interpolate.MAX_SERVO_SAMPLES`). A solution with
+more is written with its arrays."""
+
+COMPRESSION_LEVEL = 6
+"""zlib level of the NPZ members (lossless deflate; benchmarks/files.py measures it)."""
+
+_MOST_MOTIONS = 100_000
+"""Most motions, segments of a compact form (a job has a few per seam)."""
+
+_MOST_PHASES = 10_000_000
+"""Most constant-jerk phases of a compact form's motions (9 per Ruckig piece)."""
 
 SUFFIXES = (".json", ".npz")
 
@@ -127,6 +155,25 @@ _PART_ARRAYS: dict[str, dict[str, _ArraySpec]] = {
 }
 _PART_TYPES: dict[str, type] = {"ik_corrections": Corrections, **PARTS}
 
+_COMPACT_ARRAYS: dict[str, _ArraySpec] = {
+    "durations": ("motions", (), float),
+    "phase_offsets": ("motion ends", (), np.int64),
+    "knot_offsets": ("motion ends", (), np.int64),
+    "phases": ("phase_rows", (5,), float),
+    "knots": ("knot_rows", (), float),
+    "coefficients": ("coefficient rows", (6,), float),
+    "segments": ("segment_rows", (3,), np.int64),
+    "segment_times": ("segment_rows", (2,), float),
+    "raw_t": ("raw_rows", (), float),
+    "raw_q": ("raw_rows", (6,), float),
+    "raw_qd": ("raw_rows", (6,), float),
+    "raw_qdd": ("raw_rows", (6,), float),
+}
+"""The members ``servo.compact.<name>`` of the servo samples' compact form (version 3)."""
+
+_COMPACT_COUNTS = ("samples", "motions", "phase_rows", "knot_rows", "segment_rows", "raw_rows")
+"""The counts of the header's ``servo.compact`` object (with its ``period``)."""
+
 OPTIONAL_ARRAYS = frozenset({"servo.phase", "servo.seam"})
 """Arrays a file may leave out (null in JSON, no member in NPZ): the part's default."""
 
@@ -140,8 +187,14 @@ def _fail(source: str, key: str, expected: str) -> SolutionError:
 # --------------------------------------------------------------------------- writing
 
 
-def solution_to_dict(solution: Solution) -> dict[str, Any]:
-    """The file format's plain JSON-ready data of ``solution`` (lists, numbers, text)."""
+def solution_to_dict(solution: Solution, *, lists: bool = True) -> dict[str, Any]:
+    """The file format's plain JSON-ready data of ``solution`` (lists, numbers, text).
+
+    lists: False keeps the arrays as numpy arrays (for the writers, which encode
+    them block by block). The servo samples' compact form is not part of it: the
+    data holds the arrays (an NPZ file stores the compact form instead).
+    """
+    array = (lambda value: value.tolist()) if lists else (lambda value: value)
     data: dict[str, Any] = {
         "format_version": FORMAT_VERSION,
         "phase_names": list(PHASES),
@@ -157,17 +210,21 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
         "metadata": solution.metadata,
     }
     for name in SAMPLE_ARRAYS:
-        data[name] = getattr(solution, name).tolist()
+        data[name] = array(getattr(solution, name))
     for name in _PART_TYPES:
         part = getattr(solution, name)
         if part is not None:
-            data[name] = {item.name: _plain(getattr(part, item.name)) for item in fields(part)}
+            data[name] = {
+                item.name: _plain(getattr(part, item.name), array)
+                for item in fields(part)
+                if item.name != "compact"
+            }
     return data
 
 
-def _plain(value: Any) -> Any:
+def _plain(value: Any, array: Callable[[np.ndarray], Any]) -> Any:
     if isinstance(value, np.ndarray):
-        return value.tolist()
+        return array(value)
     if isinstance(value, np.generic):
         return value.item()
     return value
@@ -177,6 +234,8 @@ def save_solution(solution: Solution, path: str | Path) -> Path:
     """Write ``solution`` to ``path`` (``.json`` or ``.npz``) atomically; return the path.
 
     Raises:
+        JSONTooLargeError: a ``.json`` file would be larger than ``MAX_JSON_BYTES``
+            (nothing is written; ``.npz`` holds any solution).
         SolutionError: the suffix is neither ``.json`` nor ``.npz``, the folder is
             missing, or writing failed (nothing is left behind).
     """
@@ -189,18 +248,87 @@ def save_solution(solution: Solution, path: str | Path) -> Path:
 
     def write(handle: IO[bytes]) -> None:
         if suffix == ".json":
-            text = json.dumps(solution_to_dict(solution), allow_nan=False)
-            handle.write(text.encode("utf-8"))
+            _write_json(handle, solution, path)
         else:
             _write_npz(handle, solution)
 
     try:
         return atomic_write(path, write)
+    except SolutionError:
+        raise
     except OSError as error:
         raise SolutionError(f"{path}: writing failed ({error.strerror or error})") from error
     except (ValueError, TypeError) as error:  # metadata that is not strict JSON
         reason = " ".join(str(error).split())[:200]
         raise SolutionError(f"{path}: cannot be written as a solution file ({reason})") from None
+
+
+class JSONTooLargeError(SolutionError):
+    """A solution is too large for a JSON file (more than ``limit`` bytes); NPZ holds it.
+
+    Attributes: path, the file refused; limit [bytes]; samples, servo_samples: the
+    solution's sample and servo sample counts.
+    """
+
+    def __init__(self, path: Path, limit: int, samples: int, servo_samples: int) -> None:
+        self.path, self.limit = path, limit
+        self.samples, self.servo_samples = samples, servo_samples
+        super().__init__(
+            f"{path}: the solution takes more than {limit / 1e6:g} MB as JSON ({samples} "
+            f"samples, {servo_samples} servo samples), the most a .json solution file may "
+            f"hold; save it as .npz instead ({path.with_suffix('.npz').name}: the servo "
+            "samples in their exact compact form, read back bit for bit), or leave the "
+            "servo samples out (Solution.save(path, servo=False)); nothing was written"
+        )
+
+
+_JSON_ROWS = 4096
+"""Rows of an array encoded at once when writing JSON (bounds the temporary text)."""
+
+
+class _CappedWriter:
+    """Text written as UTF-8 to ``handle``, refused once it passes ``limit`` bytes."""
+
+    def __init__(self, handle: IO[bytes], limit: int, refuse: Callable[[], Exception]) -> None:
+        self.handle, self.limit, self.refuse, self.size = handle, limit, refuse, 0
+
+    def write(self, text: str) -> None:
+        data = text.encode("utf-8")
+        self.size += len(data)
+        if self.size > self.limit:
+            raise self.refuse()
+        self.handle.write(data)
+
+
+def _write_json(handle: IO[bytes], solution: Solution, path: Path) -> None:
+    """The solution as JSON (as ``json.dumps`` writes it), arrays encoded in blocks of rows,
+    refused with :class:`JSONTooLargeError` once the text passes ``MAX_JSON_BYTES``."""
+    servo = solution.servo
+    out = _CappedWriter(
+        handle,
+        MAX_JSON_BYTES,
+        lambda: JSONTooLargeError(
+            path, MAX_JSON_BYTES, len(solution.t), 0 if servo is None else len(servo.t)
+        ),
+    )
+    _encode(solution_to_dict(solution, lists=False), out)
+
+
+def _encode(value: Any, out: _CappedWriter) -> None:
+    if isinstance(value, dict):
+        out.write("{")
+        for k, (key, item) in enumerate(value.items()):
+            out.write(("" if k == 0 else ", ") + json.dumps(key) + ": ")
+            _encode(item, out)
+        out.write("}")
+    elif isinstance(value, np.ndarray) and value.ndim:
+        out.write("[")
+        for start in range(0, len(value), _JSON_ROWS):
+            rows = json.dumps(value[start : start + _JSON_ROWS].tolist(), allow_nan=False)
+            out.write(("" if start == 0 else ", ") + rows[1:-1])
+        out.write("]")
+    else:
+        out.write(json.dumps(_plain(value, lambda array: array.tolist()), allow_nan=False))
 
 
 def _path(value: object) -> Path:
@@ -216,11 +344,12 @@ def _path(value: object) -> Path:
 
 
 def _write_npz(handle: IO[bytes], solution: Solution) -> None:
-    header = solution_to_dict(solution)
-    arrays: dict[str, Any] = {}
+    """The header and one member per array, deflated; the servo samples as their exact
+    compact form where the solution has one (see the module docstring)."""
+    header = solution_to_dict(solution, lists=False)
+    arrays: dict[str, np.ndarray] = {}
     for name in SAMPLE_ARRAYS:
-        header.pop(name)
-        arrays[name] = getattr(solution, name)
+        arrays[name] = header.pop(name)
     for part_name, specs in _PART_ARRAYS.items():
         part = getattr(solution, part_name)
         if part is None:
@@ -228,15 +357,77 @@ def _write_npz(handle: IO[bytes], solution: Solution) -> None:
         for name in specs:
             value = header[part_name].pop(name)
             if value is not None:  # an optional array left out (the servo phases of one seam)
-                arrays[f"{part_name}.{name}"] = getattr(part, name)
-    np.savez(handle, header=np.array(json.dumps(header, allow_nan=False)), **arrays)
+                arrays[f"{part_name}.{name}"] = value
+    servo = solution.servo
+    compact = None if servo is None or servo.omitted else servo.compact
+    if compact is not None and _compactable(compact):
+        for name in ("t", "q", "qd", "qdd"):
+            del arrays[f"servo.{name}"]
+        counts, tables = _compact_tables(compact)
+        header["servo"]["compact"] = counts
+        arrays.update({f"servo.compact.{name}": table for name, table in tables.items()})
+    members = {"header": np.array(json.dumps(header, allow_nan=False)), **arrays}
+    with zipfile.ZipFile(
+        handle, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=COMPRESSION_LEVEL
+    ) as archive:
+        for name, array in members.items():
+            with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+
+
+def _compactable(store: ServoStore) -> bool:
+    """Whether the file layout holds ``store``: motions of one servo period, not too many
+    samples to regenerate on reading (else the arrays are written)."""
+    periods = {motion.period for motion in store.motions}
+    return len(periods) == 1 and store.samples <= MAX_COMPACT_SAMPLES
+
+
+def _compact_tables(store: ServoStore) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The header counts and the member arrays of a :class:`ServoStore` (the file layout)."""
+    motions = store.motions
+    phase_offsets = np.cumsum([0, *(len(m.phases) for m in motions)], dtype=np.int64)
+    knot_offsets = np.cumsum([0, *(len(m.knots) for m in motions)], dtype=np.int64)
+
+    def joined(arrays: list[np.ndarray], tail: tuple[int, ...]) -> np.ndarray:
+        return np.concatenate(arrays) if arrays else np.zeros((0, *tail))
+
+    tables = {
+        "durations": np.array([m.duration for m in motions], dtype=float),
+        "phase_offsets": phase_offsets,
+        "knot_offsets": knot_offsets,
+        "phases": joined([m.phases for m in motions], (5,)),
+        "knots": joined([m.knots for m in motions], ()),
+        "coefficients": joined(
+            [m.coefficients.transpose(1, 0, 2).reshape(-1, 6) for m in motions], (6,)
+        ),
+        "segments": np.array(
+            [[s.motion, s.first, s.stop] for s in store.segments], dtype=np.int64
+        ).reshape(-1, 3),
+        "segment_times": np.array(
+            [[s.base, s.offset] for s in store.segments], dtype=float
+        ).reshape(-1, 2),
+        "raw_t": store.raw_t,
+        "raw_q": store.raw_q,
+        "raw_qd": store.raw_qd,
+        "raw_qdd": store.raw_qdd,
+    }
+    counts = {
+        "period": motions[0].period,
+        "samples": store.samples,
+        "motions": len(motions),
+        "phase_rows": int(phase_offsets[-1]),
+        "knot_rows": int(knot_offsets[-1]),
+        "segment_rows": len(store.segments),
+        "raw_rows": len(store.raw_t),
+    }
+    return counts, tables
 
 
 # --------------------------------------------------------------------------- reading
 
 
 def read_solution(path: str | Path) -> Solution:
-    """Read and validate a solution file (format 1 or 2); see the module docstring.
+    """Read and validate a solution file (format 1, 2 or 3); see the module docstring.
 
     Raises:
         SolutionError: what is wrong, and where in the file.
@@ -310,11 +501,23 @@ def _array_slot(data: dict[str, Any], name: str, path: Path) -> tuple[dict[str, 
     part, _, key = name.partition(".")
     if not key and part in SAMPLE_ARRAYS:
         return data, part
+    compact, _, table = key.partition(".")
+    if part == "servo" and compact == "compact" and table in _COMPACT_ARRAYS:
+        servo = data.get("servo")
+        if not (isinstance(servo, dict) and isinstance(servo.get("compact"), dict)):
+            raise _fail(
+                str(path), "servo.compact", f"an object in the header (the archive holds {name})"
+            )
+        return servo["compact"], table
     if key and part in _PART_ARRAYS and key in _PART_ARRAYS[part]:
         if not isinstance(data.get(part), dict):
             raise _fail(str(path), part, f"an object in the header (the archive holds {name})")
         return data[part], key
-    known = [*SAMPLE_ARRAYS, *(f"{p}.{k}" for p, keys in _PART_ARRAYS.items() for k in keys)]
+    known = [
+        *SAMPLE_ARRAYS,
+        *(f"{p}.{k}" for p, keys in _PART_ARRAYS.items() for k in keys),
+        *(f"servo.compact.{k}" for k in _COMPACT_ARRAYS),
+    ]
     raise SolutionError(
         f"{path}: {name}: not an array of a solution file (expected one of {', '.join(known)})"
     )
@@ -332,6 +535,26 @@ def _declared_rows(header: dict[str, Any]) -> dict[str, int]:
         names = ("t", "q", "qd", "qdd", "phase", "seam")
         rows.update({f"servo.{name}": servo_count for name in names})
     rows.update({f"ik_corrections.{name}": count for name in _PART_ARRAYS["ik_corrections"]})
+    compact = servo.get("compact") if isinstance(servo, dict) else None
+    if isinstance(compact, dict):
+        declared = {
+            key: value
+            for key, value in compact.items()
+            if isinstance(value, int) and 0 <= value <= MAX_SAMPLES
+        }
+        for name, (count_name, _, _) in _COMPACT_ARRAYS.items():
+            most = _compact_rows(declared).get(count_name)
+            rows[f"servo.compact.{name}"] = 0 if most is None else most
+    return rows
+
+
+def _compact_rows(counts: dict[str, int]) -> dict[str, int]:
+    """The row count of each kind of compact-form table, from the header's counts."""
+    rows: dict[str, int] = {name: counts[name] for name in _COMPACT_COUNTS[1:] if name in counts}
+    if "motions" in rows:
+        rows["motion ends"] = rows["motions"] + 1
+        if "knot_rows" in rows:
+            rows["coefficient rows"] = 4 * max(rows["knot_rows"] - rows["motions"], 0)
     return rows
 
 
@@ -368,7 +591,7 @@ def _member(
 
 
 def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
-    """Validate the data of a solution file (format 1 or 2) and build a :class:`Solution`.
+    """Validate the data of a solution file (format 1, 2 or 3) and build a :class:`Solution`.
 
     Raises:
         SolutionError: the first field that is missing, unknown, or of the wrong type,
@@ -381,8 +604,11 @@ def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
     if not isinstance(data, dict):
         raise fail("<top>", "a JSON object")
     version = data.get("format_version")
-    if not isinstance(version, int) or isinstance(version, bool) or version not in (1, 2):
-        raise fail("format_version", f"1 or {FORMAT_VERSION}, got {_short(version)}")
+    if not isinstance(version, int) or isinstance(version, bool) or version not in (1, 2, 3):
+        raise fail("format_version", f"1, 2 or {FORMAT_VERSION}, got {_short(version)}")
+    servo_data = data.get("servo")
+    if version < 3 and isinstance(servo_data, dict) and "compact" in servo_data:
+        raise fail("servo.compact", f"no compact form in a file of format {version}")
     if version == 1:
         data = _upgrade_v1(data, fail)
     unknown = [key for key in data if key not in _TOP_FIELDS]
@@ -515,6 +741,15 @@ def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError])
     if not isinstance(value, dict):
         raise fail(name, f"an object with {', '.join(names)}")
     _no_unknown(value, names, name, fail)
+    store = None
+    if name == "servo" and value.get("compact") is not None:
+        store = _read_compact(value["compact"], fail)
+        present = [key for key in ("t", "q", "qd", "qdd") if value.get(key) is not None]
+        if present:
+            raise fail(f"servo.{present[0]}", "no array beside servo.compact (one or the other)")
+        value = dict(zip(("t", "q", "qd", "qdd"), store.materialise(), strict=True)) | {
+            key: item for key, item in value.items() if key not in ("t", "q", "qd", "qdd")
+        }
     arrays = (
         _read_arrays(
             value, _PART_ARRAYS[name], fail, f"{name}.", fixed={"six": 6, "phases": len(PHASES)}
@@ -532,7 +767,9 @@ def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError])
             continue  # not recorded (a file of format 1)
         values[key] = _scalar(value[key], wanted, rule, f"{name}.{key}", fail)
     if name == "servo":
-        return _checked_servo(ServoSamples(**values, **arrays), fail)
+        if store is not None and values.get("samples") != store.samples:
+            raise fail("servo.compact.samples", f"{values.get('samples')} (servo.samples)")
+        return _checked_servo(ServoSamples(**values, **arrays, compact=store), fail)
     if name == "nlp":
         nlp = NLPSummary(**values, **arrays)
         if nlp.segments < 1 or len(nlp.arc) != nlp.segments + 1:
@@ -550,6 +787,111 @@ def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError])
             raise fail("job.phase_time_s", f"{len(PHASES)} times, one per phase of phase_names")
         return job
     return WeldSummary(**values) if name == "weld" else RetimedSummary(**values)
+
+
+def _read_compact(value: Any, fail: Callable[[str, str], SolutionError]) -> ServoStore:
+    """The servo samples' compact form: counts, then tables shaped by them, then their values.
+
+    Everything a motion or segment refers to must exist (offsets into the tables,
+    sample ranges inside their motion or the raw rows), times and knots must be
+    ordered, and the segments must hold servo.compact.samples samples, at most
+    ``MAX_COMPACT_SAMPLES``; then the store regenerates the arrays.
+    """
+    where = "servo.compact"
+    if not isinstance(value, dict):
+        raise fail(where, "an object with period, counts and tables")
+    names = ("period", *_COMPACT_COUNTS, *_COMPACT_ARRAYS)
+    _no_unknown(value, names, where, fail)
+    period = _scalar(value.get("period"), float, "positive", f"{where}.period", fail)
+    limits = {
+        "samples": MAX_COMPACT_SAMPLES,
+        "motions": _MOST_MOTIONS,
+        "segment_rows": _MOST_MOTIONS,
+        "phase_rows": _MOST_PHASES,
+        "knot_rows": MAX_SAMPLES,
+        "raw_rows": MAX_COMPACT_SAMPLES,
+    }
+    counts: dict[str, int] = {}
+    for key in _COMPACT_COUNTS:
+        item = value.get(key)
+        if not isinstance(item, int) or isinstance(item, bool) or not 0 <= item <= limits[key]:
+            raise fail(
+                f"{where}.{key}", f"a whole number from 0 to {limits[key]}, got {_short(item)}"
+            )
+        counts[key] = item
+    if counts["motions"] < 1 or counts["knot_rows"] < 2 * counts["motions"]:
+        raise fail(f"{where}.knot_rows", "at least one motion of at least two knots each")
+    tables = _read_arrays(value, _COMPACT_ARRAYS, fail, f"{where}.", fixed=_compact_rows(counts))
+    motions = _compact_motions(tables, period, counts, fail)
+    segments = _compact_segments(tables, motions, counts, fail)
+    raw = (tables[name] for name in ("raw_t", "raw_q", "raw_qd", "raw_qdd"))
+    return ServoStore(motions, segments, *raw)
+
+
+def _compact_motions(
+    tables: dict[str, np.ndarray],
+    period: float,
+    counts: dict[str, int],
+    fail: Callable[[str, str], SolutionError],
+) -> tuple[PathMotion, ...]:
+    where = "servo.compact"
+    durations = tables["durations"]
+    if np.any(durations <= 0) or np.any(durations / period > MAX_COMPACT_SAMPLES):
+        raise fail(
+            f"{where}.durations",
+            f"durations > 0 of at most {MAX_COMPACT_SAMPLES} periods of {period:g} s",
+        )
+    for key, least, total in (("phase_offsets", 1, "phase_rows"), ("knot_offsets", 2, "knot_rows")):
+        offsets = tables[key]
+        if offsets[0] != 0 or offsets[-1] != counts[total] or np.any(np.diff(offsets) < least):
+            raise fail(
+                f"{where}.{key}",
+                f"offsets from 0 to {counts[total]} ({total}), at least {least} rows per motion",
+            )
+    motions = []
+    for k, duration in enumerate(durations):
+        phases = tables["phases"][tables["phase_offsets"][k] : tables["phase_offsets"][k + 1]]
+        knots = tables["knots"][tables["knot_offsets"][k] : tables["knot_offsets"][k + 1]]
+        if np.any(np.diff(phases[:, 0]) < 0):
+            raise fail(f"{where}.phases", f"phase start times in order (motion {k})")
+        if np.any(np.diff(knots) <= 0):
+            raise fail(f"{where}.knots", f"strictly increasing knots (motion {k})")
+        rows = slice(
+            4 * (tables["knot_offsets"][k] - k), 4 * (tables["knot_offsets"][k + 1] - k - 1)
+        )
+        coefficients = tables["coefficients"][rows].reshape(-1, 4, 6).transpose(1, 0, 2)
+        motions.append(
+            PathMotion(
+                period,
+                float(duration),
+                np.array(phases),
+                np.array(knots),
+                np.ascontiguousarray(coefficients),
+            )
+        )
+    return tuple(motions)
+
+
+def _compact_segments(
+    tables: dict[str, np.ndarray],
+    motions: tuple[PathMotion, ...],
+    counts: dict[str, int],
+    fail: Callable[[str, str], SolutionError],
+) -> tuple[Segment, ...]:
+    where = "servo.compact.segments"
+    rows = tables["segments"]
+    sizes = np.array([motion.samples for motion in motions] + [counts["raw_rows"]])
+    source, first, stop = rows[:, 0], rows[:, 1], rows[:, 2]
+    if np.any((source < RAW) | (source >= len(motions))):
+        raise fail(where, f"motion indices -1 (raw rows) to {len(motions) - 1}")
+    if np.any((first < 0) | (stop <= first) | (stop > sizes[source])):
+        raise fail(where, "sample ranges first < stop inside their motion (or the raw rows)")
+    if int((stop - first).sum()) != counts["samples"]:
+        raise fail(where, f"{counts['samples']} samples in all (servo.compact.samples)")
+    return tuple(
+        Segment(int(m), int(a), int(b), float(base), float(offset))
+        for (m, a, b), (base, offset) in zip(rows, tables["segment_times"], strict=True)
+    )
 
 
 def _checked_servo(servo: ServoSamples, fail: Callable[[str, str], SolutionError]) -> ServoSamples:

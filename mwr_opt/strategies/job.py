@@ -43,6 +43,7 @@ from mwr_opt.problem import Problem
 from mwr_opt.process_path import ExtendedPath, WovenPath, approach_line, retract_line
 from mwr_opt.retime import retime
 from mwr_opt.robot import contract_points, contract_tool_rotation
+from mwr_opt.servo_store import RAW, PathMotion, Segment, ServoStore
 from mwr_opt.singularity import SINGULAR_TOLERANCE
 from mwr_opt.solution import (
     PHASES,
@@ -81,7 +82,8 @@ class ProcessError(MwrError):
 class _Piece:
     """Servo samples of one phase: t (S,) from 0 every period, q, qd, qdd (S, 6), the phase's
     name, the seam's index, and where the samples lie: arc (S,) along ``path`` (None for a
-    free move)."""
+    free move). motion: the samples' exact compact form, samples ``first`` on of it timed
+    ``motion time − base`` (None: the arrays themselves are kept, a free move or a dwell)."""
 
     t: np.ndarray
     q: np.ndarray
@@ -91,6 +93,9 @@ class _Piece:
     seam: int
     arc: np.ndarray
     path: SeamPath | None
+    motion: PathMotion | None = None
+    first: int = 0
+    base: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -202,7 +207,7 @@ def _seam_phases(
     pieces = [
         approach,
         _dwell(q0, process.start_dwell, period, index, path, 0.0),
-        *_weld_pieces(servo, arc, index, path, start, end),
+        *_weld_pieces(servo, trajectory.motion, arc, index, path, start, end),
         _dwell(q1, process.end_dwell, period, index, path, path.length),
         retract,
     ]
@@ -281,7 +286,13 @@ def _bead_speed(
 
 
 def _weld_pieces(
-    servo: ServoSamples, arc: np.ndarray, index: int, path: SeamPath, start: float, end: float
+    servo: ServoSamples,
+    motion: PathMotion,
+    arc: np.ndarray,
+    index: int,
+    path: SeamPath,
+    start: float,
+    end: float,
 ) -> list[_Piece]:
     """The weld's servo samples split into run-in, weld and run-out by the path coordinate."""
     phases = np.where(arc < start - 1e-12, 1, np.where(arc > end + 1e-12, 2, 0))
@@ -300,6 +311,9 @@ def _weld_pieces(
                 index,
                 arc[block],
                 path,
+                motion,
+                block.start,
+                float(servo.t[block][0]),
             )
         )
     return pieces
@@ -357,7 +371,9 @@ def _line_piece(
     limits, period = problem.limits, problem.planner.servo_period
     retimed = retime(arc, knots, limits, LINE_SPEED_CAP)
     servo = interpolate_path(retimed, limits, period, LINE_SPEED_CAP)
-    return _Piece(servo.t, servo.q, servo.qd, servo.qdd, phase, index, servo.arc, line)
+    return _Piece(
+        servo.t, servo.q, servo.qd, servo.qdd, phase, index, servo.arc, line, servo.motion
+    )
 
 
 def _check_line(
@@ -431,28 +447,60 @@ def _measured_weave(
 # --------------------------------------------------------------------------- the job
 
 
-def _joined(pieces: list[_Piece]) -> tuple[list[_Piece], list[np.ndarray]]:
+def _joined(pieces: list[_Piece]) -> tuple[list[_Piece], list[np.ndarray], ServoStore]:
     """The pieces on one time axis: each starts where the previous ended (the previous
-    piece's last sample is the next one's first, at rest, so the next drops it)."""
+    piece's last sample is the next one's first, at rest, so the next drops it); their
+    times, and the job's servo samples in their exact compact form."""
     times, kept = [], []
     offset = 0.0
+    motions: list[PathMotion] = []
+    segments: list[Segment] = []
+    raw: list[_Piece] = []
+    raw_rows = 0
     for k, piece in enumerate(pieces):
         skip = 1 if k else 0
-        kept.append(
-            _Piece(
-                piece.t[skip:],
-                piece.q[skip:],
-                piece.qd[skip:],
-                piece.qdd[skip:],
-                piece.phase,
-                piece.seam,
-                piece.arc[skip:],
-                piece.path,
-            )
+        part = _Piece(
+            piece.t[skip:],
+            piece.q[skip:],
+            piece.qd[skip:],
+            piece.qdd[skip:],
+            piece.phase,
+            piece.seam,
+            piece.arc[skip:],
+            piece.path,
+            piece.motion,
+            piece.first + skip,
+            piece.base,
         )
-        times.append(piece.t[skip:] + offset)
+        kept.append(part)
+        times.append(part.t + offset)
+        if not len(part.t):
+            pass
+        elif part.motion is None:
+            segments.append(Segment(RAW, raw_rows, raw_rows + len(part.t), 0.0, offset))
+            raw.append(part)
+            raw_rows += len(part.t)
+        else:
+            if not any(part.motion is known for known in motions):
+                motions.append(part.motion)
+            number = next(i for i, known in enumerate(motions) if known is part.motion)
+            stop = part.first + len(part.t)
+            segments.append(Segment(number, part.first, stop, part.base, offset))
         offset += float(piece.t[-1])
-    return kept, times
+    store = ServoStore(
+        tuple(motions),
+        tuple(segments),
+        *(
+            np.concatenate([getattr(p, name) for p in raw] or [empty])
+            for name, empty in (
+                ("t", np.zeros(0)),
+                ("q", np.zeros((0, 6))),
+                ("qd", np.zeros((0, 6))),
+                ("qdd", np.zeros((0, 6))),
+            )
+        ),
+    )
+    return kept, times, store
 
 
 def _assembled(
@@ -466,7 +514,7 @@ def _assembled(
 ) -> StrategyResult:
     """The job's servo samples, its Solution samples (every ``stride``-th servo sample of each
     piece and its ends) and the job part."""
-    kept, times = _joined(pieces)
+    kept, times, store = _joined(pieces)
     t = np.concatenate(times)
     q = np.vstack([piece.q for piece in kept])
     qd = np.vstack([piece.qd for piece in kept])
@@ -484,6 +532,7 @@ def _assembled(
         max_orientation_error_rad=servo_errors[1],
         phase=phase,
         seam=seam,
+        compact=store,
     )
     parts["job"] = JobSummary.of(
         welds,

@@ -1,0 +1,256 @@
+"""The servo trajectory in its exact compact form: what regenerates t, q, q̇, q̈ bit for bit.
+
+The ``optimal`` strategy's servo samples are a deterministic function of a small
+table (:mod:`mwr_opt.interpolate`): Ruckig plans the path coordinate σ(t) as
+phases of constant jerk, and the joints follow the retimed path's cubic spline
+q(σ) by the chain rule. A :class:`PathMotion` keeps exactly that: the phase
+table, the spline's knots and coefficients, the servo period and Ruckig's
+duration; :meth:`PathMotion.materialise` evaluates samples ``[start, stop)``
+with the same numpy operations, in the same order, as the plan did, so the
+regenerated arrays are equal to the planned ones (``np.array_equal``) on the same
+numpy and scipy. A :class:`ServoStore` strings motions and raw arrays together
+as segments (a weld job: free moves and dwells as raw arrays, approach, weld and
+retract as motions) and materialises any block of its samples on demand. Solution
+files keep the store instead of the arrays (:mod:`mwr_opt.solution_files`).
+
+Sample k of a motion lies at ``t_k = k·period``; σ is held at its end after
+Ruckig's duration. Segment samples are timed ``(source time − base) + offset``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from scipy.interpolate import PPoly
+
+__all__ = [
+    "RAW",
+    "MotionBlock",
+    "PathMotion",
+    "Segment",
+    "ServoStore",
+    "evaluate_phases",
+    "motion_samples",
+]
+
+RAW = -1
+"""The ``motion`` of a :class:`Segment` whose samples are rows of the store's raw arrays."""
+
+
+def motion_samples(duration: float, period: float) -> int:
+    """Servo samples of a motion of ``duration`` [s] every ``period`` [s]: 0 … past the end."""
+    return int(np.floor(duration / period)) + 2
+
+
+def evaluate_phases(phases: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, ...]:
+    """σ, σ̇, σ̈, σ⃛ (S,) at ``times`` (S,) [s] of a table of constant-jerk phases.
+
+    phases: (P, 5) each phase's start time [s] (increasing), jerk [m/s³] and the
+    state at its start: σ [m], σ̇ [m/s], σ̈ [m/s²]. A time before the first start
+    is evaluated on the first phase.
+    """
+    starts = phases[:, 0]
+    index = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(starts) - 1)
+    jerk, p0, v0, a0 = (phases[:, i][index] for i in range(1, 5))
+    dt = times - starts[index]
+    position = p0 + v0 * dt + a0 * dt**2 / 2 + jerk * dt**3 / 6
+    velocity = v0 + a0 * dt + jerk * dt**2 / 2
+    acceleration = a0 + jerk * dt
+    return position, velocity, acceleration, jerk
+
+
+@dataclass(frozen=True)
+class MotionBlock:
+    """Samples of a motion: t (B,) [s], arc (B,) σ [m], path_speed (B,) σ̇ [m/s], q, qd,
+    qdd (B, 6) [m, rad, /s, /s²]."""
+
+    t: np.ndarray
+    arc: np.ndarray
+    path_speed: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PathMotion:
+    """A jerk-limited motion along a cubic joint path, sampled every ``period``.
+
+    period: the servo period [s]; duration: Ruckig's duration [s] (σ holds its
+    end after it); phases: (P, 5) the constant-jerk phases of σ(t) (see
+    :func:`evaluate_phases`); knots: (N,) the spline's breakpoints σ [m],
+    increasing (σ is clipped into [knots[0], knots[-1]]); coefficients: (4, N−1, 6)
+    the cubic of each interval and joint, highest power first, in σ − knots[k]
+    (scipy's ``PPoly`` layout).
+    """
+
+    period: float
+    duration: float
+    phases: np.ndarray
+    knots: np.ndarray
+    coefficients: np.ndarray
+
+    def __post_init__(self) -> None:
+        for array in (self.phases, self.knots, self.coefficients):
+            array.setflags(write=False)
+
+    @classmethod
+    def of(cls, period: float, duration: float, phases: np.ndarray, spline: PPoly) -> PathMotion:
+        """From the phase table and the path's spline (its first 6 coordinates are kept)."""
+        coefficients = np.ascontiguousarray(spline.c[:, :, :6], dtype=float)
+        return cls(
+            float(period),
+            float(duration),
+            np.array(phases, dtype=float),
+            np.array(spline.x, dtype=float),
+            coefficients,
+        )
+
+    @property
+    def samples(self) -> int:
+        """The motion's sample count (the last sample at or after its end)."""
+        return motion_samples(self.duration, self.period)
+
+    @cached_property
+    def _splines(self) -> tuple[PPoly, PPoly, PPoly]:
+        """q(σ), q'(σ), q''(σ), built as the plan's spline builds them."""
+        path = PPoly.construct_fast(self.coefficients, self.knots)
+        first = path.derivative()
+        return path, first, first.derivative()
+
+    def path_state(self, times: np.ndarray) -> tuple[np.ndarray, ...]:
+        """σ [m], σ̇ [m/s], σ̈ [m/s²], σ⃛ [m/s³], each (S,), at ``times`` (S,) [s].
+
+        After the end, the path holds its end at rest.
+        """
+        times = np.asarray(times, dtype=float)
+        held = np.minimum(times, self.duration)
+        position, speed, acceleration, jerk = evaluate_phases(self.phases, held)
+        return position, speed, acceleration, np.where(times < self.duration, jerk, 0.0)
+
+    def materialise(self, start: int, stop: int) -> MotionBlock:
+        """Samples ``start`` to ``stop`` (exclusive) of the motion, t from ``start·period``.
+
+        q = q(σ), q̇ = q'(σ)·σ̇, q̈ = q''(σ)·σ̇² + q'(σ)·σ̈, with σ clipped onto the
+        path and σ̇ ≥ 0 (below it is Ruckig's round-off).
+        """
+        times = np.arange(start, stop) * self.period
+        path, speed, path_acceleration, _ = evaluate_phases(
+            self.phases, np.minimum(times, self.duration)
+        )
+        path = np.clip(path, self.knots[0], self.knots[-1])
+        speed = np.maximum(speed, 0.0)
+        spline, derivative, second = self._splines
+        first = derivative(path)
+        return MotionBlock(
+            t=times,
+            arc=path,
+            path_speed=speed,
+            q=spline(path),
+            qd=first * speed[:, None],
+            qdd=second(path) * speed[:, None] ** 2 + first * path_acceleration[:, None],
+        )
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A run of a store's samples: samples ``first`` to ``stop`` (exclusive) of motion
+    ``motion`` (or, for :data:`RAW`, rows of the raw arrays), timed
+    ``(source time − base) + offset`` [s]."""
+
+    motion: int
+    first: int
+    stop: int
+    base: float = 0.0
+    offset: float = 0.0
+
+    @property
+    def samples(self) -> int:
+        """How many samples the segment holds."""
+        return self.stop - self.first
+
+
+_BLOCK = 65536
+"""Samples materialised at once by :meth:`ServoStore.blocks`."""
+
+
+@dataclass(frozen=True, eq=False)
+class ServoStore:
+    """Servo samples t (S,), q, qd, qdd (S, 6) as consecutive segments of motions and raw rows.
+
+    motions: the :class:`PathMotion` objects segments refer to; segments: in
+    sample order; raw_t (R,) [s], raw_q, raw_qd, raw_qdd (R, 6): the rows raw
+    segments take (free moves, dwells). See the module docstring.
+    """
+
+    motions: tuple[PathMotion, ...]
+    segments: tuple[Segment, ...]
+    raw_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    raw_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    raw_qd: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    raw_qdd: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+
+    def __post_init__(self) -> None:
+        for array in (self.raw_t, self.raw_q, self.raw_qd, self.raw_qdd):
+            array.setflags(write=False)
+
+    @classmethod
+    def of_motion(cls, motion: PathMotion) -> ServoStore:
+        """Every sample of one motion (one seam's weld)."""
+        return cls((motion,), (Segment(0, 0, motion.samples),))
+
+    @property
+    def samples(self) -> int:
+        """The sample count S."""
+        return sum(segment.samples for segment in self.segments)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the tables (what a file stores instead of the samples)."""
+        tables = [self.raw_t, self.raw_q, self.raw_qd, self.raw_qdd]
+        for motion in self.motions:
+            tables += [motion.phases, motion.knots, motion.coefficients]
+        return sum(array.nbytes for array in tables) + 40 * len(self.segments)
+
+    def materialise(self, start: int = 0, stop: int | None = None) -> tuple[np.ndarray, ...]:
+        """t (B,), q, qd, qdd (B, 6) of samples ``start`` to ``stop`` (exclusive; None: the end).
+
+        Raises:
+            IndexError: the range is not inside [0, S].
+        """
+        count = self.samples
+        stop = count if stop is None else stop
+        if not 0 <= start <= stop <= count:
+            raise IndexError(f"samples {start}..{stop} are not inside 0..{count}")
+        t = np.empty(stop - start)
+        q, qd, qdd = (np.empty((stop - start, 6)) for _ in range(3))
+        begin = 0
+        for segment in self.segments:
+            end = begin + segment.samples
+            low, high = max(start, begin), min(stop, end)
+            if low < high:
+                first, last = segment.first + low - begin, segment.first + high - begin
+                rows = slice(low - start, high - start)
+                if segment.motion == RAW:
+                    times = self.raw_t[first:last]
+                    q[rows], qd[rows], qdd[rows] = (
+                        array[first:last] for array in (self.raw_q, self.raw_qd, self.raw_qdd)
+                    )
+                    t[rows] = (times - segment.base) + segment.offset
+                else:  # in blocks: the temporaries stay a few MB
+                    for at in range(first, last, _BLOCK):
+                        block = self.motions[segment.motion].materialise(at, min(at + _BLOCK, last))
+                        part = slice(
+                            rows.start + at - first, rows.start + at - first + len(block.t)
+                        )
+                        t[part] = (block.t - segment.base) + segment.offset
+                        q[part], qd[part], qdd[part] = block.q, block.qd, block.qdd
+            begin = end
+        return t, q, qd, qdd
+
+    def blocks(self, size: int = _BLOCK) -> list[tuple[int, int]]:
+        """Consecutive (start, stop) ranges of at most ``size`` samples covering the store."""
+        count = self.samples
+        return [(start, min(start + size, count)) for start in range(0, count, size)]
