@@ -17,13 +17,14 @@ from mwr_opt.errors import InputError
 from mwr_opt.feasibility import velocity_use
 from mwr_opt.interpolate import (
     ServoTrajectory,
-    _evaluate,
+    _phase_table,
     _reachable,
     interpolate_path,
 )
 from mwr_opt.problem import Limits, Problem, load_problem
 from mwr_opt.retime import Retimed, retime
 from mwr_opt.robot import contract_points
+from mwr_opt.servo_store import evaluate_phases
 from mwr_opt.strategies import plan
 
 COMPLETE = [p.stem for p in PROBLEM_FILES if p.stem != "runs_into_limit"]
@@ -170,7 +171,8 @@ def test_numpy_evaluation_matches_ruckig_at_time(current, target):
     second = _ruckig((target[0], target[1], 0.0), (0.08, 0.0), (0.05, 0.5, 5.0))
     piece_t = np.array([0.0, first.duration, first.duration + second.duration])
     times = np.linspace(0.0, piece_t[-1], 997)
-    position, velocity, acceleration, _ = _evaluate([first, second], piece_t, times)
+    phases = _phase_table([first, second], piece_t)
+    position, velocity, acceleration, _ = evaluate_phases(phases, times)
     in_first = times < piece_t[1]
     expected = np.array(
         [

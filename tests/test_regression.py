@@ -238,7 +238,9 @@ def test_saving_without_servo_keeps_a_summary_that_is_compared(tmp_path: Path, s
     assert light.servo.duration_s == full.servo.t[-1] - full.servo.t[0]
     assert light.metadata == full.metadata
     assert compare_solutions(full, light) == []
-    assert path.stat().st_size < full.save(tmp_path / f"full{suffix}").stat().st_size / 10
+    # an NPZ keeps the servo samples in their compact form: smaller, not 10 times smaller
+    shrink = 10 if suffix == ".json" else 1
+    assert path.stat().st_size < full.save(tmp_path / f"full{suffix}").stat().st_size / shrink
     shifted = full.servo.q.copy()
     shifted[-1, 2] += 1e-4
     moved = ServoSamples.of(full.servo.t, shifted, full.servo.qd, full.servo.qdd)
