@@ -537,14 +537,15 @@ def _declared_rows(header: dict[str, Any]) -> dict[str, int]:
     rows.update({f"ik_corrections.{name}": count for name in _PART_ARRAYS["ik_corrections"]})
     compact = servo.get("compact") if isinstance(servo, dict) else None
     if isinstance(compact, dict):
-        declared = {
-            key: value
+        declared = {  # a count out of range: read_compact names it after the members
+            key: value if isinstance(value, int) and 0 <= value <= MAX_SAMPLES else MAX_SAMPLES
             for key, value in compact.items()
-            if isinstance(value, int) and 0 <= value <= MAX_SAMPLES
         }
+        most = _compact_rows(declared)
+        if "knot_rows" in most:  # at most: an exact count out of range is named later
+            most["coefficient rows"] = 4 * most["knot_rows"]
         for name, (count_name, _, _) in _COMPACT_ARRAYS.items():
-            most = _compact_rows(declared).get(count_name)
-            rows[f"servo.compact.{name}"] = 0 if most is None else most
+            rows[f"servo.compact.{name}"] = most.get(count_name, 0)
     return rows
 
 
