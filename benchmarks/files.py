@@ -29,7 +29,6 @@ import sys
 import tempfile
 import time
 import tracemalloc
-import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -186,7 +185,7 @@ def measure(
 
 
 def levels(solution: Any, folder: Path, repeat: int) -> list[list[str]]:
-    """The job's NPZ at deflate levels 0 (stored), 1, 6 (the default) and 9."""
+    """The job's NPZ at deflate levels 0 (no compression), 1, 6 (the default) and 9."""
     from mwr_opt import solution_files
     from mwr_opt.solution import load_solution
 
@@ -196,14 +195,7 @@ def levels(solution: Any, folder: Path, repeat: int) -> list[list[str]]:
         for level in (0, 1, 6, 9):
             solution_files.COMPRESSION_LEVEL = level
             path = folder / f"level{level}.npz"
-            if level == 0:  # stored: deflate switched off
-                original = zipfile.ZIP_DEFLATED
-                zipfile.ZIP_DEFLATED = zipfile.ZIP_STORED  # type: ignore[misc]
-            try:
-                save_s = _best(lambda path=path: solution.save(path), repeat)
-            finally:
-                if level == 0:
-                    zipfile.ZIP_DEFLATED = original  # type: ignore[misc]
+            save_s = _best(lambda path=path: solution.save(path), repeat)
             load_s = _best(lambda path=path: load_solution(path), repeat)
             size = path.stat().st_size / 1e6
             rows.append([f"{level}", f"{size:.3f}", f"{save_s:.3f}", f"{load_s:.3f}"])

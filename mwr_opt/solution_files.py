@@ -1,20 +1,28 @@
 """Solution files: JSON (``.json``) and NumPy archives (``.npz``), written atomically, read safely.
 
-Format version 2 (:data:`~mwr_opt.solution.FORMAT_VERSION`): the Solution's
+Format version 3 (:data:`~mwr_opt.solution.FORMAT_VERSION`): the Solution's
 header fields, ``stats`` and ``metadata``, the per-sample arrays, and its typed
 parts ``ik_corrections``, ``weld``, ``nlp``, ``retimed`` and ``servo`` as
 nested objects. An ``.npz`` holds the same: a JSON ``header`` member with
-everything but the arrays, and one member per array, named by its path
-(``t``, ``servo.q``, ``ik_corrections.sample``, …). Version-1 files (flat
-``servo_*``, ``step_*`` and ``correction_*`` arrays, the NLP and durations in
-``metadata["pipeline"]``, the servo summary of a file saved without servo
-samples in the metadata) are read and converted to the same parts.
+everything but the arrays, and one deflated member per array, named by its path
+(``t``, ``servo.q``, ``ik_corrections.sample``, …); where the servo samples have
+their exact compact form (:class:`~mwr_opt.servo_store.ServoStore`), the archive
+keeps it instead of ``servo.t/q/qd/qdd``: the counts in ``header["servo"]["compact"]``
+and the tables as members ``servo.compact.<name>`` (docs/regression.md), from which
+reading regenerates the arrays bit for bit. A ``.json`` file is written block by
+block and refused above ``MAX_JSON_BYTES`` (:class:`JSONTooLargeError`). Version-2
+files (the same without the compact form, members stored) read as they are;
+version-1 files (flat ``servo_*``, ``step_*`` and ``correction_*`` arrays, the NLP
+and durations in ``metadata["pipeline"]``, the servo summary of a file saved
+without servo samples in the metadata) are read and converted to the same parts.
 
 Reading trusts nothing: only regular files of at most ``MAX_FILE_BYTES``
 (FIFOs, devices, folders refused before opening), pickles never, JSON nested
 too deeply refused, an archive member's declared shape and type checked
 against the header's counts before its data is read, every field type-,
-shape- and range-checked, unknown fields refused in both formats alike.
+shape- and range-checked, unknown fields refused in both formats alike; a
+compact form's counts are capped (``MAX_COMPACT_SAMPLES``) and its tables
+checked against each other before it regenerates anything.
 """
 
 from __future__ import annotations
@@ -748,7 +756,9 @@ def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError])
         present = [key for key in ("t", "q", "qd", "qdd") if value.get(key) is not None]
         if present:
             raise fail(f"servo.{present[0]}", "no array beside servo.compact (one or the other)")
-        value = dict(zip(("t", "q", "qd", "qdd"), store.materialise(), strict=True)) | {
+        with np.errstate(all="ignore"):  # an overflow gives inf, which the checks name
+            samples = store.materialise()
+        value = dict(zip(("t", "q", "qd", "qdd"), samples, strict=True)) | {
             key: item for key, item in value.items() if key not in ("t", "q", "qd", "qdd")
         }
     arrays = (

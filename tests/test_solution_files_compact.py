@@ -350,6 +350,10 @@ HOSTILE = {
     "unknown_key": (_count("extra", 1), "servo.compact.'extra': expected a field"),
     "phases_nan": (_member("phases", _nan_at), "servo.compact.phases: expected finite"),
     "raw_nan": (_member("raw_q", _nan_at), "servo.compact.raw_q: expected finite"),
+    "phases_overflowing": (
+        _member("phases", lambda a: a * np.array([1, 1e306, 1, 1e306, 1])),
+        "servo.q",  # q or q̇: inf or NaN after the overflow
+    ),
     "offsets_off": (
         _member("knot_offsets", _shift_offsets),
         "servo.compact.knot_offsets: expected",
