@@ -606,9 +606,14 @@ class Solution:
         """Write the solution to ``path`` (``.json`` or ``.npz``) atomically; return the path.
 
         servo: False writes the (large) servo samples empty and keeps their
-        summary (see :meth:`without_servo`).
+        summary (see :meth:`without_servo`). An ``.npz`` keeps servo samples that
+        have their exact compact form (``servo.compact``) as that form, deflated,
+        and reads them back bit for bit; JSON is for small plans (at most
+        :data:`mwr_opt.solution_files.MAX_JSON_BYTES`, 20 MB).
 
         Raises:
+            JSONTooLargeError: (a SolutionError) a ``.json`` file would pass 20 MB;
+                nothing is written.
             SolutionError: the suffix is neither ``.json`` nor ``.npz``, or writing failed.
         """
         from mwr_opt.solution_files import save_solution

@@ -34,6 +34,7 @@ import os
 import re
 import tokenize
 import zipfile
+import zlib
 from collections.abc import Callable
 from dataclasses import fields
 from pathlib import Path
@@ -465,6 +466,7 @@ def read_solution(path: str | Path) -> Solution:
         MemoryError,
         tokenize.TokenError,
         zipfile.BadZipFile,
+        zlib.error,  # a deflated member damaged
     ) as error:
         reason = " ".join(str(error).split())[:200] or type(error).__name__
         if isinstance(error, MemoryError):  # its text is empty
@@ -920,7 +922,10 @@ def _checked_servo(servo: ServoSamples, fail: Callable[[str, str], SolutionError
     expected = ServoSamples.of(servo.t, servo.q, servo.qd, servo.qdd)
     for key in ("samples", "duration_s", "q_end", "qd_max_abs"):
         if not np.array_equal(getattr(servo, key), getattr(expected, key)):
-            raise fail(f"servo.{key}", f"the value of the servo samples, {getattr(expected, key)}")
+            value = np.array2string(
+                np.asarray(getattr(expected, key)), max_line_width=10**6, separator=", "
+            )
+            raise fail(f"servo.{key}", f"the value of the servo samples, {value}")
     return servo
 
 

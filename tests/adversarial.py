@@ -1284,7 +1284,7 @@ def _solution_json_mutation(
             ("invalid"),
         )
     if kind == "version":
-        value = _pick(rng, [0, 3, -1, "2", 2.0, True, None, 10**100, [2], Raw("2e0")])
+        value = _pick(rng, [0, 4, -1, "2", 2.0, True, None, 10**100, [2], Raw("2e0")])
         data["format_version"] = value
         verdict = "invalid"
         return _json_text(data).encode(), f"format_version = {value!r}", verdict
@@ -1409,7 +1409,7 @@ def _solution_npz_mutation(
             label = "the header truncated"
         else:
             data = json.loads(text)
-            data["format_version"] = _pick(rng, [1, 3, "2"])
+            data["format_version"] = _pick(rng, [1, 4, "2"])  # 3 is the current format
             text = json.dumps(data)
             label = f"the header's format_version = {data['format_version']!r}"
         members["header.npy"] = header_member(text)

@@ -584,7 +584,8 @@ SCHEMA_GAPS = {
 def test_solution_schema_gaps_are_named_errors(saved, fuzz_dir, gap):
     suffix, edit = SCHEMA_GAPS[gap]
     if edit is None:  # S7: a '{' of the .npy header in the archive replaced by a newline
-        raw = saved[".npz"].read_bytes()
+        # (in the archive stored as np.savez writes it: the writer deflates its members)
+        raw = _edited(saved, fuzz_dir, ".npz", lambda arrays: None).read_bytes()
         start = raw.index(b"{'descr'")
         path = fuzz_dir / "known_header.npz"
         path.write_bytes(raw[:start] + b"\n" + raw[start + 1 :])

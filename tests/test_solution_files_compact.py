@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 import pytest
 from conftest import PROBLEM_FILES, REPO
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from mwr_opt import solution_files
 from mwr_opt.cli import EXIT_INVALID, main
@@ -420,3 +422,44 @@ def test_a_store_that_does_not_hold_the_samples_is_refused() -> None:
     other = ServoStore(servo.compact.motions, servo.compact.segments[:0])
     with pytest.raises(SolutionError, match=r"servo\.compact: 0 samples"):
         dataclasses.replace(servo, compact=other)
+
+
+_VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(2**62), 2**62),
+    st.sampled_from([0, -1, 1, 2**31, 1e300, -1e-300]),
+)
+
+
+@settings(
+    max_examples=15,  # each example regenerates the job's 221 075 servo samples
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(data=st.data())
+def test_a_compact_member_with_any_value_changed_loads_or_is_a_solution_error(
+    compact_file: Path, tmp_path: Path, data: st.DataObject
+) -> None:
+    """One entry of one table replaced by any number: a Solution whose servo samples are
+    finite and in time order, or a one-line SolutionError; never another error."""
+    members = _members(compact_file)
+    names = sorted(name for name in members if name.startswith("servo.compact."))
+    name = data.draw(st.sampled_from(names))
+    array = np.array(members[name])
+    index = data.draw(st.integers(0, array.size - 1))
+    value = data.draw(_VALUES)
+    with np.errstate(all="ignore"):
+        try:
+            array.flat[index] = value
+        except (OverflowError, ValueError):  # not representable in the member's dtype
+            return
+    members[name] = array
+    path = _savez(tmp_path / "changed.npz", members)
+    try:
+        loaded = load_solution(path)
+    except SolutionError as error:
+        assert "\n" not in str(error)
+        return
+    assert loaded.servo is not None and loaded.servo.samples == len(loaded.servo.t)
+    assert all(np.all(np.isfinite(getattr(loaded.servo, key))) for key in SERVO)
+    assert np.all(np.diff(loaded.servo.t) > 0)
