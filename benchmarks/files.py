@@ -6,7 +6,8 @@ Three plans: the paper problem (``problems/paper_line.toml``), the two-seam job
 ±5 m), all ``optimal``. Each is written as
 
 - ``npz v2`` (before): the format-2 layout, the servo samples as float64 arrays in
-  an uncompressed archive (``np.savez``), as the writer of format 2 wrote it;
+  an uncompressed archive (``np.savez``), as the writer of format 2 wrote it (its
+  header built from the whole solution as Python lists, the arrays then dropped);
 - ``json v2`` (before): ``json.dumps`` of the whole solution at once;
 - ``npz v3`` (after): ``Solution.save`` (deflated members, the servo samples in
   their exact compact form; read back bit for bit, checked here);
@@ -75,20 +76,23 @@ def _plans() -> dict[str, Any]:
 
 
 def _v2_npz(solution: Any, path: Path) -> None:
-    """The format-2 writer: header JSON, every array a member, np.savez (stored)."""
+    """The format-2 writer as it was: the header from the whole solution as lists (the
+    arrays then dropped from it), every array a member, np.savez (stored)."""
     import numpy as np
 
     from mwr_opt import solution_files
 
-    header = solution_files.solution_to_dict(solution, lists=False)
+    header = solution_files.solution_to_dict(solution)
     header["format_version"] = 2
-    arrays = {name: header.pop(name) for name in solution_files.SAMPLE_ARRAYS}
+    arrays = {}
+    for name in solution_files.SAMPLE_ARRAYS:
+        header.pop(name)
+        arrays[name] = getattr(solution, name)
     for part, specs in solution_files._PART_ARRAYS.items():
         if header.get(part) is not None:
             for key in specs:
-                value = header[part].pop(key)
-                if value is not None:
-                    arrays[f"{part}.{key}"] = value
+                if header[part].pop(key) is not None:
+                    arrays[f"{part}.{key}"] = getattr(getattr(solution, part), key)
     with open(path, "wb") as handle:
         np.savez(handle, header=np.array(json.dumps(header, allow_nan=False)), **arrays)
 

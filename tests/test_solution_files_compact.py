@@ -248,9 +248,14 @@ def test_plan_out_json_above_the_cap_is_a_one_line_error(
     assert main(["plan", problem, "--quiet", "--out", str(out.with_suffix(".npz"))]) == 0
 
 
-def test_the_default_json_cap_refuses_the_two_metre_seam_estimate() -> None:
-    """20 MB: the 2 m seam's JSON was 107 MB; the paper problem's servo samples fit."""
-    assert solution_files.MAX_JSON_BYTES == 20_000_000
+def test_the_default_cap_keeps_the_paper_plan_and_refuses_long_seam_y(tmp_path: Path) -> None:
+    """20 MB: the paper problem's optimal plan (50 027 servo samples) is 13.4 MB as JSON;
+    the bundled long_seam_y (149 795) would be about 40 MB."""
+    paper = _planned("paper_line").save(tmp_path / "paper.json")
+    assert 10e6 < paper.stat().st_size <= solution_files.MAX_JSON_BYTES == 20_000_000
+    with pytest.raises(JSONTooLargeError, match="more than 20 MB as JSON"):
+        _planned("long_seam_y").save(tmp_path / "long.json")
+    assert [path.name for path in tmp_path.iterdir()] == ["paper.json"]
 
 
 # --------------------------------------------------------------------------- older files
