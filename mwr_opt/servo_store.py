@@ -206,14 +206,6 @@ class ServoStore:
         """The sample count S."""
         return sum(segment.samples for segment in self.segments)
 
-    @property
-    def nbytes(self) -> int:
-        """Bytes of the tables (what a file stores instead of the samples)."""
-        tables = [self.raw_t, self.raw_q, self.raw_qd, self.raw_qdd]
-        for motion in self.motions:
-            tables += [motion.phases, motion.knots, motion.coefficients]
-        return sum(array.nbytes for array in tables) + 40 * len(self.segments)
-
     def materialise(self, start: int = 0, stop: int | None = None) -> tuple[np.ndarray, ...]:
         """t (B,), q, qd, qdd (B, 6) of samples ``start`` to ``stop`` (exclusive; None: the end).
 
