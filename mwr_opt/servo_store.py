@@ -10,10 +10,11 @@ The plan itself takes its servo samples from this method (block by block), and
 every operation is elementwise, so any block regenerated later, from the same
 tables, is equal to the planned samples (``np.array_equal``) on the same numpy and
 scipy builds (another build may round its ``pow`` or scipy's compiled polynomial
-evaluation differently in the last bit). A :class:`ServoStore` strings motions and raw arrays together
-as segments (a weld job: free moves and dwells as raw arrays, approach, weld and
-retract as motions) and materialises any block of its samples on demand. Solution
-files keep the store instead of the arrays (:mod:`mwr_opt.solution_files`).
+evaluation differently in the last bit). A :class:`ServoStore` strings motions
+and raw arrays together as segments (a weld job: free moves and dwells as raw
+arrays, approach, weld and retract as motions) and materialises any block of its
+samples on demand. Solution files keep the store instead of the arrays
+(:mod:`mwr_opt.solution_files`).
 
 Sample k of a motion lies at ``t_k = k·period``; σ is held at its end after
 Ruckig's duration. Segment samples are timed ``(source time − base) + offset``.
