@@ -567,12 +567,8 @@ def _joined(pieces: list[_Piece]) -> tuple[list[_Piece], list[np.ndarray], Servo
     """The pieces on one time axis: each starts where the previous ended (the previous
     piece's last sample is the next one's first, at rest, so the next drops it); their
     times, and the job's servo samples in their exact compact form."""
-    times, kept = [], []
+    times, kept, offsets = [], [], []
     offset = 0.0
-    motions: list[PathMotion] = []
-    segments: list[Segment] = []
-    raw: list[_Piece] = []
-    raw_rows = 0
     for k, piece in enumerate(pieces):
         skip = 1 if k else 0
         part = _Piece(
@@ -590,33 +586,37 @@ def _joined(pieces: list[_Piece]) -> tuple[list[_Piece], list[np.ndarray], Servo
         )
         kept.append(part)
         times.append(part.t + offset)
-        if not len(part.t):
-            pass
-        elif part.motion is None:
-            segments.append(Segment(RAW, raw_rows, raw_rows + len(part.t), 0.0, offset))
-            raw.append(part)
-            raw_rows += len(part.t)
-        else:
-            if not any(part.motion is known for known in motions):
-                motions.append(part.motion)
-            number = next(i for i, known in enumerate(motions) if known is part.motion)
-            stop = part.first + len(part.t)
-            segments.append(Segment(number, part.first, stop, part.base, offset))
+        offsets.append(offset)
         offset += float(piece.t[-1])
-    store = ServoStore(
-        tuple(motions),
-        tuple(segments),
-        *(
-            np.concatenate([getattr(p, name) for p in raw] or [empty])
-            for name, empty in (
-                ("t", np.zeros(0)),
-                ("q", np.zeros((0, 6))),
-                ("qd", np.zeros((0, 6))),
-                ("qdd", np.zeros((0, 6))),
-            )
-        ),
-    )
-    return kept, times, store
+    return kept, times, _store(kept, offsets)
+
+
+def _store(pieces: list[_Piece], offsets: list[float]) -> ServoStore:
+    """The joined pieces' samples as a :class:`~mwr_opt.servo_store.ServoStore`: a motion's
+    samples as a segment of it, a free move's or a dwell's as raw rows, each timed from its
+    offset [s] on the job's time axis (the same sums as :func:`_joined`'s times)."""
+    motions: list[PathMotion] = []
+    segments: list[Segment] = []
+    raw: list[_Piece] = []
+    rows = 0
+    for piece, offset in zip(pieces, offsets, strict=True):
+        count = len(piece.t)
+        if count == 0:
+            continue
+        if piece.motion is None:
+            segments.append(Segment(RAW, rows, rows + count, 0.0, offset))
+            raw.append(piece)
+            rows += count
+            continue
+        if not any(piece.motion is known for known in motions):
+            motions.append(piece.motion)
+        number = next(i for i, known in enumerate(motions) if known is piece.motion)
+        segments.append(Segment(number, piece.first, piece.first + count, piece.base, offset))
+    arrays = [
+        np.concatenate([getattr(piece, name) for piece in raw]) if raw else np.zeros((0, *tail))
+        for name, tail in (("t", ()), ("q", (6,)), ("qd", (6,)), ("qdd", (6,)))
+    ]
+    return ServoStore(tuple(motions), tuple(segments), *arrays)
 
 
 def _assembled(
