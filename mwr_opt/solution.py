@@ -336,8 +336,9 @@ class ServoSamples:
     :data:`PHASES`) and seam: (S,) the index of its seam in a weld job, or None for
     one seam's weld (every sample "weld" of seam 0). compact: the samples t, q, qd,
     qdd in their exact compact form (:class:`~mwr_opt.servo_store.ServoStore`, which
-    regenerates them bit for bit; an NPZ file stores it instead of the arrays), or
-    None (the arrays are all there is).
+    regenerates them bit for bit; an NPZ file stores it instead of the arrays where it
+    does, checked on saving: arrays replaced since are written as they are), or None
+    (the arrays are all there is).
     """
 
     t: np.ndarray = field(metadata=compared("time"))
@@ -358,11 +359,6 @@ class ServoSamples:
     def __post_init__(self) -> None:
         _frozen(self.t, self.q, self.qd, self.qdd, self.q_end, self.qd_max_abs)
         _frozen(self.phase, self.seam)
-        if self.compact is not None and self.compact.samples != len(self.t):
-            raise SolutionError(
-                f"servo.compact: {self.compact.samples} samples, but the servo samples "
-                f"are {len(self.t)}"
-            )
 
     @classmethod
     def of(

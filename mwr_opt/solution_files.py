@@ -369,7 +369,7 @@ def _write_npz(handle: IO[bytes], solution: Solution) -> None:
                 arrays[f"{part_name}.{name}"] = value
     servo = solution.servo
     compact = None if servo is None or servo.omitted else servo.compact
-    if compact is not None and _compactable(compact):
+    if servo is not None and compact is not None and _compactable(compact, servo):
         for name in ("t", "q", "qd", "qdd"):
             del arrays[f"servo.{name}"]
         counts, tables = _compact_tables(compact)
@@ -384,11 +384,24 @@ def _write_npz(handle: IO[bytes], solution: Solution) -> None:
                 np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
 
 
-def _compactable(store: ServoStore) -> bool:
-    """Whether the file layout holds ``store``: motions of one servo period, not too many
-    samples to regenerate on reading (else the arrays are written)."""
+_CHECK_BLOCK = 8192
+"""Servo samples regenerated at once when checking a compact form before saving it."""
+
+
+def _compactable(store: ServoStore, servo: ServoSamples) -> bool:
+    """Whether the file may keep ``store`` instead of the servo arrays: motions of one servo
+    period, not too many samples to regenerate on reading, and it regenerates the arrays
+    exactly (block by block; arrays replaced since the plan are written as they are)."""
     periods = {motion.period for motion in store.motions}
-    return len(periods) == 1 and store.samples <= MAX_COMPACT_SAMPLES
+    if len(periods) != 1 or not store.samples == len(servo.t) <= MAX_COMPACT_SAMPLES:
+        return False
+    with np.errstate(all="ignore"):
+        for start, stop in store.blocks(_CHECK_BLOCK):
+            block = store.materialise(start, stop)
+            for values, name in zip(block, ("t", "q", "qd", "qdd"), strict=True):
+                if not np.array_equal(values, getattr(servo, name)[start:stop]):
+                    return False
+    return True
 
 
 def _compact_tables(store: ServoStore) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

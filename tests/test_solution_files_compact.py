@@ -31,7 +31,6 @@ from hypothesis import strategies as st
 from mwr_opt import solution_files
 from mwr_opt.cli import EXIT_INVALID, main
 from mwr_opt.problem import load_problem, with_values
-from mwr_opt.servo_store import ServoStore
 from mwr_opt.solution import Solution, SolutionError, load_solution
 from mwr_opt.solution_files import JSONTooLargeError, solution_to_dict
 from mwr_opt.strategies import plan
@@ -419,14 +418,32 @@ def test_a_compact_member_declaring_a_trillion_rows_is_refused_before_allocation
     assert child.stdout.rstrip().endswith("got shape (1000000000000, 5)")
 
 
-def test_a_store_that_does_not_hold_the_samples_is_refused() -> None:
-    servo = _planned("paper_line").servo
-    assert servo is not None and servo.compact is not None
+@pytest.mark.parametrize("change", ["q", "fewer"])
+def test_arrays_replaced_since_the_plan_are_written_as_they_are(
+    change: str, tmp_path: Path
+) -> None:
+    """A compact form that no longer regenerates the arrays is not written: the arrays are,
+    and they read back as they were saved."""
     import dataclasses
 
-    other = ServoStore(servo.compact.motions, servo.compact.segments[:0])
-    with pytest.raises(SolutionError, match=r"servo\.compact: 0 samples"):
-        dataclasses.replace(servo, compact=other)
+    solution = _planned("paper_line")
+    servo = solution.servo
+    assert servo is not None and servo.compact is not None
+    if change == "q":
+        q = np.array(servo.q)
+        q[1234, 2] += 1e-15
+        edited = dataclasses.replace(servo, q=q)
+    else:
+        edited = dataclasses.replace(
+            servo.of(servo.t[:5], servo.q[:5], servo.qd[:5], servo.qdd[:5]),
+            compact=servo.compact,
+        )
+    path = dataclasses.replace(solution, servo=edited).save(tmp_path / "edited.npz")
+    members = _members(path)
+    assert "servo.q" in members and "servo.compact.phases" not in members
+    loaded = load_solution(path)
+    assert loaded.servo is not None and loaded.servo.compact is None
+    assert all(np.array_equal(getattr(loaded.servo, k), getattr(edited, k)) for k in SERVO)
 
 
 _VALUES = st.one_of(
