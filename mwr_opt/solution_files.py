@@ -384,7 +384,7 @@ def _write_npz(handle: IO[bytes], solution: Solution) -> None:
                 np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
 
 
-_CHECK_BLOCK = 8192
+_CHECK_BLOCK = 1024
 """Servo samples regenerated at once when checking a compact form before saving it."""
 
 
