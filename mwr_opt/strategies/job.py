@@ -45,6 +45,7 @@ from mwr_opt.problem import Problem
 from mwr_opt.process_path import ExtendedPath, WovenPath, approach_line, retract_line
 from mwr_opt.retime import retime
 from mwr_opt.robot import contract_points, contract_tool_rotation
+from mwr_opt.servo_store import RAW, PathMotion, Segment, ServoStore
 from mwr_opt.singularity import SINGULAR_TOLERANCE
 from mwr_opt.solution import (
     PHASES,
@@ -98,7 +99,8 @@ class ProcessError(MwrError):
 class _Piece:
     """Servo samples of one phase: t (S,) from 0 every period, q, qd, qdd (S, 6), the phase's
     name, the seam's index, and where the samples lie: arc (S,) along ``path`` (None for a
-    free move)."""
+    free move). motion: the samples' exact compact form, samples ``first`` on of it timed
+    ``motion time − base`` (None: the arrays themselves are kept, a free move or a dwell)."""
 
     t: np.ndarray
     q: np.ndarray
@@ -108,6 +110,9 @@ class _Piece:
     seam: int
     arc: np.ndarray
     path: SeamPath | None
+    motion: PathMotion | None = None
+    first: int = 0
+    base: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -262,7 +267,7 @@ def _seam_phases(
     pieces = [
         approach,
         _dwell(q0, process.start_dwell, period, index, path, 0.0),
-        *_weld_pieces(servo, arc, index, path, start, end),
+        *_weld_pieces(servo, trajectory.motion, arc, index, path, start, end),
         _dwell(q1, process.end_dwell, period, index, path, path.length),
         retract,
     ]
@@ -395,7 +400,13 @@ def _bead_speed(
 
 
 def _weld_pieces(
-    servo: ServoSamples, arc: np.ndarray, index: int, path: SeamPath, start: float, end: float
+    servo: ServoSamples,
+    motion: PathMotion,
+    arc: np.ndarray,
+    index: int,
+    path: SeamPath,
+    start: float,
+    end: float,
 ) -> list[_Piece]:
     """The weld's servo samples split into run-in, weld and run-out by the path coordinate."""
     phases = np.where(arc < start - 1e-12, 1, np.where(arc > end + 1e-12, 2, 0))
@@ -414,6 +425,9 @@ def _weld_pieces(
                 index,
                 arc[block],
                 path,
+                motion,
+                block.start,
+                float(servo.t[block][0]),
             )
         )
     return pieces
@@ -471,7 +485,9 @@ def _line_piece(
     limits, period = problem.limits, problem.planner.servo_period
     retimed = retime(arc, knots, limits, LINE_SPEED_CAP)
     servo = interpolate_path(retimed, limits, period, LINE_SPEED_CAP)
-    return _Piece(servo.t, servo.q, servo.qd, servo.qdd, phase, index, servo.arc, line)
+    return _Piece(
+        servo.t, servo.q, servo.qd, servo.qdd, phase, index, servo.arc, line, servo.motion
+    )
 
 
 def _check_line(
@@ -560,28 +576,60 @@ def _measured_weave(
 # --------------------------------------------------------------------------- the job
 
 
-def _joined(pieces: list[_Piece]) -> tuple[list[_Piece], list[np.ndarray]]:
+def _joined(pieces: list[_Piece]) -> tuple[list[_Piece], list[np.ndarray], ServoStore]:
     """The pieces on one time axis: each starts where the previous ended (the previous
-    piece's last sample is the next one's first, at rest, so the next drops it)."""
-    times, kept = [], []
+    piece's last sample is the next one's first, at rest, so the next drops it); their
+    times, and the job's servo samples in their exact compact form."""
+    times, kept, offsets = [], [], []
     offset = 0.0
     for k, piece in enumerate(pieces):
         skip = 1 if k else 0
-        kept.append(
-            _Piece(
-                piece.t[skip:],
-                piece.q[skip:],
-                piece.qd[skip:],
-                piece.qdd[skip:],
-                piece.phase,
-                piece.seam,
-                piece.arc[skip:],
-                piece.path,
-            )
+        part = _Piece(
+            piece.t[skip:],
+            piece.q[skip:],
+            piece.qd[skip:],
+            piece.qdd[skip:],
+            piece.phase,
+            piece.seam,
+            piece.arc[skip:],
+            piece.path,
+            piece.motion,
+            piece.first + skip,
+            piece.base,
         )
-        times.append(piece.t[skip:] + offset)
+        kept.append(part)
+        times.append(part.t + offset)
+        offsets.append(offset)
         offset += float(piece.t[-1])
-    return kept, times
+    return kept, times, _store(kept, offsets)
+
+
+def _store(pieces: list[_Piece], offsets: list[float]) -> ServoStore:
+    """The joined pieces' samples as a :class:`~mwr_opt.servo_store.ServoStore`: a motion's
+    samples as a segment of it, a free move's or a dwell's as raw rows, each timed from its
+    offset [s] on the job's time axis (the same sums as :func:`_joined`'s times)."""
+    motions: list[PathMotion] = []
+    segments: list[Segment] = []
+    raw: list[_Piece] = []
+    rows = 0
+    for piece, offset in zip(pieces, offsets, strict=True):
+        count = len(piece.t)
+        if count == 0:
+            continue
+        if piece.motion is None:
+            segments.append(Segment(RAW, rows, rows + count, 0.0, offset))
+            raw.append(piece)
+            rows += count
+            continue
+        if not any(piece.motion is known for known in motions):
+            motions.append(piece.motion)
+        number = next(i for i, known in enumerate(motions) if known is piece.motion)
+        segments.append(Segment(number, piece.first, piece.first + count, piece.base, offset))
+    arrays = [
+        np.concatenate([getattr(piece, name) for piece in raw]) if raw else np.zeros((0, *tail))
+        for name, tail in (("t", ()), ("q", (6,)), ("qd", (6,)), ("qdd", (6,)))
+    ]
+    return ServoStore(tuple(motions), tuple(segments), *arrays)
 
 
 def _assembled(
@@ -595,7 +643,7 @@ def _assembled(
 ) -> StrategyResult:
     """The job's servo samples, its Solution samples (every ``stride``-th servo sample of each
     piece and its ends) and the job part."""
-    kept, times = _joined(pieces)
+    kept, times, store = _joined(pieces)
     t = np.concatenate(times)
     q = np.vstack([piece.q for piece in kept])
     qd = np.vstack([piece.qd for piece in kept])
@@ -613,6 +661,7 @@ def _assembled(
         max_orientation_error_rad=servo_errors[1],
         phase=phase,
         seam=seam,
+        compact=store,
     )
     parts["job"] = JobSummary.of(
         welds,
