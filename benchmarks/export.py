@@ -3,10 +3,10 @@
 For ``problems/paper_line.toml`` and ``problems/jobs/two_seams.toml``: plan once
 (optimal), then ``export_solution`` in each format at its default rate (csv, parquet:
 every servo sample; jtraj-yaml, ros2-bag: 100 Hz) and, for the formats that decimate, at the
-full servo rate too. A refused rate is a row that says why (the job's time-optimal transits
-run at their velocity and acceleration limits, which any quintic replay of fewer points
-overshoots). Time is the wall time of one export (judging the rate included); size the
-file or the bag folder. Ratios are within one run (the machine is shared).
+full servo rate too. A refused rate is a row that says why (a quintic replay of fewer
+points overshoots a motion that rides its limits; a job's free moves keep 1 % below
+them). Time is the wall time of one export (judging the rate included); size the file or
+the bag folder. Ratios are within one run (the machine is shared).
 
 Usage: ``python benchmarks/export.py [--markdown]``
 """

@@ -52,6 +52,7 @@ LATER_FIELDS = (
     "process",
     "home",
     "later_seams",
+    "limits.effort",
 )
 """Fields added after the canonical form of HASH_SCHEME was fixed, by their path in it.
 
@@ -75,6 +76,7 @@ def problem_content(problem: Problem) -> dict[str, Any]:
         "process": _fields(Process()),
         "home": None,
         "later_seams": [],
+        "limits": {"effort": None},
     }
     for path in LATER_FIELDS:
         *tables, name = path.split(".")

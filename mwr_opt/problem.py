@@ -107,7 +107,9 @@ class Limits(_ValueEquality):
     """Joint limits, each a read-only (6,) array in the order (y, θ1..θ5).
 
     velocity_min/max: [m/s, rad/s]; acceleration: [m/s², rad/s²] (symmetric);
-    jerk: [m/s³, rad/s³] (symmetric); position_min/max: [m, rad].
+    jerk: [m/s³, rad/s³] (symmetric); position_min/max: [m, rad]; effort: the
+    drives' force and torque limits [N, N·m], or None (the problem gives none): only
+    the URDF and joint limits file carry them, the planner does not read them.
     """
 
     velocity_min: np.ndarray
@@ -116,6 +118,7 @@ class Limits(_ValueEquality):
     jerk: np.ndarray
     position_min: np.ndarray
     position_max: np.ndarray
+    effort: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -333,6 +336,7 @@ _LIMIT_KEYS = (
     "jerk",
     "position_min",
     "position_max",
+    "effort",
 )
 _START_KEYS = ("q", "q_deg", *START_OPTION_KEYS)
 _PAPER_SEAM_KEYS = ("velocity", "duration", "length")
@@ -572,6 +576,7 @@ _OTHER_FORMS = (
     "seam.speed",
     "start.q_deg",
     "planner.nlp_steps",
+    "limits.effort",
 )
 """Entries :func:`with_values` can set although :func:`problem_to_mapping` writes the other form."""
 
@@ -607,6 +612,7 @@ def problem_to_mapping(problem: Problem) -> dict[str, Any]:
             "jerk": _plain(limits.jerk),
             "position_min": _plain(limits.position_min),
             "position_max": _plain(limits.position_max),
+            **({} if limits.effort is None else {"effort": _plain(limits.effort)}),
         },
         "start": (
             {"q": _plain(problem.start_q)}
@@ -773,6 +779,16 @@ def _use_form(
         table.pop("velocity_min", None)
         table.pop("velocity_max", None)
         table["velocity"] = None
+    elif key == "limits.effort" and "effort" not in table:
+        if indexed:
+            raise _fail(
+                source,
+                _PATH_KEY,
+                path,
+                "limits.effort as a whole (6 numbers [N, N·m]): this problem gives no "
+                "effort limits to change one of",
+            )
+        table["effort"] = None
     elif key == "seam.length" and "length" not in table:
         table.pop("duration", None)
         table["length"] = None
@@ -939,6 +955,9 @@ def _limits(table: Mapping[str, Any], source: str) -> Limits:
     position_min = _joint_array(table, "position_min", source, unit="[m, rad]")
     position_max = _joint_array(table, "position_max", source, unit="[m, rad]")
     _check_ordered(position_min, position_max, "position", source)
+    effort = None
+    if "effort" in table:
+        effort = _joint_array(table, "effort", source, positive=True, unit="[N, N·m]")
     shape = (_N_COORDS,)
     return Limits(
         velocity_min=_frozen_array(velocity_min, shape),
@@ -947,6 +966,7 @@ def _limits(table: Mapping[str, Any], source: str) -> Limits:
         jerk=_frozen_array(jerk, shape),
         position_min=_frozen_array(position_min, shape),
         position_max=_frozen_array(position_max, shape),
+        effort=None if effort is None else _frozen_array(effort, shape),
     )
 
 

@@ -32,10 +32,11 @@ Limits (each ``<limit>`` element, and the joint limits file):
   problem's (possibly asymmetric) bounds; 0 if the problem's bounds exclude 0
   (then no symmetric limit but 0 lies inside them). An XML comment per joint
   shows the problem's bounds;
-- effort: the problem format has no effort limits, but URDF requires the
-  attribute: :data:`EFFORT_PLACEHOLDER` (1000 N or N·m, not a rating: chosen so
-  that it never binds), said in an XML comment; the joint limits file has
-  ``has_effort_limits: false``;
+- effort: ``limits.effort`` [N for y, N·m for θ1..θ5] where the problem gives it
+  (then ``has_effort_limits: true`` and ``max_effort`` in the joint limits file);
+  otherwise URDF still requires the attribute: :data:`EFFORT_PLACEHOLDER` (1000 N
+  or N·m, not a rating: chosen so that it never binds), said in an XML comment, and
+  the joint limits file has ``has_effort_limits: false``;
 - acceleration and jerk (joint limits file only, URDF has no place for them):
   ``limits.acceleration`` and ``limits.jerk``, symmetric already.
 
@@ -89,10 +90,9 @@ __all__ = [
 ]
 
 EFFORT_PLACEHOLDER = 1000.0
-"""The ``effort`` of every URDF ``<limit>`` [N for y, N·m for θ1..θ5]: a placeholder.
-
-The problem format has no effort limits (no ``limits.effort`` key); URDF requires
-the attribute. 1000 is no rating, it is chosen so that it never binds.
+"""The ``effort`` of every URDF ``<limit>`` [N for y, N·m for θ1..θ5] where the problem
+gives no ``limits.effort``: a placeholder (URDF requires the attribute). 1000 is no rating,
+it is chosen so that it never binds.
 """
 
 LINK_NAMES = ("world", "vehicle", "link1", "link2", "link3", "link4", "link5")
@@ -104,15 +104,20 @@ TCP_LINK = "tcp"
 URDF_SUFFIX = ".urdf"
 JOINT_LIMITS_SUFFIX = ".joint_limits.yaml"
 
-_HEADER = f"""
+_HEADER = """
   Written by mwr-opt (mwr_opt.urdf). q = (y, theta1, ..., theta5) [m, rad], SI units.
   Joint placements and axes as mwr_opt.robot.build_pinocchio_model; the tcp link is the
   torch tip with the tool orientation Rz(theta1)*Ry(theta2+theta3+theta4)*Ry(pi)*Rz(theta5).
   limit lower/upper: the problem's limits.position_min/position_max.
   limit velocity: URDF and ros2_control velocity limits are symmetric, so each joint gets
     the conservative min(|velocity_min|, velocity_max) of the problem's bounds.
+  limit effort [N for y, N*m for theta1..theta5]: the problem's limits.effort.
+"""
+
+_PLACEHOLDER_NOTE = f"""
   limit effort: a placeholder, {EFFORT_PLACEHOLDER!r} (N for y, N*m for theta1..theta5): the
-    problem has no effort limits. It is no rating; it is chosen so that it never binds.
+    problem has no effort limits (limits.effort). It is no rating; it is chosen so that it
+    never binds.
 """
 
 _Triple = tuple[float, float, float]
@@ -155,7 +160,9 @@ def _check_limits(limits: object) -> Limits:
     if not isinstance(limits, Limits):
         raise InputError("limits", limits, "a mwr_opt.problem.Limits", type(limits).__name__)
     for item in dataclasses.fields(limits):
-        check_array(getattr(limits, item.name), f"limits.{item.name}", ((6,),))
+        value = getattr(limits, item.name)
+        if not (item.name == "effort" and value is None):
+            check_array(value, f"limits.{item.name}", ((6,),))
     return limits
 
 
@@ -176,8 +183,8 @@ def urdf_text(geometry: Geometry, limits: Limits, *, name: str = "mwr") -> str:
 
     geometry: link lengths and base offset [m]; limits: position [m, rad] and
     velocity [m/s, rad/s] limits go into each joint's ``<limit>``, the velocity as
-    :func:`symmetric_velocity_limits`, the effort as :data:`EFFORT_PLACEHOLDER`
-    (see the module docstring). name: the ``<robot name>``.
+    :func:`symmetric_velocity_limits`, the effort ``limits.effort`` or
+    :data:`EFFORT_PLACEHOLDER` (see the module docstring). name: the ``<robot name>``.
 
     Raises:
         InputError: geometry, limits or name is not valid.
@@ -189,7 +196,7 @@ def urdf_text(geometry: Geometry, limits: Limits, *, name: str = "mwr") -> str:
     velocity = symmetric_velocity_limits(limits)
 
     robot = ET.Element("robot", name=name)
-    robot.append(ET.Comment(_HEADER))
+    robot.append(ET.Comment(_HEADER + ("" if limits.effort is not None else _PLACEHOLDER_NOTE)))
     for material, rgba in _MATERIALS.items():
         ET.SubElement(
             ET.SubElement(robot, "material", name=material), "color", rgba=_numbers(*rgba)
@@ -242,7 +249,7 @@ def urdf_text(geometry: Geometry, limits: Limits, *, name: str = "mwr") -> str:
             lower=_number(limits.position_min[index]),
             upper=_number(limits.position_max[index]),
             velocity=_number(velocity[index]),
-            effort=_number(EFFORT_PLACEHOLDER),
+            effort=_number(EFFORT_PLACEHOLDER if limits.effort is None else limits.effort[index]),
         )
 
     ET.SubElement(robot, "link", name=TCP_LINK)
@@ -281,7 +288,8 @@ def joint_limits_yaml(limits: Limits) -> str:
 
     One ``joint_limits`` entry per joint of :data:`~mwr_opt.coordinates.JOINT_NAMES`:
     position [m, rad], symmetric velocity [m/s, rad/s] (:func:`symmetric_velocity_limits`),
-    acceleration [m/s², rad/s²], jerk [m/s³, rad/s³]; no effort limits.
+    acceleration [m/s², rad/s²], jerk [m/s³, rad/s³], effort [N, N·m] where the problem
+    gives ``limits.effort`` (else ``has_effort_limits: false``).
 
     Raises:
         InputError: limits is not a :class:`~mwr_opt.problem.Limits` of six finite numbers
@@ -299,7 +307,8 @@ def joint_limits_yaml(limits: Limits) -> str:
             "max_acceleration": float(limits.acceleration[i]),
             "has_jerk_limits": True,
             "max_jerk": float(limits.jerk[i]),
-            "has_effort_limits": False,
+            "has_effort_limits": limits.effort is not None,
+            **({} if limits.effort is None else {"max_effort": float(limits.effort[i])}),
         }
         for i, joint in enumerate(JOINT_NAMES)
     }
@@ -308,9 +317,13 @@ def joint_limits_yaml(limits: Limits) -> str:
         "theta1..theta5 in rad.\n"
         "# max_velocity: the symmetric, conservative min(|velocity_min|, velocity_max) of the "
         "problem\n"
-        "# (ros2_control and MoveIt velocity limits are symmetric). No effort limits: the "
-        "problem has none,\n"
-        f"# the URDF's effort = {_number(EFFORT_PLACEHOLDER)} is a placeholder.\n"
+        "# (ros2_control and MoveIt velocity limits are symmetric).\n"
+        + (
+            "# No effort limits: the problem has none (limits.effort), the URDF's effort = "
+            f"{_number(EFFORT_PLACEHOLDER)} is a placeholder.\n"
+            if limits.effort is None
+            else "# max_effort: the problem's limits.effort [N for y, N*m for theta1..theta5].\n"
+        )
     )
     body = yaml.safe_dump({"joint_limits": entries}, sort_keys=False, default_flow_style=False)
     return header + body

@@ -194,6 +194,7 @@ def test_round_off_level_input_noise_stays_within_the_default_tolerances():
             **{
                 f"limits.{f.name}": jitter(getattr(limits, f.name)).tolist()
                 for f in dataclasses.fields(limits)
+                if getattr(limits, f.name) is not None  # effort: none given
             },
         },
     )

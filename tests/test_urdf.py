@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 from mwr_opt.cli import EXIT_INVALID, EXIT_OK, main
 from mwr_opt.coordinates import JOINT_NAMES
-from mwr_opt.errors import InputError, MwrError
+from mwr_opt.errors import InputError, MwrError, ProblemError
 from mwr_opt.problem import Geometry, Problem, load_problem, with_values
 from mwr_opt.robot import RobotModel, contract_points, contract_tool_rotation
 from mwr_opt.urdf import (
@@ -389,3 +389,42 @@ def test_subcommand_imports_nothing_heavy():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "[]"
+
+
+def test_effort_limits_from_the_problem_go_into_the_urdf_and_the_limits_file(tmp_path):
+    """limits.effort [N, N·m] where given (the contract), read back by Pinocchio and YAML."""
+    effort = [800.0, 120.0, 150.0, 90.0, 40.0, 10.0]
+    problem = with_values(load_problem(PAPER), {"limits.effort": effort})
+    assert problem.limits.effort.tolist() == effort
+    from mwr_opt.fingerprint import problem_hash
+
+    assert problem_hash(problem) != problem_hash(load_problem(PAPER))  # hashed where given
+    written = write_urdf(problem, tmp_path / "mwr.urdf", limits_yaml=True)
+    model = pin.buildModelFromUrdf(str(written[0]))
+    np.testing.assert_array_equal(model.effortLimit, effort)
+    assert "placeholder" not in written[0].read_text()
+    entries = yaml.safe_load(written[1].read_text())["joint_limits"]
+    assert [entries[j]["has_effort_limits"] for j in JOINT_NAMES] == [True] * 6
+    assert [entries[j]["max_effort"] for j in JOINT_NAMES] == effort
+    plain = yaml.safe_load(joint_limits_yaml(load_problem(PAPER).limits))["joint_limits"]
+    assert all(not entry["has_effort_limits"] for entry in plain.values())
+    assert all("max_effort" not in entry for entry in plain.values())
+
+
+@pytest.mark.parametrize("bad", [[1.0] * 5, [1.0, 1.0, 1.0, 1.0, 1.0, -2.0], [0.0] * 6])
+def test_effort_limits_must_be_six_positive_numbers(bad):
+    with pytest.raises(ProblemError, match=r"limits\.effort"):
+        with_values(load_problem(PAPER), {"limits.effort": bad})
+
+
+def test_the_planner_refuses_to_be_set_an_effort_it_does_not_read(tmp_path, capsys):
+    text = Path(PAPER).read_text().replace("[limits]\n", "[limits]\neffort = [9, 9, 9, 9, 9, 9]\n")
+    problem = tmp_path / "with_effort.toml"
+    problem.write_text(text)
+    assert load_problem(problem).limits.effort.tolist() == [9.0] * 6
+    code = main(["plan", str(problem), "--quiet", "--set", "limits.effort[0]=500"])
+    assert code == EXIT_INVALID
+    assert "only the URDF" in capsys.readouterr().err
+    code = main(["plan", PAPER, "--quiet", "--set", "limits.effort[0]=500"])
+    assert code == EXIT_INVALID  # the paper problem gives none to change
+    assert "limits.effort as a whole" in capsys.readouterr().err

@@ -61,6 +61,8 @@ UNUSED_ENTRIES["hybrid"] = {
     if k not in ("planner.error_threshold", "planner.angle_threshold")
 }
 UNUSED_ENTRIES["optimal"] = {}
+for _entries in UNUSED_ENTRIES.values():
+    _entries["limits.effort"] = "only the URDF (mwr-opt urdf) carries the effort limits"
 """Problem entries (key paths, or their tables) a strategy does not read, and why."""
 
 
