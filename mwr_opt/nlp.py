@@ -622,6 +622,16 @@ class NLPInputs:
     """(lower, upper, scale) of each constraint block, (rows, columns) like the block."""
 
 
+def objective_weights(problem: Problem, track: bool) -> list[float]:
+    """The objective's weights in the parameter layout's order (effort, vehicle, smoothness,
+    margin, speed, θ1): ``planner.weights`` for ``track``; for ``min_time`` the speed alone,
+    the others 1e-6 of theirs to break ties."""
+    w = problem.planner.weights
+    if track:
+        return [w.effort, w.vehicle, w.smoothness, w.margin, 0.0, w.theta1]
+    return [1e-6 * w.effort, 1e-6 * w.vehicle, 1e-6 * w.smoothness, 0.0, 1.0, 1e-6 * w.theta1]
+
+
 def nlp_inputs(
     problem: Problem,
     path: SeamPath,
@@ -646,12 +656,7 @@ def nlp_inputs(
     lo, hi = limits.velocity_min, limits.velocity_max
     scale = np.maximum(np.abs(lo), np.abs(hi))
     limits_speed_up = (lo < 0) | (hi > 0)
-    w = problem.planner.weights
-    weights = (
-        [w.effort, w.vehicle, w.smoothness, w.margin, 0.0, w.theta1]
-        if track
-        else [1e-6 * w.effort, 1e-6 * w.vehicle, 1e-6 * w.smoothness, 0.0, 1.0, 1e-6 * w.theta1]
-    )
+    weights = objective_weights(problem, track)
     torch = problem.torch
     frames = (
         np.hstack(path.frame(arc)).T if path.orientation == "seam" else np.zeros((18, len(arc)))

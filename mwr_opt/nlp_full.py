@@ -13,7 +13,6 @@ seam with the torch held (:func:`mwr_opt.nlp.orientation_of`),
 from __future__ import annotations
 
 import functools
-import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -25,20 +24,22 @@ from mwr_opt.feasibility import speed_profile
 from mwr_opt.kinematics import torch_angles
 from mwr_opt.nlp import (
     MAX_ITERATIONS,
-    SEGMENTS_PER_WAVELENGTH,
     VELOCITY_HEADROOM,
     Layout,
     NLPError,
     NLPResult,
     Orientation,
     _branch_bounds,
+    _knot_rates,
+    nlp_knots,
+    objective_weights,
     orientation_of,
     segment_margins,
 )
 from mwr_opt.ops import SYMBOLIC_OPS
 from mwr_opt.path import SeamPath, torch_direction, torch_direction_rate
 from mwr_opt.problem import Geometry, Problem
-from mwr_opt.screw import linear_rates_expr, path_rates_expr, tcp_position_expr
+from mwr_opt.screw import tcp_position_expr
 
 __all__ = [
     "NLPInputs",
@@ -256,46 +257,6 @@ def _free_torch(
     return turned, direction_rates
 
 
-def _knot_rates(
-    geometry: Geometry,
-    orientation: str,
-    vertical: bool,
-    knots: ca.MX,
-    rates: ca.MX,
-    speed: ca.MX,
-    tangents: ca.MX,
-    direction_rates: ca.MX,
-) -> ca.MX:
-    """(6, K+1) instantaneous joint rates at the knots (6, K+1) for the weld speed there.
-
-    The screw model's closed form (:func:`mwr_opt.screw.path_rates_expr`) at TCP
-    velocity s·p'(σ) (tangents (3, K+1)) and, with orientation "seam", the torch
-    turning at s·d'(σ) (direction_rates (3, K+1)); with a vertical torch for the θ1
-    rate the neighbouring segments (rates (6, K), speed (1, K)) give the knot
-    (their mean inside, the one segment at either end), as the tracker will run it.
-    """
-    K = rates.shape[1]
-    q, v, omega1 = ca.SX.sym("q", 6), ca.SX.sym("v", 3), ca.SX.sym("omega1")
-    ddot = ca.SX.sym("ddot", 3)
-    if orientation == "hold":
-        closed_form = linear_rates_expr(geometry, q, v, omega1 if vertical else None)
-    else:
-        closed_form = path_rates_expr(geometry, orientation, q, v, ddot, omega1)
-    at_knots = ca.Function("knot_rates", [q, v, ddot, omega1], [closed_form]).map(K + 1)
-    theta1 = rates[1, :]
-    inner = [0.5 * (theta1[:-1] + theta1[1:])] if K > 1 else []
-    knot_theta1 = (
-        ca.horzcat(theta1[0], *inner, theta1[K - 1]) if vertical else ca.MX.zeros(1, K + 1)
-    )
-    knot_speed = ca.horzcat(speed, speed[K - 1])
-    return at_knots(
-        knots,
-        tangents * ca.repmat(knot_speed, 3, 1),
-        direction_rates * ca.repmat(knot_speed, 3, 1),
-        knot_theta1,
-    )
-
-
 @dataclass(frozen=True)
 class NLPInputs:
     """The numbers one solve of a :class:`WeldNLP` takes (CasADi's nlpsol arguments)."""
@@ -335,12 +296,7 @@ def nlp_inputs(
     # μ bounds a rate by μ·max where the max is a speed-up's limit (> 0), by μ·min where
     # the min is (< 0); elsewhere the row reads rate ≤ 0 (or ≥ 0), implied by the bounds
     limits_speed_up = (lo < 0) | (hi > 0)
-    w = problem.planner.weights
-    weights = (
-        [w.effort, w.vehicle, w.smoothness, w.margin, 0.0, w.theta1]
-        if track
-        else [1e-6 * w.effort, 1e-6 * w.vehicle, 1e-6 * w.smoothness, 0.0, 1.0, 1e-6 * w.theta1]
-    )
+    weights = objective_weights(problem, track)
     frames = (
         np.hstack(path.frame(arc)).T if path.orientation == "seam" else np.zeros((18, len(arc)))
     )
@@ -451,15 +407,8 @@ def solve_weld_nlp(
         NLPError: IPOPT did not converge (the raw status is kept).
     """
     objective = problem.planner.objective if objective is None else objective
-    samples = len(guess_arc)
-    wanted = problem.planner.nlp_segments
-    if path.feature_length is not None:  # a woven seam: SEGMENTS_PER_WAVELENGTH per period
-        periods = (guess_arc[-1] - guess_arc[0]) / path.feature_length
-        wanted = max(wanted, math.ceil(SEGMENTS_PER_WAVELENGTH * periods))
-    segments = max(1, min(wanted, samples - 1))
-    index = np.unique(np.round(np.linspace(0, samples - 1, segments + 1)).astype(int))
-    segments = len(index) - 1
-    arc, knots = guess_arc[index], guess_q[index]
+    arc, knots = nlp_knots(problem, path, guess_arc, guess_q)
+    segments = len(arc) - 1
     orientation = orientation_of(problem, path, arc, knots)
     built = build_weld_nlp(
         problem.geometry,
