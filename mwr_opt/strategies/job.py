@@ -213,7 +213,14 @@ def _seam_weld(
     if cap >= float(trajectory.path_speed.max()) * (1 - SPEED_TOLERANCE):
         return weld
     slower = problem.with_values({"seam.speed": cap * (1 - SPEED_TOLERANCE / 2)})
-    return _seam_weld(slower, path, PlanOptions(options.progress, "track"), clock)
+    again = _seam_weld(slower, path, PlanOptions(options.progress, "track"), clock)
+    held = again.parts.get("weld")
+    if not isinstance(held, WeldSummary):
+        return again
+    as_asked = dataclasses.replace(  # still the min_time weld the user asked for
+        held, objective="min_time", requested_speed_m_s=summary.requested_speed_m_s
+    )
+    return dataclasses.replace(again, parts={**again.parts, "weld": as_asked})
 
 
 def _bead_cap(trajectory: ServoTrajectory, bead: tuple[float, float]) -> tuple[float, int]:
@@ -295,8 +302,9 @@ def _require_bead_speed(
     weld: StrategyResult,
     bead: tuple[float, float],
 ) -> None:
-    """ProcessError unless the jerk-limited weld can cruise at the weld speed along the
-    whole bead ``bead`` (start, end) [m of the path coordinate].
+    """ProcessError unless the jerk-limited weld can cruise at the weld speed (track: the
+    requested; min_time: the servo trajectory's) along the whole bead ``bead`` (start,
+    end) [m of the path coordinate].
 
     The servo stage bounds the speed along each of its pieces by what the joints'
     acceleration and jerk allow at a cruise over the path's curvature (a weave's above
