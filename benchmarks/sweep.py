@@ -1,4 +1,4 @@
-"""Points per second of a 1,000-point feasibility sweep, serial against local processes.
+"""Points per second of a sweep, serial against local processes.
 
 The sweep: ``paper_line`` over a 40 × 25 grid of θ3's and θ4's velocity limits
 (``limits.velocity[3]`` = 0.05…0.5 rad/s, ``limits.velocity[4]`` = 0.05…0.5 rad/s),
@@ -10,7 +10,11 @@ command line; the interpreter start and the imports are not. Reported: the
 median of ``--repeat`` runs of the sweep's wall time, points per second, and
 the speed-up of each executor over ``serial``.
 
-Usage: ``python benchmarks/sweep.py [--repeat N] [--workers N ...] [--markdown]``
+``--full``: the sweep of issue 14's target instead, 200 full plans (``optimal``, the
+problem's ``track`` objective) of ``paper_line`` over ``limits.velocity[3]`` = 0.05…0.5
+rad/s, worker start-up included.
+
+Usage: ``python benchmarks/sweep.py [--full] [--repeat N] [--workers N ...] [--markdown]``
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "problems" / "paper_line.toml"
 PARAMETERS = ("limits.velocity[3]=0.05:0.5:40", "limits.velocity[4]=0.05:0.5:25")
 POINTS = 40 * 25
+FULL_PARAMETERS = ("limits.velocity[3]=0.05:0.5:200",)
+FULL_POINTS = 200
 
 HEADER = ("executor", "workers", "points", "wall [s]", "points/s", "vs serial", "per point [ms]")
 
@@ -47,27 +53,31 @@ def build_parser() -> argparse.ArgumentParser:
         help="process counts to measure (default: every CPU this process may use)",
     )
     parser.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    parser.add_argument(
+        "--full", action="store_true", help="200 full plans instead of 1000 feasibility points"
+    )
     parser.add_argument("--one", nargs=2, metavar=("EXECUTOR", "WORKERS"), help=argparse.SUPPRESS)
     return parser
 
 
-def run_once(executor: str, workers: int) -> dict[str, Any]:
+def run_once(executor: str, workers: int, full: bool = False) -> dict[str, Any]:
     """One sweep in this process; its wall time and the mean solve time per point."""
     from mwr_opt.problem import load_problem
     from mwr_opt.sweeps import sweep
 
     problem = load_problem(PAPER)
+    points = FULL_POINTS if full else POINTS
     with tempfile.TemporaryDirectory() as folder:
         frame = sweep(
             problem,
-            list(PARAMETERS),
-            feasibility_only=True,
+            list(FULL_PARAMETERS if full else PARAMETERS),
+            feasibility_only=not full,
             executor=executor,
             workers=None if executor == "serial" else workers,
             out=Path(folder) / "results.parquet",
             progress=False,
         )
-    if len(frame) != POINTS or not frame["ok"].all():
+    if len(frame) != points or not frame["ok"].all():
         raise SystemExit(f"the sweep gave {len(frame)} rows, {int((~frame['ok']).sum())} failed")
     return {
         "wall_s": frame.attrs["wall_time_s"],
@@ -76,12 +86,13 @@ def run_once(executor: str, workers: int) -> dict[str, Any]:
     }
 
 
-def measure(executor: str, workers: int, repeat: int) -> dict[str, Any]:
+def measure(executor: str, workers: int, repeat: int, full: bool = False) -> dict[str, Any]:
     """The median of ``repeat`` runs, each in a fresh interpreter."""
     runs = []
     for _ in range(repeat):
         result = subprocess.run(
-            [sys.executable, __file__, "--one", executor, str(workers)],
+            [sys.executable, __file__, "--one", executor, str(workers)]
+            + (["--full"] if full else []),
             capture_output=True,
             text=True,
             check=True,
@@ -93,7 +104,7 @@ def measure(executor: str, workers: int, repeat: int) -> dict[str, Any]:
         "executor": executor,
         "workers": runs[0]["workers"],
         "wall_s": wall,
-        "rate": POINTS / wall,
+        "rate": (FULL_POINTS if full else POINTS) / wall,
         "solve_s": statistics.median(run["solve_s"] for run in runs),
     }
 
@@ -109,7 +120,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark and print the table; return 0."""
     args = build_parser().parse_args(argv)
     if args.one:
-        print(json.dumps(run_once(args.one[0], int(args.one[1]))))
+        print(json.dumps(run_once(args.one[0], int(args.one[1]), args.full)))
         return 0
     if args.repeat < 1:
         build_parser().error("--repeat must be at least 1")
@@ -120,14 +131,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.path.insert(0, str(REPO))
     from mwr_opt import __version__
 
-    rows = [measure("serial", 1, args.repeat)]
-    rows += [measure("process", count, args.repeat) for count in counts]
+    rows = [measure("serial", 1, args.repeat, args.full)]
+    rows += [measure("process", count, args.repeat, args.full) for count in counts]
+    points, parameters = (FULL_POINTS, FULL_PARAMETERS) if args.full else (POINTS, PARAMETERS)
     serial = rows[0]["rate"]
     cells = [
         (
             row["executor"],
             str(row["workers"]),
-            str(POINTS),
+            str(points),
             f"{row['wall_s']:.3f}",
             f"{row['rate']:.0f}",
             f"{row['rate'] / serial:.2f}×",
@@ -140,8 +152,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{_cpus()} CPUs; median of {args.repeat} runs, each in a fresh process."
     )
     print()
+    kind = "Full-plan (optimal)" if args.full else "Feasibility"
     print(
-        f"Feasibility sweep of paper_line, {POINTS} points ({' × '.join(PARAMETERS)}), "
+        f"{kind} sweep of paper_line, {points} points ({' × '.join(parameters)}), "
         "results file and journal written"
     )
     print()
