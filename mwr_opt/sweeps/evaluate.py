@@ -167,7 +167,9 @@ def _seam_feasibility(problem: Problem) -> dict[str, Any]:
 
 
 def _full_plan(problem: Problem, settings: PointSettings) -> dict[str, Any]:
-    """The full plan; InfeasibleError is an infeasible row with the fastest speed it names."""
+    """The full plan; InfeasibleError is an infeasible row with the fastest speed it names,
+    and so are a weld job's ProcessError (its fastest speed along the bead, where known;
+    its seam) and an InterpolationError (the jerk-limited weld cannot follow the path)."""
     from mwr_opt.coordinates import JOINT_NAMES
     from mwr_opt.feasibility import InfeasibleError
     from mwr_opt.interpolate import InterpolationError
