@@ -627,6 +627,23 @@ class NLPInputs:
     """(lower, upper, scale) of each constraint block, (rows, columns) like the block."""
 
 
+def angle_bounds(
+    problem: Problem, path: SeamPath, arc: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(nominal, low, high), each (2, K+1) [rad]: the torch's travel and work angles at the
+    knots ``arc`` (K+1,) [m] and the NLP's bounds on them, ``nominal ± tolerance`` kept in
+    by what the servo path's spline through the tracked knots overshoots the angles' kinks
+    where they meet a bound (a fraction of max_angle_rate × the knots' spacing)."""
+    torch = problem.torch
+    nominal = np.vstack(path.angles_at(arc)[:2])
+    tolerance = np.array([[torch.travel_angle_tolerance], [torch.work_angle_tolerance]])
+    spacing = problem.planner.step * problem.seam.speed
+    if path.feature_length is not None:  # the tracking's 16 steps per wavelength
+        spacing = min(spacing, path.feature_length / 16)
+    tolerance = tolerance - np.minimum(tolerance / 2, torch.max_angle_rate * spacing / 2)
+    return nominal, nominal - tolerance, nominal + tolerance
+
+
 def objective_weights(problem: Problem, track: bool) -> list[float]:
     """The objective's weights in the parameter layout's order (effort, vehicle, smoothness,
     margin, speed, θ1): ``planner.weights`` for ``track``; for ``min_time`` the speed alone,
@@ -674,15 +691,8 @@ def nlp_inputs(
     elbow = 1.0 if floor % 2 == 0 else -1.0  # θ3 on the start's side of sin θ3 = 0
     angles: dict[str, np.ndarray] = {}
     if kind == "angles":
-        nominal = np.vstack(path.angles_at(arc)[:2])
-        tolerance = np.array([[torch.travel_angle_tolerance], [torch.work_angle_tolerance]])
-        # the servo path's spline through the tracked knots overshoots the angles' kinks
-        # where they meet a bound, by a fraction of max_angle_rate × the knots' spacing
-        spacing = problem.planner.step * problem.seam.speed
-        if path.feature_length is not None:
-            spacing = min(spacing, path.feature_length / 16)
-        tolerance = tolerance - np.minimum(tolerance / 2, torch.max_angle_rate * spacing / 2)
-        angles = {"low": nominal - tolerance, "high": nominal + tolerance, "guess": nominal}
+        nominal, lowest, highest = angle_bounds(problem, path, arc)
+        angles = {"low": lowest, "high": highest, "guess": nominal}
     guess_redundancy = {
         "fixed": np.zeros((0, K)),
         "theta1": knots[1:, 1][None, :],

@@ -31,6 +31,7 @@ from mwr_opt.nlp import (
     Orientation,
     _branch_bounds,
     _knot_rates,
+    angle_bounds,
     nlp_knots,
     objective_weights,
     orientation_of,
@@ -339,15 +340,7 @@ def nlp_inputs(
     z_lower[SEGMENT_ROWS["q"], 0] = z_upper[SEGMENT_ROWS["q"], 0] = start_q
     angles: dict[str, np.ndarray] = {}
     if built.free_angles:
-        nominal = np.vstack(path.angles_at(arc)[:2])
-        tolerance = np.array([[torch.travel_angle_tolerance], [torch.work_angle_tolerance]])
-        # the servo path's spline through the tracked knots overshoots the angles' kinks
-        # where they meet a bound, by a fraction of max_angle_rate × the knots' spacing
-        spacing = problem.planner.step * problem.seam.speed
-        if path.feature_length is not None:
-            spacing = min(spacing, path.feature_length / 16)
-        tolerance = tolerance - np.minimum(tolerance / 2, torch.max_angle_rate * spacing / 2)
-        low, high = nominal - tolerance, nominal + tolerance
+        nominal, low, high = angle_bounds(problem, path, arc)
         low[:, 0] = high[:, 0] = nominal[:, 0]  # the start's torch: the nominal angles
         angles = {"low": low, "high": high, "guess": nominal}
     lbx = built.variables.pack(

@@ -140,29 +140,18 @@ def plan(
     ready = started(problem)
     path = ready.path
     result = function(ready.problem, path, PlanOptions(progress, objective))
-    samples = result.samples
     parts, phase_times = dict(result.parts), dict(result.phase_times_s)
     if ready.summary is not None:
         parts = {"start": ready.summary, **parts}
         phase_times = {"start": ready.time_s, **phase_times}
-    return build_solution(
+    return _solution_of(
         problem,
         path if result.path is None else result.path,
         strategy,
-        status=samples.status,
-        message=samples.message,
-        t=samples.t,
-        arc=result.arc,
-        q=samples.q,
-        qd=samples.qd,
-        qdd=samples.qdd,
-        ik_used=samples.ik_used,
-        corrections=samples.corrections,
-        started=begun,
-        phase_times_s=phase_times,
-        ik_calls=result.ik_calls,
+        result,
+        begun,
         parts=parts,
-        pieces=result.pieces,
+        phase_times_s=phase_times,
     )
 
 
@@ -182,10 +171,26 @@ def _plan_job(problem: Problem, strategy: str, options: PlanOptions) -> Solution
 
     begun = time.perf_counter()
     result = plan_job(problem, options)
+    path = result.path if result.path is not None else _first_path(problem)
+    return _solution_of(problem, path, strategy, result, begun)
+
+
+def _solution_of(
+    problem: Problem,
+    path: SeamPath,
+    strategy: str,
+    result: StrategyResult,
+    begun: float,
+    *,
+    parts: dict[str, object] | None = None,
+    phase_times_s: dict[str, float] | None = None,
+) -> Solution:
+    """The Solution of a strategy's ``result`` along ``path``, planned since ``begun``
+    (perf_counter [s]); ``parts`` and ``phase_times_s`` replace the result's own."""
     samples = result.samples
     return build_solution(
         problem,
-        result.path if result.path is not None else _first_path(problem),
+        path,
         strategy,
         status=samples.status,
         message=samples.message,
@@ -197,9 +202,9 @@ def _plan_job(problem: Problem, strategy: str, options: PlanOptions) -> Solution
         ik_used=samples.ik_used,
         corrections=samples.corrections,
         started=begun,
-        phase_times_s=result.phase_times_s,
+        phase_times_s=dict(result.phase_times_s) if phase_times_s is None else phase_times_s,
         ik_calls=result.ik_calls,
-        parts=result.parts,
+        parts=dict(result.parts) if parts is None else parts,
         pieces=result.pieces,
     )
 
