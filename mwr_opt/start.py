@@ -66,11 +66,14 @@ EQ4_SAMPLES = 201
 class StartError(MwrError):
     """No configuration puts the torch on the seam start (or holds it along the seam).
 
-    Attributes: candidates, one :class:`Candidate` per branch tried.
+    Attributes: candidates, one :class:`Candidate` per branch tried. seam: which seam the
+    message names ("the seam"; a weld job's "seam 2 of 3").
     """
 
-    def __init__(self, problem: Problem, candidates: list[Candidate]) -> None:
-        self.candidates = candidates
+    def __init__(
+        self, problem: Problem, candidates: list[Candidate], seam: str = "the seam"
+    ) -> None:
+        self.candidates, self.seam = candidates, seam
         if len({c.reason for c in candidates}) == 1:
             branches = " and ".join(c.branch for c in candidates)
             reasons = f"θ1 branch{'es' if len(candidates) > 1 else ''} {branches}: "
@@ -78,7 +81,7 @@ class StartError(MwrError):
         else:
             reasons = "; ".join(f"θ1 branch {c.branch}: {c.reason}" for c in candidates)
         super().__init__(
-            f"{problem.source}: no start for the seam found by IK ({problem.start.elbow} "
+            f"{problem.source}: no start for {seam} found by IK ({problem.start.elbow} "
             f"elbow): {reasons} (move the seam into reach, change start.elbow or "
             "start.theta1_branch, or give start.q)"
         )

@@ -523,3 +523,27 @@ def test_jobs_not_seen_before_hold_the_contract_on_every_servo_sample(
         across = away - (away @ axis[0])[:, None] * axis[0]
         assert np.linalg.norm(across, axis=1).max() <= problem.planner.error_threshold
         assert np.all(away @ z >= -1e-9)
+
+
+def test_a_job_that_runs_into_a_limit_at_a_later_seam_says_which_and_keeps_that_part():
+    problem = with_values(load_problem(JOB), {"limits.position_max[0]": 2.45})
+    solution = plan(problem)
+    assert solution.status.value == "position_limit"
+    assert solution.message.startswith("seam 2 of 2: y = ")
+    assert solution.servo is None  # a job is executed whole or not at all
+    # the part kept is seam 2's valid part, on its woven seam (the contract, not the planner)
+    assert np.all(solution.q[:, 0] <= 2.45 * SLACK)
+    start, x, y, _ = _line_frame(problem, 1)
+    tcp, _ = contract_fk(problem.geometry, solution.q)
+    s = (tcp - start) @ x
+    weave = problem.seams[1].weave
+    wanted = _sharp_weave("sine", weave.amplitude, weave.wavelength, s)
+    off = np.linalg.norm(tcp - (start + s[:, None] * x + wanted[:, None] * y), axis=1)
+    assert off.max() <= problem.planner.error_threshold * SLACK
+    assert s.max() > 0.1  # it got well into seam 2 before the limit
+
+
+def test_a_later_seam_out_of_reach_is_named_in_the_start_error():
+    problem = with_values(load_problem(JOB), {"seams[1].end": [1.2, 2.3, 0.05]})
+    with pytest.raises(StartError, match=r"no start for seam 2 of 2 found by IK"):
+        plan(problem)

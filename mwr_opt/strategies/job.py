@@ -56,7 +56,7 @@ from mwr_opt.solution import (
     ServoSamples,
     WeldSummary,
 )
-from mwr_opt.start import started
+from mwr_opt.start import StartError, started
 from mwr_opt.strategies.optimal import plan_optimal
 from mwr_opt.strategies.reference import reference_path
 from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
@@ -149,7 +149,10 @@ def plan_job(problem: Problem, options: PlanOptions) -> StrategyResult:
     for index in range(count):
         sub = problem.seam_problem(index)
         begun = time.perf_counter()
-        ready = started(sub)
+        try:
+            ready = started(sub)
+        except StartError as error:  # name the seam of the job
+            raise StartError(sub, error.candidates, f"seam {index + 1} of {count}") from None
         _add(clock, "start", time.perf_counter() - begun)
         seam_options = PlanOptions(_scaled(options, index, count), options.objective)
         try:
@@ -719,15 +722,5 @@ def _partial(
 ) -> StrategyResult:
     """A job that stopped at a seam: that seam's valid part, and why (the seams before it are
     planned but not kept: a job is executed whole or not at all)."""
-    tracked = weld.samples
-    stopped = TrackedPath(
-        t=tracked.t,
-        q=tracked.q,
-        qd=tracked.qd,
-        qdd=tracked.qdd,
-        ik_used=tracked.ik_used,
-        corrections=tracked.corrections,
-        status=tracked.status,
-        message=message,
-    )
+    stopped = dataclasses.replace(weld.samples, message=message)
     return StrategyResult(stopped, weld.arc, ik_calls, clock, {}, path)
