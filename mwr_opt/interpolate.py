@@ -26,8 +26,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
@@ -36,7 +37,7 @@ from mwr_opt.errors import InputError, MwrError
 from mwr_opt.feasibility import speed_profile, velocity_use
 from mwr_opt.problem import Limits
 from mwr_opt.retime import Retimed
-from mwr_opt.servo_store import PathMotion
+from mwr_opt.servo_store import MotionBlock, PathMotion
 
 __all__ = [
     "MAX_SERVO_SAMPLES",
@@ -72,8 +73,8 @@ _LOWERING = 0.99
 """Factor on a junction speed Ruckig found no motion for (then planned again)."""
 _PRECISION = 1e-12
 """Relative miss of a piece's end state beyond which the junctions would not chain (jerk)."""
-_BLOCK = 65536
-"""Servo samples evaluated and checked at once (their temporaries: a few MB)."""
+_BLOCK = 16384
+"""Servo samples evaluated and checked at once (their temporaries: a few MB, cache-sized)."""
 
 
 class InterpolationError(MwrError):
@@ -82,28 +83,33 @@ class InterpolationError(MwrError):
 
 @dataclass(frozen=True)
 class ServoTrajectory:
-    """Servo samples every ``period`` [s]: t (S,); arc (S,) σ [m]; path_speed (S,) σ̇
-    [m/s] (the speed along the seam); q, qd, qdd (S, 6).
+    """Servo samples every ``period`` [s], held as their exact compact form ``motion``.
 
-    duration: Ruckig's duration of the weld [s] (the last sample holds the end);
-    compute_time_s: time spent in Ruckig and sampling. The K pieces Ruckig
-    planned: piece_t (K+1,) their start times and the end [s], piece_arc
-    (K+1,) σ there [m], piece_speed (K+1,) σ̇ there [m/s] (0 at both ends;
-    σ̈ is 0 at every junction), piece_bounds (K, 3) each piece's bound on σ̇,
-    σ̈, σ⃛ [m/s, m/s², m/s³], trajectories: Ruckig's trajectory of each piece;
     motion: the samples' exact compact form (:class:`~mwr_opt.servo_store.PathMotion`:
-    Ruckig's phases and the path's spline, from which the samples are evaluated).
+    Ruckig's phases and the path's spline, from which any block of samples is
+    evaluated); samples: their count S; duration: Ruckig's duration of the weld [s]
+    (the last sample holds the end); compute_time_s: time spent in Ruckig and the
+    checks. What the limit check found at every sample: excess (3,) the largest
+    ratio to its limit of a joint velocity, acceleration and jerk (jerk by
+    differences of consecutive q̈); qd_max_abs (6,) the largest |q̇| of each joint;
+    peak_path_speed the largest σ̇ [m/s]. The K pieces Ruckig planned: piece_t
+    (K+1,) their start times and the end [s], piece_arc (K+1,) σ there [m],
+    piece_speed (K+1,) σ̇ there [m/s] (0 at both ends; σ̈ is 0 at every junction),
+    piece_bounds (K, 3) each piece's bound on σ̇, σ̈, σ⃛ [m/s, m/s², m/s³],
+    trajectories: Ruckig's trajectory of each piece.
+
+    The arrays t (S,), arc (S,) σ [m], path_speed (S,) σ̇ [m/s] and q, qd, qdd (S, 6)
+    are materialised from ``motion`` on first access (all at once: ~150 bytes a
+    sample); the plan itself reads them block by block (:meth:`blocks`).
     """
 
     period: float
-    t: np.ndarray
-    arc: np.ndarray
-    path_speed: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
+    samples: int
     duration: float
     compute_time_s: float
+    excess: np.ndarray
+    qd_max_abs: np.ndarray
+    peak_path_speed: float
     piece_t: np.ndarray
     piece_arc: np.ndarray
     piece_speed: np.ndarray
@@ -117,6 +123,45 @@ class ServoTrajectory:
         After the end, the path holds its end at rest.
         """
         return self.motion.path_state(times)
+
+    def blocks(self) -> Iterator[MotionBlock]:
+        """The samples in consecutive blocks (:meth:`PathMotion.materialise`)."""
+        for start, stop in self.motion.blocks(_BLOCK):
+            yield self.motion.materialise(start, stop)
+
+    @cached_property
+    def _arrays(self) -> MotionBlock:
+        return self.motion.materialise(0, self.samples)
+
+    @property
+    def t(self) -> np.ndarray:
+        """(S,) sample times [s] (materialised on first access)."""
+        return self._arrays.t
+
+    @property
+    def arc(self) -> np.ndarray:
+        """(S,) σ of each sample [m] (materialised on first access)."""
+        return self._arrays.arc
+
+    @property
+    def path_speed(self) -> np.ndarray:
+        """(S,) σ̇ of each sample [m/s] (materialised on first access)."""
+        return self._arrays.path_speed
+
+    @property
+    def q(self) -> np.ndarray:
+        """(S, 6) [m, rad] (materialised on first access)."""
+        return self._arrays.q
+
+    @property
+    def qd(self) -> np.ndarray:
+        """(S, 6) [m/s, rad/s] (materialised on first access)."""
+        return self._arrays.qd
+
+    @property
+    def qdd(self) -> np.ndarray:
+        """(S, 6) [m/s², rad/s²] (materialised on first access)."""
+        return self._arrays.qdd
 
 
 def rest_to_rest_duration(length: float, speed: float, acceleration: float, jerk: float) -> float:
@@ -211,13 +256,14 @@ def interpolate_path(
     edges = _merged(arc, bounds, _split(arc, bounds, most_pieces), planner)
     piece_bounds = _piece_bounds(bounds, edges)
     for _ in range(_TIGHTENINGS):
-        servo = _sample(retimed, period, arc[edges], piece_bounds, planner)
-        excess = _excess(servo, limits, period)
+        servo = _sample(retimed, period, arc[edges], piece_bounds, planner, limits)
+        excess = servo.excess
         if not np.isfinite(excess[0]):
             raise _one_sided()
         if excess.max() <= 1.0:
             return dataclasses.replace(servo, compute_time_s=time.perf_counter() - started)
-        piece_bounds = _tightened(retimed, servo, _excess_at(servo, limits, period), limits)
+        ratios = _excess_at(_rate_blocks(servo.motion), servo.samples, limits, period)
+        piece_bounds = _tightened(retimed, servo, ratios, limits)
     raise InterpolationError(
         "the joint limits still do not hold along the path after tightening the path "
         f"bounds {_TIGHTENINGS} times (largest ratio to the velocity/acceleration/jerk "
@@ -418,50 +464,92 @@ def _merged(
     return edges
 
 
-def _excess(servo: ServoTrajectory, limits: Limits, period: float) -> np.ndarray:
+def _rate_blocks(motion: PathMotion) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """q̇, q̈ (B, 6) of the motion's samples in consecutive blocks of ``_BLOCK``."""
+    for start, stop in motion.blocks(_BLOCK):
+        yield motion.rates(motion.state(start, stop))
+
+
+@dataclass(frozen=True)
+class _Checked:
+    """What :func:`_excess` found: excess (3,) the largest ratios to the velocity,
+    acceleration and jerk limits; qd_max_abs (6,) the largest |q̇| of each joint."""
+
+    excess: np.ndarray
+    qd_max_abs: np.ndarray
+
+
+def _excess(
+    rates: Iterable[tuple[np.ndarray, np.ndarray]], limits: Limits, period: float
+) -> _Checked:
     """Largest ratio to its limit of the joints' velocity, acceleration and jerk (3,).
 
-    The maxima of :func:`_excess_at`, block by block without its per-sample rows.
+    rates: q̇, q̈ (B, 6) of consecutive blocks of samples; the jerk is the
+    difference of consecutive q̈ over ``period`` [s], across block edges too. The
+    maxima of :func:`_excess_at`, exactly: each ratio is monotone in the rate on
+    either side of 0 (:func:`~mwr_opt.feasibility.velocity_use`, |q̈|/a, |Δq̈|/T/j),
+    so its largest value over the samples is its value at a joint's largest or
+    smallest rate, and only those extremes are reduced, block by block.
     """
-    count, largest = len(servo.t), np.zeros(3)
-    for block in _blocks(count):
-        qd, qdd = servo.qd[block], servo.qdd[block]
-        ahead = servo.qdd[block.start : min(block.stop + 1, count)]
-        jerk = np.abs(np.diff(ahead, axis=0)) / period / limits.jerk
-        largest = np.maximum(
-            largest,
-            [
-                velocity_use(qd, limits.velocity_min, limits.velocity_max).max(),
-                (np.abs(qdd) / limits.acceleration).max(),
-                jerk.max(initial=0.0),
-            ],
+    high, low = np.full((3, 6), -np.inf), np.full((3, 6), np.inf)
+    previous: np.ndarray | None = None
+    for qd, qdd in rates:
+        steps = (
+            np.diff(qdd, axis=0, prepend=previous) if previous is not None else np.diff(qdd, axis=0)
         )
-    return largest
+        for row, values in enumerate((qd, qdd, steps)):
+            if len(values):
+                high[row] = np.maximum(high[row], _column_reduce(np.maximum, values))
+                low[row] = np.minimum(low[row], _column_reduce(np.minimum, values))
+        previous = qdd[-1:] if len(qdd) else previous
+    seen = ~(np.isinf(high[:, 0]) & (high[:, 0] < 0))  # rows with samples (pairs for the jerk)
+    high, low = np.where(seen[:, None], high, 0.0), np.where(seen[:, None], low, 0.0)
+    largest = np.maximum(np.abs(high), np.abs(low))
+    extremes = np.vstack([high[0], low[0]])
+    velocity = velocity_use(extremes, limits.velocity_min, limits.velocity_max).max()
+    acceleration = (largest[1] / limits.acceleration).max()
+    jerk = (largest[2] / period / limits.jerk).max()
+    return _Checked(np.array([velocity, acceleration, jerk]), largest[0])
 
 
-def _blocks(count: int) -> list[slice]:
-    """Consecutive slices of at most ``_BLOCK`` of ``count`` samples."""
-    return [slice(start, min(start + _BLOCK, count)) for start in range(0, count, _BLOCK)]
+_FOLD = 64
+"""Rows folded side by side by :func:`_column_reduce` (a wide last axis reduces fast)."""
 
 
-def _excess_at(servo: ServoTrajectory, limits: Limits, period: float) -> np.ndarray:
+def _column_reduce(ufunc: np.ufunc, values: np.ndarray) -> np.ndarray:
+    """``ufunc.reduce(values, axis=0)`` (6,) of (B, 6) ≥ 1 rows, with ``_FOLD`` rows side by
+    side (numpy reduces a short last axis slowly); exact for maximum and minimum."""
+    whole = len(values) - len(values) % _FOLD
+    parts = values[whole:]
+    if whole:
+        folded = ufunc.reduce(values[:whole].reshape(-1, _FOLD * values.shape[1]), axis=0)
+        parts = np.vstack([folded.reshape(_FOLD, values.shape[1]), parts])
+    return ufunc.reduce(parts, axis=0)
+
+
+def _excess_at(
+    rates: Iterable[tuple[np.ndarray, np.ndarray]], count: int, limits: Limits, period: float
+) -> np.ndarray:
     """Ratio to its limit (S, 3) of the largest joint velocity, acceleration, jerk at each sample.
 
-    The jerk between two samples (a difference) counts at both. Evaluated in
-    blocks of ``_BLOCK`` samples, so the temporaries stay small on long welds.
+    rates: q̇, q̈ (B, 6) of consecutive blocks of the ``count`` samples. The jerk
+    between two samples (a difference) counts at both, across block edges too.
     """
-    count = len(servo.t)
     ratios = np.zeros((count, 3))
     between = np.zeros(max(count - 1, 0))
-    for block in _blocks(count):
-        qd, qdd = servo.qd[block], servo.qdd[block]
+    start = 0
+    previous: np.ndarray | None = None
+    for qd, qdd in rates:
+        block = slice(start, start + len(qd))
         ratios[block, 0] = _largest(velocity_use(qd, limits.velocity_min, limits.velocity_max))
         ratios[block, 1] = _largest(np.abs(qdd) / limits.acceleration)
-        # differences within the block and from its last row to the next block's first
-        ahead = servo.qdd[block.start : min(block.stop + 1, count)]
-        between[block.start : block.start + len(ahead) - 1] = _largest(
+        ahead = qdd if previous is None else np.vstack([previous, qdd])
+        first = start if previous is None else start - 1
+        between[first : first + len(ahead) - 1] = _largest(
             np.abs(np.diff(ahead, axis=0)) / period / limits.jerk
         )
+        previous = qdd[-1:] if len(qdd) else previous
+        start = block.stop
     ratios[:-1, 2] = between
     ratios[1:, 2] = np.maximum(ratios[1:, 2], between)
     return ratios
@@ -489,18 +577,19 @@ def _tightened(
     """
     arc = retimed.arc
     over = np.flatnonzero(excess.max(axis=1) > 1.0)
-    s = servo.arc[over]
+    state = servo.motion.state_of(over)
+    s = state.arc
     cell = np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(arc) - 2)
     first, second = np.abs(retimed.path(s, 1)[:, :6]), np.abs(retimed.path(s, 2)[:, :6])
     third = _third(arc, retimed.path(arc, 2)[:, :6])[cell]
-    v, a, j = (np.abs(x[:, None]) for x in servo.path_state(servo.t[over])[1:])
+    v, a, j = (np.abs(x[:, None]) for x in servo.path_state(state.t)[1:])
     speed_a, ramp_a = _shares(second * v**2, first * a, limits.acceleration, excess[over, 1], 2)
     speed_j, ramp_j = _shares(
         third * v**3 + 3 * second * v * a, first * j, limits.jerk, excess[over, 2], 3
     )
     speed = np.max([excess[over, 0], speed_a, speed_j], axis=0)
     factor = np.maximum(np.column_stack([speed, ramp_a, ramp_j]), 1.0)
-    piece = _piece_index(servo.piece_t, servo.t[over])
+    piece = _piece_index(servo.piece_t, state.t)
     lowered = np.where(factor > 1.0, servo.piece_bounds[piece] / factor * (1 - 1e-3), np.inf)
     tightened = servo.piece_bounds.copy()
     np.minimum.at(tightened, piece, lowered)
@@ -567,11 +656,17 @@ def _phase_table(trajectories: Sequence[Trajectory], piece_t: np.ndarray) -> np.
 
 
 def _sample(
-    retimed: Retimed, period: float, piece_arc: np.ndarray, bounds: np.ndarray, planner: _Planner
+    retimed: Retimed,
+    period: float,
+    piece_arc: np.ndarray,
+    bounds: np.ndarray,
+    planner: _Planner,
+    limits: Limits,
 ) -> ServoTrajectory:
     """Ruckig in σ, piece k from piece_arc[k] to [k+1] (K+1,) [m] under bounds[k] (K, 3), sampled.
 
-    The samples lie every ``period`` across the piece boundaries.
+    The samples lie every ``period`` across the piece boundaries; they are checked
+    against ``limits`` block by block and kept as their compact form.
     """
     trajectories, speeds = planner.plan(piece_arc, bounds)
     piece_t = np.concatenate([[0.0], np.cumsum([t.duration for t in trajectories])])
@@ -583,25 +678,24 @@ def _sample(
             "planner.servo_period, or the acceleration and jerk limits)"
         )
     motion = PathMotion.of(period, duration, _phase_table(trajectories, piece_t), retimed.path.cspl)
-    count = motion.samples
-    times = np.arange(count) * period
-    s = np.empty(count)
-    path_speed = np.empty(count)
-    q, qd, qdd = (np.empty((count, 6)) for _ in range(3))
-    for block in _blocks(count):  # the spline's temporaries stay small
-        samples = motion.materialise(block.start, block.stop)
-        s[block], path_speed[block] = samples.arc, samples.path_speed
-        q[block], qd[block], qdd[block] = samples.q, samples.qd, samples.qdd
+    peak = 0.0
+
+    def rates() -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        nonlocal peak
+        for start, stop in motion.blocks(_BLOCK):
+            state = motion.state(start, stop)
+            peak = max(peak, float(state.path_speed.max()))
+            yield motion.rates(state)
+
+    checked = _excess(rates(), limits, period)
     return ServoTrajectory(
         period=period,
-        t=times,
-        arc=s,
-        path_speed=path_speed,
-        q=q,
-        qd=qd,
-        qdd=qdd,
+        samples=motion.samples,
         duration=duration,
         compute_time_s=0.0,
+        excess=checked.excess,
+        qd_max_abs=checked.qd_max_abs,
+        peak_path_speed=peak,
         piece_t=piece_t,
         piece_arc=piece_arc,
         piece_speed=speeds,

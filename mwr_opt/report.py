@@ -147,7 +147,7 @@ def plan_summary(
             theta1_redundancy=weld.theta1_redundancy,
         )
     if servo is not None and servo.peak_speed_m_s is not None:
-        period = float(servo.t[1] - servo.t[0]) if len(servo.t) > 1 else None
+        period = None if servo.omitted else servo.period
         return PlanSummary(
             **common,
             executed="servo",

@@ -29,9 +29,11 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 __all__ = [
+    "BLOCK",
     "RAW",
     "MotionBlock",
     "PathMotion",
+    "PathState",
     "Segment",
     "ServoStore",
     "evaluate_phases",
@@ -40,6 +42,14 @@ __all__ = [
 
 RAW = -1
 """The ``motion`` of a :class:`Segment` whose samples are rows of the store's raw arrays."""
+
+BLOCK = 16384
+"""Samples evaluated at once by default (their temporaries: a few MB, cache-sized)."""
+
+
+def _ranges(count: int, size: int) -> list[tuple[int, int]]:
+    """Consecutive (start, stop) ranges of at most ``size`` of ``count`` samples."""
+    return [(start, min(start + size, count)) for start in range(0, count, size)]
 
 
 def motion_samples(duration: float, period: float) -> int:
@@ -62,6 +72,17 @@ def evaluate_phases(phases: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, 
     velocity = v0 + a0 * dt + jerk * dt**2 / 2
     acceleration = a0 + jerk * dt
     return position, velocity, acceleration, jerk
+
+
+@dataclass(frozen=True)
+class PathState:
+    """The path coordinate at samples of a motion: t (B,) [s], arc (B,) σ [m], path_speed (B,)
+    σ̇ [m/s], path_acceleration (B,) σ̈ [m/s²]."""
+
+    t: np.ndarray
+    arc: np.ndarray
+    path_speed: np.ndarray
+    path_acceleration: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -133,27 +154,56 @@ class PathMotion:
         position, speed, acceleration, jerk = evaluate_phases(self.phases, held)
         return position, speed, acceleration, np.where(times < self.duration, jerk, 0.0)
 
-    def materialise(self, start: int, stop: int) -> MotionBlock:
-        """Samples ``start`` to ``stop`` (exclusive) of the motion, t from ``start·period``.
+    def blocks(self, size: int = 0) -> list[tuple[int, int]]:
+        """Consecutive (start, stop) ranges of at most ``size`` samples (0: ``BLOCK``) covering
+        the motion."""
+        return _ranges(self.samples, size or BLOCK)
 
-        q = q(σ), q̇ = q'(σ)·σ̇, q̈ = q''(σ)·σ̇² + q'(σ)·σ̈, with σ clipped onto the
-        path and σ̇ ≥ 0 (below it is Ruckig's round-off).
+    def state(self, start: int, stop: int) -> PathState:
+        """t, σ, σ̇, σ̈ of samples ``start`` to ``stop`` (exclusive), t from ``start·period``."""
+        return self.state_of(np.arange(start, stop))
+
+    def state_of(self, samples: np.ndarray) -> PathState:
+        """t, σ, σ̇, σ̈ of the samples numbered ``samples`` (B,) (integers), t = k·period.
+
+        σ is clipped onto the path and σ̇ ≥ 0 (below it is Ruckig's round-off).
         """
-        times = np.arange(start, stop) * self.period
+        times = np.asarray(samples, dtype=np.int64) * self.period
         path, speed, path_acceleration, _ = evaluate_phases(
             self.phases, np.minimum(times, self.duration)
         )
         path = np.clip(path, self.knots[0], self.knots[-1])
-        speed = np.maximum(speed, 0.0)
-        spline, derivative, second = self._splines
-        first = derivative(path)
+        return PathState(times, path, np.maximum(speed, 0.0), path_acceleration)
+
+    def positions(self, state: PathState) -> np.ndarray:
+        """q = q(σ) (B, 6) [m, rad] at the samples of ``state``."""
+        return np.asarray(self._splines[0](state.arc))
+
+    def rates(self, state: PathState) -> tuple[np.ndarray, np.ndarray]:
+        """q̇ = q'(σ)·σ̇ and q̈ = q''(σ)·σ̇² + q'(σ)·σ̈, each (B, 6), at the samples of ``state``."""
+        _, derivative, second = self._splines
+        first = derivative(state.arc)
+        speed = state.path_speed[:, None]
+        qd = first * speed
+        qdd = second(state.arc) * speed**2 + first * state.path_acceleration[:, None]
+        return qd, qdd
+
+    def materialise(self, start: int, stop: int) -> MotionBlock:
+        """Samples ``start`` to ``stop`` (exclusive) of the motion, t from ``start·period``.
+
+        q = q(σ), q̇ = q'(σ)·σ̇, q̈ = q''(σ)·σ̇² + q'(σ)·σ̈ (:meth:`state`,
+        :meth:`positions`, :meth:`rates`: the plan's checks and evaluation call the
+        same methods, so every value equals what they saw).
+        """
+        state = self.state(start, stop)
+        qd, qdd = self.rates(state)
         return MotionBlock(
-            t=times,
-            arc=path,
-            path_speed=speed,
-            q=spline(path),
-            qd=first * speed[:, None],
-            qdd=second(path) * speed[:, None] ** 2 + first * path_acceleration[:, None],
+            t=state.t,
+            arc=state.arc,
+            path_speed=state.path_speed,
+            q=self.positions(state),
+            qd=qd,
+            qdd=qdd,
         )
 
 
@@ -173,10 +223,6 @@ class Segment:
     def samples(self) -> int:
         """How many samples the segment holds."""
         return self.stop - self.first
-
-
-_BLOCK = 65536
-"""Samples materialised at once by :meth:`ServoStore.blocks`."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -235,8 +281,8 @@ class ServoStore:
                     )
                     t[rows] = (times - segment.base) + segment.offset
                 else:  # in blocks: the temporaries stay a few MB
-                    for at in range(first, last, _BLOCK):
-                        block = self.motions[segment.motion].materialise(at, min(at + _BLOCK, last))
+                    for at in range(first, last, BLOCK):
+                        block = self.motions[segment.motion].materialise(at, min(at + BLOCK, last))
                         part = slice(
                             rows.start + at - first, rows.start + at - first + len(block.t)
                         )
@@ -245,7 +291,7 @@ class ServoStore:
             begin = end
         return t, q, qd, qdd
 
-    def blocks(self, size: int = _BLOCK) -> list[tuple[int, int]]:
-        """Consecutive (start, stop) ranges of at most ``size`` samples covering the store."""
-        count = self.samples
-        return [(start, min(start + size, count)) for start in range(0, count, size)]
+    def blocks(self, size: int = 0) -> list[tuple[int, int]]:
+        """Consecutive (start, stop) ranges of at most ``size`` samples (0: ``BLOCK``) covering
+        the store."""
+        return _ranges(self.samples, size or BLOCK)

@@ -22,7 +22,7 @@ import dataclasses
 import enum
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -42,6 +42,7 @@ from mwr_opt.robot import (
 )
 
 if TYPE_CHECKING:
+    from mwr_opt.interpolate import ServoTrajectory
     from mwr_opt.path import SeamPath
     from mwr_opt.problem import Geometry, Problem
     from mwr_opt.servo_store import ServoStore
@@ -320,6 +321,10 @@ class RetimedSummary:
     duration_s: float = field(metadata=compared("time"))
 
 
+_SERVO_ARRAYS = ("t", "q", "qd", "qdd")
+"""The servo samples' arrays, which a :class:`ServoSamples` may hold as their compact form."""
+
+
 @dataclass(frozen=True, eq=False)
 class ServoSamples:
     """The servo-rate trajectory (S samples every servo period) and its summary.
@@ -336,15 +341,21 @@ class ServoSamples:
     :data:`PHASES`) and seam: (S,) the index of its seam in a weld job, or None for
     one seam's weld (every sample "weld" of seam 0). compact: the samples t, q, qd,
     qdd in their exact compact form (:class:`~mwr_opt.servo_store.ServoStore`, which
-    regenerates them bit for bit; an NPZ file stores it instead of the arrays where it
-    does, checked on saving: arrays replaced since are written as they are), or None
-    (the arrays are all there is).
+    regenerates them bit for bit), or None (the arrays are all there is).
+
+    Built from the compact form alone (:meth:`of_store`; the ``optimal`` plan and a
+    loaded NPZ file), the samples are held only as that form: t, q, qd and qdd are
+    materialised on first access (all four at once, ~150 bytes a sample: 380 MB
+    for a 20 m seam) and kept; :meth:`blocks` gives them a block at a time
+    instead. Given as arrays beside a compact form (a weld job), both are kept,
+    and an NPZ file stores the compact form where it regenerates the arrays
+    (checked on saving: arrays replaced since are written as they are).
     """
 
-    t: np.ndarray = field(metadata=compared("time"))
-    q: np.ndarray = field(metadata=compared("q"))
-    qd: np.ndarray = field(metadata=compared("qd"))
-    qdd: np.ndarray = field(metadata=compared("qdd"))
+    t: np.ndarray = field(metadata=compared("time"), repr=False)
+    q: np.ndarray = field(metadata=compared("q"), repr=False)
+    qd: np.ndarray = field(metadata=compared("qd"), repr=False)
+    qdd: np.ndarray = field(metadata=compared("qdd"), repr=False)
     samples: int = field(metadata=compared("exact"))
     duration_s: float = field(metadata=compared("time"))
     q_end: np.ndarray = field(metadata=compared("q", joint_vector=True))
@@ -357,8 +368,31 @@ class ServoSamples:
     compact: ServoStore | None = field(default=None, metadata=compared("ignore"))
 
     def __post_init__(self) -> None:
-        _frozen(self.t, self.q, self.qd, self.qdd, self.q_end, self.qd_max_abs)
+        arrays = [getattr(self, name) for name in _SERVO_ARRAYS]
+        lazy = [array is None for array in arrays]
+        if any(lazy):
+            if not all(lazy) or self.compact is None:
+                raise SolutionError(
+                    "servo samples: t, q, qd and qdd are all given, or all None beside their "
+                    "compact form"
+                )
+            for name in _SERVO_ARRAYS:  # materialised from the compact form on first access
+                object.__delattr__(self, name)
+        object.__setattr__(self, "_from_compact", all(lazy))
+        _frozen(*(array for array in arrays if array is not None), self.q_end, self.qd_max_abs)
         _frozen(self.phase, self.seam)
+
+    def __getattr__(self, name: str) -> Any:
+        """t, q, qd, qdd of samples held as their compact form: materialised and kept."""
+        store = self.__dict__.get("compact")
+        if name not in _SERVO_ARRAYS or store is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        with np.errstate(all="ignore"):  # a hostile file's overflow gives inf, as it did
+            arrays = store.materialise()
+        for key, array in zip(_SERVO_ARRAYS, arrays, strict=True):
+            array.setflags(write=False)
+            object.__setattr__(self, key, array)
+        return self.__dict__[name]
 
     @classmethod
     def of(
@@ -378,10 +412,77 @@ class ServoSamples:
             **along,
         )
 
+    @classmethod
+    def of_store(cls, store: ServoStore, qd_max_abs: np.ndarray, **along: Any) -> ServoSamples:
+        """The samples held as their compact form ``store`` (S ≥ 1 samples), not materialised.
+
+        qd_max_abs: (6,) the largest |q̇| of each joint over the samples (the plan's
+        limit check finds it); ``along``: as for :meth:`of`. The duration and the
+        last sample are evaluated from the store.
+        """
+        count = store.samples
+        first, last = store.materialise(0, 1), store.materialise(count - 1, count)
+        return cls(
+            t=None,  # type: ignore[arg-type]
+            q=None,  # type: ignore[arg-type]
+            qd=None,  # type: ignore[arg-type]
+            qdd=None,  # type: ignore[arg-type]
+            samples=count,
+            duration_s=float(last[0][0] - first[0][0]),
+            q_end=np.array(last[1][0], dtype=float),
+            qd_max_abs=np.asarray(qd_max_abs, dtype=float),
+            compact=store,
+            **along,
+        )
+
+    @property
+    def from_compact(self) -> bool:
+        """Whether t, q, qd, qdd are the compact form's: held as it (built by :meth:`of_store`),
+        or materialised from it since."""
+        return bool(self.__dict__.get("_from_compact", False))
+
+    def replaced(self, **changes: Any) -> ServoSamples:
+        """``dataclasses.replace(self, **changes)``, samples held as their compact form kept
+        so (not materialised) unless ``changes`` gives arrays."""
+        if self.from_compact and not any(name in changes for name in _SERVO_ARRAYS):
+            changes = {**dict.fromkeys(_SERVO_ARRAYS), **changes}
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def materialised(self) -> bool:
+        """Whether the arrays t, q, qd, qdd are in memory (given, or materialised since)."""
+        return "t" in self.__dict__
+
+    @property
+    def period(self) -> float | None:
+        """The servo period [s]: the compact form's, else t[1] − t[0] (None: fewer than two
+        samples, or none kept)."""
+        store = self.compact
+        if store is not None and not self.materialised:
+            periods = {motion.period for motion in store.motions}
+            if len(periods) == 1 and not len(store.raw_t):
+                return periods.pop()
+        t = self.t
+        return float(t[1] - t[0]) if len(t) > 1 else None
+
     @property
     def omitted(self) -> bool:
         """Whether only the summary is kept (the samples were left out of the file)."""
-        return len(self.t) == 0
+        return self.materialised and len(self.t) == 0
+
+    def blocks(self, size: int = 0) -> Iterator[tuple[int, tuple[np.ndarray, ...]]]:
+        """(start, (t, q, qd, qdd)) of consecutive blocks of at most ``size`` samples (0: the
+        store's default block), from the arrays where they are in memory, else from the
+        compact form, without materialising the whole."""
+        from mwr_opt.servo_store import BLOCK
+
+        size = size or BLOCK
+        for start in range(0, self.samples if not self.omitted else 0, size):
+            stop = min(start + size, self.samples)
+            if self.materialised or self.compact is None:
+                yield start, tuple(getattr(self, name)[start:stop] for name in _SERVO_ARRAYS)
+            else:
+                yield start, self.compact.materialise(start, stop)
 
     def without_samples(self) -> ServoSamples:
         """The summary only: empty sample arrays."""
@@ -399,50 +500,40 @@ class ServoSamples:
     def phases(self) -> np.ndarray:
         """(S,) each sample's phase code (:data:`PHASES`): "weld" for one seam's weld."""
         if self.phase is None:
-            return np.full(len(self.t), WELD, dtype=np.int8)
+            count = len(self.t) if self.materialised else self.samples
+            return np.full(count, WELD, dtype=np.int8)
         return self.phase
 
 
-_BLOCK = 65536
-"""Servo samples evaluated at once (their temporaries stay a few MB)."""
-
-
-def servo_samples(
-    geometry: Geometry,
-    path: SeamPath,
-    t: np.ndarray,
-    arc: np.ndarray,
-    path_speed: np.ndarray,
-    q: np.ndarray,
-    qd: np.ndarray,
-    qdd: np.ndarray,
-    compact: ServoStore | None = None,
-) -> ServoSamples:
+def servo_samples(geometry: Geometry, path: SeamPath, trajectory: ServoTrajectory) -> ServoSamples:
     """The servo part of a Solution, with what the executed trajectory does along the seam.
 
-    t: (S,) [s]; arc: (S,) the path coordinate σ of each sample [m]; path_speed: (S,)
-    σ̇ [m/s]; q, qd, qdd: (S, 6); compact: their exact compact form. The TCP of each
-    sample (contract FK) is measured against ``path.position(arc)`` and the tool
-    orientation against ``path.rotation(arc)``, in blocks.
+    trajectory: the servo stage's samples as their compact form, with the limit
+    check's qd_max_abs and peak σ̇. The TCP of each sample (contract FK) is
+    measured against ``path.position(σ)`` and the tool orientation against
+    ``path.rotation(σ)``, block by block from the compact form (the same
+    :meth:`~mwr_opt.servo_store.PathMotion.state` and ``positions`` that
+    materialise the arrays): the samples are not kept.
     """
+    from mwr_opt.servo_store import ServoStore
+
+    motion = trajectory.motion
     position, orientation = 0.0, 0.0
-    for start in range(0, len(t), _BLOCK):
-        block = slice(start, start + _BLOCK)
-        tcp = contract_points(geometry, q[block])["tcp"]
+    for start, stop in motion.blocks():
+        state = motion.state(start, stop)
+        q = motion.positions(state)
+        tcp = contract_points(geometry, q)["tcp"]
         position = max(
-            position, float(np.linalg.norm(tcp - path.position(arc[block]), axis=1).max())
+            position, float(np.linalg.norm(tcp - path.position(state.arc), axis=1).max())
         )
-        angle = path.orientation_error(contract_tool_rotation(q[block]), arc[block])
+        angle = path.orientation_error(contract_tool_rotation(q), state.arc)
         orientation = max(orientation, float(angle.max()))
-    return ServoSamples.of(
-        t,
-        q,
-        qd,
-        qdd,
-        peak_speed_m_s=float(path_speed.max()),
+    return ServoSamples.of_store(
+        ServoStore.of_motion(motion),
+        trajectory.qd_max_abs,
+        peak_speed_m_s=float(trajectory.peak_path_speed),
         max_position_error_m=position,
         max_orientation_error_rad=orientation,
-        compact=compact,
     )
 
 

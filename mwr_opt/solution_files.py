@@ -224,11 +224,36 @@ def solution_to_dict(solution: Solution, *, lists: bool = True) -> dict[str, Any
         part = getattr(solution, name)
         if part is not None:
             data[name] = {
-                item.name: _plain(getattr(part, item.name), array)
+                item.name: _plain(_field(part, item.name, lists), array)
                 for item in fields(part)
                 if item.name != "compact"
             }
     return data
+
+
+def _field(part: Any, name: str, lists: bool) -> Any:
+    """A part's field; servo samples held as their compact form stay so for the writers (a
+    :class:`_ServoRows` of the array), which encode them block by block."""
+    if isinstance(part, ServoSamples) and name in _SERVO and not (lists or part.materialised):
+        return _ServoRows(part, name)
+    return getattr(part, name)
+
+
+_SERVO = ("t", "q", "qd", "qdd")
+
+
+@dataclasses.dataclass(frozen=True)
+class _ServoRows:
+    """Servo array ``name`` of samples held as their compact form, regenerated block by block
+    for a writer (see :func:`_encode`), never whole."""
+
+    servo: ServoSamples
+    name: str
+
+    def blocks(self, size: int) -> Any:
+        column = _SERVO.index(self.name)
+        for _, block in self.servo.blocks(size):
+            yield block[column]
 
 
 def _plain(value: Any, array: Callable[[np.ndarray], Any]) -> Any:
@@ -317,7 +342,10 @@ def _write_json(handle: IO[bytes], solution: Solution, path: Path) -> None:
         handle,
         MAX_JSON_BYTES,
         lambda: JSONTooLargeError(
-            path, MAX_JSON_BYTES, len(solution.t), 0 if servo is None else len(servo.t)
+            path,
+            MAX_JSON_BYTES,
+            len(solution.t),
+            0 if servo is None or servo.omitted else servo.samples,
         ),
     )
     _encode(solution_to_dict(solution, lists=False), out)
@@ -335,6 +363,12 @@ def _encode(value: Any, out: _CappedWriter) -> None:
         for start in range(0, len(value), _JSON_ROWS):
             rows = json.dumps(value[start : start + _JSON_ROWS].tolist(), allow_nan=False)
             out.write(("" if start == 0 else ", ") + rows[1:-1])
+        out.write("]")
+    elif isinstance(value, _ServoRows):
+        out.write("[")
+        for k, block in enumerate(value.blocks(_JSON_ROWS)):
+            rows = json.dumps(block.tolist(), allow_nan=False)
+            out.write(("" if k == 0 else ", ") + rows[1:-1])
         out.write("]")
     else:
         out.write(json.dumps(_plain(value, lambda array: array.tolist()), allow_nan=False))
@@ -370,11 +404,13 @@ def _write_npz(handle: IO[bytes], solution: Solution) -> None:
     servo = solution.servo
     compact = None if servo is None or servo.omitted else servo.compact
     if servo is not None and compact is not None and _compactable(compact, servo):
-        for name in ("t", "q", "qd", "qdd"):
+        for name in _SERVO:
             del arrays[f"servo.{name}"]
         counts, tables = _compact_tables(compact)
         header["servo"]["compact"] = counts
         arrays.update({f"servo.compact.{name}": table for name, table in tables.items()})
+    elif servo is not None:  # no compact form to store: the arrays (materialised here)
+        arrays.update({f"servo.{name}": getattr(servo, name) for name in _SERVO})
     members = {"header": np.array(json.dumps(header, allow_nan=False)), **arrays}
     with zipfile.ZipFile(
         handle, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=COMPRESSION_LEVEL
@@ -393,8 +429,10 @@ def _compactable(store: ServoStore, servo: ServoSamples) -> bool:
     period, not too many samples to regenerate on reading, and it regenerates the arrays
     exactly (block by block; arrays replaced since the plan are written as they are)."""
     periods = {motion.period for motion in store.motions}
-    if len(periods) != 1 or not store.samples == len(servo.t) <= MAX_COMPACT_SAMPLES:
+    if len(periods) != 1 or not store.samples == servo.samples <= MAX_COMPACT_SAMPLES:
         return False
+    if servo.from_compact:  # the arrays are (or will be) what the store regenerates
+        return True
     with np.errstate(all="ignore"):
         for start, stop in store.blocks(_CHECK_BLOCK):
             block = store.materialise(start, stop)
@@ -667,9 +705,7 @@ def solution_from_dict(data: Any, source: str = "<dict>") -> Solution:
     }
     servo = parts.get("servo")
     if servo is not None and servo.phase is not None:
-        parts["servo"] = dataclasses.replace(
-            servo, phase=_phase_codes(servo.phase, names, "servo.phase", fail)
-        )
+        parts["servo"] = servo.replaced(phase=_phase_codes(servo.phase, names, "servo.phase", fail))
     return Solution(
         problem_name=texts["problem_name"],
         strategy=texts["strategy"],
@@ -766,23 +802,16 @@ def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError])
         raise fail(name, f"an object with {', '.join(names)}")
     _no_unknown(value, names, name, fail)
     store = None
+    specs, fixed = _PART_ARRAYS[name], {"six": 6, "phases": len(PHASES)}
     if name == "servo" and value.get("compact") is not None:
         store = _read_compact(value["compact"], fail)
-        present = [key for key in ("t", "q", "qd", "qdd") if value.get(key) is not None]
+        present = [key for key in _SERVO if value.get(key) is not None]
         if present:
             raise fail(f"servo.{present[0]}", "no array beside servo.compact (one or the other)")
-        with np.errstate(all="ignore"):  # an overflow gives inf, which the checks name
-            samples = store.materialise()
-        value = dict(zip(("t", "q", "qd", "qdd"), samples, strict=True)) | {
-            key: item for key, item in value.items() if key not in ("t", "q", "qd", "qdd")
-        }
-    arrays = (
-        _read_arrays(
-            value, _PART_ARRAYS[name], fail, f"{name}.", fixed={"six": 6, "phases": len(PHASES)}
-        )
-        if _PART_ARRAYS[name]
-        else {}
-    )
+        # the samples stay in their compact form (checked block by block below)
+        specs = {key: spec for key, spec in specs.items() if key not in _SERVO}
+        fixed["servo samples"] = store.samples
+    arrays = _read_arrays(value, specs, fail, f"{name}.", fixed=fixed) if specs else {}
     values: dict[str, Any] = {}
     for key, (wanted, rule) in _SCALARS[name].items():
         if key not in value:
@@ -795,6 +824,9 @@ def _read_part(name: str, value: Any, fail: Callable[[str, str], SolutionError])
     if name == "servo":
         if store is not None and values.get("samples") != store.samples:
             raise fail("servo.compact.samples", f"{values.get('samples')} (servo.samples)")
+        if store is not None:
+            lazy: dict[str, Any] = dict.fromkeys(_SERVO)
+            return _checked_servo(ServoSamples(**values, **arrays, **lazy, compact=store), fail)
         return _checked_servo(ServoSamples(**values, **arrays, compact=store), fail)
     if name == "nlp":
         nlp = NLPSummary(**values, **arrays)
@@ -928,18 +960,49 @@ def _checked_servo(servo: ServoSamples, fail: Callable[[str, str], SolutionError
         raise fail("servo.seam", "seam indices >= 0")
     if servo.omitted:
         return servo
-    if servo.samples != len(servo.t):
-        raise fail("servo.samples", f"{len(servo.t)} (the number of servo samples)")
-    if np.any(np.diff(servo.t) <= 0):
-        raise fail("servo.t", "strictly increasing time stamps")
-    expected = ServoSamples.of(servo.t, servo.q, servo.qd, servo.qdd)
-    for key in ("samples", "duration_s", "q_end", "qd_max_abs"):
-        if not np.array_equal(getattr(servo, key), getattr(expected, key)):
-            value = np.array2string(
-                np.asarray(getattr(expected, key)), max_line_width=10**6, separator=", "
-            )
+    if servo.from_compact and not servo.materialised:
+        expected = _regenerated_summary(servo, fail)
+    else:
+        if servo.samples != len(servo.t):
+            raise fail("servo.samples", f"{len(servo.t)} (the number of servo samples)")
+        if np.any(np.diff(servo.t) <= 0):
+            raise fail("servo.t", "strictly increasing time stamps")
+        of = ServoSamples.of(servo.t, servo.q, servo.qd, servo.qdd)
+        expected = {key: getattr(of, key) for key in ("duration_s", "q_end", "qd_max_abs")}
+    for key, wanted in expected.items():
+        if not np.array_equal(getattr(servo, key), wanted):
+            value = np.array2string(np.asarray(wanted), max_line_width=10**6, separator=", ")
             raise fail(f"servo.{key}", f"the value of the servo samples, {value}")
     return servo
+
+
+def _regenerated_summary(
+    servo: ServoSamples, fail: Callable[[str, str], SolutionError]
+) -> dict[str, Any]:
+    """The summary of samples held as their compact form, regenerated block by block (not
+    kept), each block checked as a file's arrays are: finite numbers, strictly increasing
+    time stamps (across block edges too)."""
+    previous = -math.inf
+    first = last_q = None
+    fastest = np.zeros(6)
+    with np.errstate(all="ignore"):  # an overflow gives inf, which the checks name
+        for start, block in servo.blocks():
+            for name, values in zip(_SERVO, block, strict=True):
+                if not np.all(np.isfinite(values)):
+                    raise fail(f"servo.{name}", "finite numbers only (found NaN or inf)")
+            t, q, qd, _ = block
+            if t[0] <= previous or np.any(np.diff(t) <= 0):
+                raise fail("servo.t", "strictly increasing time stamps")
+            first = t[0] if start == 0 else first
+            previous, last_q = t[-1], q[-1]
+            fastest = np.maximum(fastest, np.abs(qd).max(axis=0))
+    if first is None or last_q is None:
+        raise fail("servo.samples", "at least one servo sample beside servo.compact")
+    return {
+        "duration_s": float(previous - first),
+        "q_end": np.array(last_q, dtype=float),
+        "qd_max_abs": fastest,
+    }
 
 
 def _scalar(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from functools import cache
 
 import numpy as np
@@ -217,36 +216,77 @@ def test_most_pieces_below_one_is_an_input_error():
         interpolate_path(_slow_spot(), _limits(), PERIOD, SPOT_CAP, most_pieces=0)
 
 
-@pytest.mark.parametrize("block", [1, 7, 64, 10_000])
-def test_blockwise_limit_check_equals_the_whole_array_check(block, monkeypatch):
-    """_excess_at runs in blocks of _BLOCK samples; the jerk pairs across block edges count."""
-    rng = np.random.default_rng(7)
-    count, limits = 500, _limits()
-    servo = _spot_servo(50)
-    servo = dataclasses.replace(
-        servo,
-        t=np.arange(count) * PERIOD,
-        qd=rng.normal(size=(count, 6)) * limits.velocity_max,
-        qdd=rng.normal(size=(count, 6)) * limits.acceleration,
-    )
-    between = np.max(np.abs(np.diff(servo.qdd, axis=0)) / PERIOD / limits.jerk, axis=1)
-    expected = np.column_stack(
+def _in_blocks(qd: np.ndarray, qdd: np.ndarray, size: int):
+    """q̇, q̈ (S, 6) as consecutive blocks of ``size`` rows, the way the check reads them."""
+    return [(qd[k : k + size], qdd[k : k + size]) for k in range(0, len(qd), size)]
+
+
+def _ratios(qd: np.ndarray, qdd: np.ndarray, limits: Limits) -> np.ndarray:
+    """Each sample's largest ratio to the velocity, acceleration and jerk limits (S, 3), from
+    the whole arrays at once (the jerk between two samples counts at both)."""
+    between = np.max(np.abs(np.diff(qdd, axis=0)) / PERIOD / limits.jerk, axis=1)
+    return np.column_stack(
         [
-            np.max(velocity_use(servo.qd, limits.velocity_min, limits.velocity_max), axis=1),
-            np.max(np.abs(servo.qdd) / limits.acceleration, axis=1),
+            np.max(velocity_use(qd, limits.velocity_min, limits.velocity_max), axis=1),
+            np.max(np.abs(qdd) / limits.acceleration, axis=1),
             np.maximum(np.append(between, 0.0), np.insert(between, 0, 0.0)),
         ]
     )
-    monkeypatch.setattr(interpolate, "_BLOCK", block)
-    np.testing.assert_array_equal(interpolate._excess_at(servo, limits, PERIOD), expected)
-    np.testing.assert_array_equal(interpolate._excess(servo, limits, PERIOD), expected.max(axis=0))
+
+
+@pytest.mark.parametrize("block", [1, 7, 64, 65, 10_000])
+def test_blockwise_limit_check_equals_the_whole_array_check(block):
+    """The check reads the samples in blocks; the jerk pairs across block edges count, and
+    its maxima (only the extremes are reduced) are exactly those of every sample's ratios."""
+    rng = np.random.default_rng(7)
+    count, limits = 500, _limits()
+    qd = rng.normal(size=(count, 6)) * limits.velocity_max
+    qdd = rng.normal(size=(count, 6)) * limits.acceleration
+    expected = _ratios(qd, qdd, limits)
+    blocks = _in_blocks(qd, qdd, block)
+    np.testing.assert_array_equal(interpolate._excess_at(blocks, count, limits, PERIOD), expected)
+    checked = interpolate._excess(blocks, limits, PERIOD)
+    np.testing.assert_array_equal(checked.excess, expected.max(axis=0))
+    np.testing.assert_array_equal(checked.qd_max_abs, np.abs(qd).max(axis=0))
+
+
+@pytest.mark.parametrize("where", ["velocity", "acceleration", "jerk"])
+@pytest.mark.parametrize("block", [64, 100])
+def test_one_sample_past_a_limit_at_a_block_edge_is_caught(where: str, block: int):
+    """Samples well inside the limits but one, at the first row of a block (the jerk: the
+    step from the last row of the block before): the check finds its ratio exactly."""
+    count, limits = 1000, _limits()
+    qd = np.tile(0.5 * limits.velocity_max, (count, 1))
+    qdd = np.tile(0.5 * limits.acceleration, (count, 1))
+    k = 3 * block  # the first row of the fourth block
+    if where == "velocity":
+        qd[k, 3] = 1.25 * limits.velocity_max[3]
+    elif where == "acceleration":
+        qdd[k, 2] = -1.25 * limits.acceleration[2]
+    else:  # the step q̈[k] − q̈[k−1] crosses the block edge, within the acceleration limit
+        qdd[k, 4] = qdd[k - 1, 4] - 1.25 * limits.jerk[4] * PERIOD
+    expected = _ratios(qd, qdd, limits)
+    row = ("velocity", "acceleration", "jerk").index(where)
+    assert expected[k, row] == pytest.approx(1.25) and expected.max(axis=0)[row] > 1.0
+    checked = interpolate._excess(_in_blocks(qd, qdd, block), limits, PERIOD)
+    np.testing.assert_array_equal(checked.excess, expected.max(axis=0))
+    at = interpolate._excess_at(_in_blocks(qd, qdd, block), count, limits, PERIOD)
+    np.testing.assert_array_equal(at, expected)
+    assert k in np.flatnonzero(at[:, row] > 1.0)
 
 
 def test_blockwise_sampling_equals_sampling_at_once(monkeypatch):
+    """The plan checks the samples block by block; smaller blocks find the same maxima, and
+    the arrays materialised afterwards are the same."""
     retimed = _slow_spot()
     whole = interpolate_path(retimed, _limits(), PERIOD, SPOT_CAP)
     monkeypatch.setattr(interpolate, "_BLOCK", 1000)  # the weld has ≈ 37,000 samples
     blocks = interpolate_path(retimed, _limits(), PERIOD, SPOT_CAP)
-    assert len(whole.t) > 10 * 1000
+    assert blocks.samples > 10 * 1000
+    for name in ("excess", "qd_max_abs", "peak_path_speed"):
+        np.testing.assert_array_equal(getattr(blocks, name), getattr(whole, name), err_msg=name)
     for name in ("t", "arc", "q", "qd", "qdd"):
         np.testing.assert_array_equal(getattr(blocks, name), getattr(whole, name), err_msg=name)
+    np.testing.assert_array_equal(blocks.excess, _ratios(whole.qd, whole.qdd, _limits()).max(0))
+    np.testing.assert_array_equal(whole.qd_max_abs, np.abs(whole.qd).max(axis=0))
+    assert whole.peak_path_speed == whole.path_speed.max()

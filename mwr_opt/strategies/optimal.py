@@ -42,7 +42,6 @@ from mwr_opt.ops import ARRAY_OPS
 from mwr_opt.path import AngleProfile, SeamPath
 from mwr_opt.problem import Problem
 from mwr_opt.retime import require_rest, retime
-from mwr_opt.servo_store import ServoStore
 from mwr_opt.solution import RetimedSummary, WeldSummary, servo_samples
 from mwr_opt.strategies.common import step_of, too_much_work
 from mwr_opt.strategies.reference import Reference, reference_path
@@ -156,19 +155,7 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
     )
     options.report(1.0)
     parts["retimed"] = RetimedSummary(retimed.duration)
-    parts["servo"] = clock.run(
-        "servo_evaluation",
-        servo_samples,
-        problem.geometry,
-        path,
-        servo.t,
-        servo.arc,
-        servo.path_speed,
-        servo.q,
-        servo.qd,
-        servo.qdd,
-        ServoStore.of_motion(servo.motion),
-    )
+    parts["servo"] = clock.run("servo_evaluation", servo_samples, problem.geometry, path, servo)
     samples = TrackedPath(
         t=retimed.t,
         q=retimed.q,
