@@ -7,7 +7,12 @@
    ``stats.compute_time_s`` (end to end), the tracking steps (``len(solution.t)``),
    NLP segments and iterations, servo samples and the Ruckig time per servo
    cycle (interpolation time / servo samples).
-2. The NLP alone (:func:`mwr_opt.nlp.solve_weld_nlp`) on ``paper_line`` with
+2. ``plan(paper_line, "optimal")`` timed by the wall clock together with what its
+   report and its save then need (so that work left lazy is not just moved):
+   :func:`mwr_opt.report.plan_summary` and ``report_lines``, then
+   ``Solution.save`` to an ``.npz`` (the servo samples as their compact form); the
+   medians of ``--repeat`` rounds after one warm-up, each part and the sum.
+3. The NLP alone (:func:`mwr_opt.nlp.solve_weld_nlp`) on ``paper_line`` with
    ``planner.step`` = 0.05 s (a 1001-sample hybrid guess) and
    ``planner.nlp_segments`` = 100 and 500, both objectives. "Cold" is the first
    solve of a new problem size: the solver cache is cleared first, so the
@@ -51,6 +56,7 @@ NLP_SEGMENTS = (100, 500)
 NLP_OBJECTIVES = ("track", "min_time")
 
 END_TO_END_TARGET_S = 0.1  # paper_line, optimal, median of stats.compute_time_s
+WALL_TARGET_S = 30e-3  # paper_line, optimal: plan + report + save, median wall clock
 RUCKIG_TARGET_S = 20e-6  # per servo cycle, every problem
 NLP_WARM_TARGET_S = 50e-3  # warm solve with 500 segments, both objectives
 
@@ -65,6 +71,7 @@ PIPELINE_HEADER = (
     "servo samples",
     "Ruckig [µs/cycle]",
 )
+WALL_HEADER = ("plan [ms]", "report [ms]", "save .npz [ms]", "plan + report + save [ms]")
 NLP_HEADER = (
     "segments",
     "objective",
@@ -123,6 +130,40 @@ def measure_pipeline(path: Path, repeat: int) -> dict[str, Any]:
         "servo_samples": last.servo.samples,
         "ruckig_s_per_cycle": phases["interpolation"] / last.servo.samples,
     }
+
+
+def measure_wall(repeat: int) -> dict[str, float]:
+    """Wall clock [s] of ``plan(paper_line, "optimal")``, its report and its NPZ save (medians
+    of ``repeat`` rounds after one warm-up), and of the three together."""
+    import tempfile
+    import time
+
+    from mwr_opt.problem import load_problem
+    from mwr_opt.report import plan_summary, report_lines
+    from mwr_opt.strategies import plan
+
+    problem = load_problem(PAPER)
+    rounds: list[dict[str, float]] = []
+    with tempfile.TemporaryDirectory(prefix="mwr-opt-bench-") as folder:
+        target = Path(folder) / "paper_line.npz"
+        for _ in range(repeat + 1):
+            begun = time.perf_counter()
+            solution = plan(problem, "optimal")
+            planned = time.perf_counter()
+            report_lines(plan_summary(solution, problem.seam.speed))
+            reported = time.perf_counter()
+            solution.save(target)
+            saved = time.perf_counter()
+            rounds.append(
+                {
+                    "plan_s": planned - begun,
+                    "report_s": reported - planned,
+                    "save_s": saved - reported,
+                    "total_s": saved - begun,
+                }
+            )
+    timed = rounds[1:]
+    return {key: statistics.median(r[key] for r in timed) for key in timed[0]}
 
 
 def measure_nlp(repeat: int) -> list[dict[str, Any]]:
@@ -206,10 +247,21 @@ def nlp_cells(row: dict[str, Any]) -> tuple[str, ...]:
 
 
 def targets(
-    pipeline_rows: list[dict[str, Any]], nlp_rows: list[dict[str, Any]]
+    pipeline_rows: list[dict[str, Any]],
+    nlp_rows: list[dict[str, Any]],
+    wall: dict[str, float] | None = None,
 ) -> list[tuple[str, bool, str]]:
-    """(target, passed, measured) for the README's three targets, from the measured rows."""
+    """(target, passed, measured) for the README's targets, from the measured rows."""
     results = []
+    if wall is not None:
+        results.append(
+            (
+                f'plan(paper_line, "optimal") + report + save <= {WALL_TARGET_S * 1e3:g} ms '
+                "(wall, median)",
+                wall["total_s"] <= WALL_TARGET_S,
+                f"{wall['total_s'] * 1e3:.1f} ms",
+            )
+        )
     paper = [
         row for row in pipeline_rows if row["problem"] == "paper_line" and "skipped" not in row
     ]
@@ -264,6 +316,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     pipeline_rows = [
         measure_pipeline(path, args.repeat) for path in sorted(PROBLEMS.glob("*.toml"))
     ]
+    wall = measure_wall(args.repeat)
     nlp_rows = measure_nlp(args.repeat)
     bullet = "- " if args.markdown else "  "
 
@@ -280,6 +333,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         if "skipped" in row:
             print(f"{bullet}skipped {row['problem']}: {row['skipped']}")
     print()
+    print('Wall clock of plan(paper_line, "optimal"), its report and its .npz save')
+    print()
+    print(
+        format_table(
+            WALL_HEADER,
+            [tuple(_ms(wall[key]) for key in ("plan_s", "report_s", "save_s", "total_s"))],
+            0,
+            args.markdown,
+        )
+    )
+    print()
     print(
         f"NLP alone: solve_weld_nlp on paper_line, planner.step {NLP_STEP:g} s "
         f"({nlp_rows[0]['reference_samples']} reference samples); cold = solver cache "
@@ -290,7 +354,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(format_table(NLP_HEADER, [nlp_cells(r) for r in nlp_rows], 3, args.markdown))
     print()
     print("Targets:")
-    for text, passed, value in targets(pipeline_rows, nlp_rows):
+    for text, passed, value in targets(pipeline_rows, nlp_rows, wall):
         print(f"{bullet}{'PASS' if passed else 'FAIL'}  {text}: measured {value}")
     return 0
 

@@ -73,7 +73,7 @@ _LOWERING = 0.99
 """Factor on a junction speed Ruckig found no motion for (then planned again)."""
 _PRECISION = 1e-12
 """Relative miss of a piece's end state beyond which the junctions would not chain (jerk)."""
-_BLOCK = 16384
+_BLOCK = 8192
 """Servo samples evaluated and checked at once (their temporaries: a few MB, cache-sized)."""
 
 

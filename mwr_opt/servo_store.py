@@ -43,7 +43,7 @@ __all__ = [
 RAW = -1
 """The ``motion`` of a :class:`Segment` whose samples are rows of the store's raw arrays."""
 
-BLOCK = 16384
+BLOCK = 8192
 """Samples evaluated at once by default (their temporaries: a few MB, cache-sized)."""
 
 

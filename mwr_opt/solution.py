@@ -365,7 +365,7 @@ class ServoSamples:
     max_orientation_error_rad: float | None = field(default=None, metadata=compared("q"))
     phase: np.ndarray | None = field(default=None, metadata=compared("exact"))
     seam: np.ndarray | None = field(default=None, metadata=compared("exact"))
-    compact: ServoStore | None = field(default=None, metadata=compared("ignore"))
+    compact: ServoStore | None = field(default=None, metadata=compared("ignore"), repr=False)
 
     def __post_init__(self) -> None:
         arrays = [getattr(self, name) for name in _SERVO_ARRAYS]
@@ -515,19 +515,24 @@ def servo_samples(geometry: Geometry, path: SeamPath, trajectory: ServoTrajector
     :meth:`~mwr_opt.servo_store.PathMotion.state` and ``positions`` that
     materialise the arrays): the samples are not kept.
     """
+    from mwr_opt import kinematics
+    from mwr_opt.ops import ARRAY_OPS
     from mwr_opt.servo_store import ServoStore
 
     motion = trajectory.motion
-    position, orientation = 0.0, 0.0
+    squared, orientation = 0.0, 0.0
     for start, stop in motion.blocks():
         state = motion.state(start, stop)
         q = motion.positions(state)
-        tcp = contract_points(geometry, q)["tcp"]
-        position = max(
-            position, float(np.linalg.norm(tcp - path.position(state.arc), axis=1).max())
-        )
+        with np.errstate(invalid="ignore", over="ignore"):  # as robot.contract_points
+            columns = list(np.ascontiguousarray(q.T))
+            tcp = kinematics.contract_points(ARRAY_OPS, geometry, columns)["tcp"]
+        gap = tcp - path.position(state.arc)
+        # the largest squared distance, then its root (exact: the root is monotone)
+        squared = max(squared, float((gap[:, 0] ** 2 + gap[:, 1] ** 2 + gap[:, 2] ** 2).max()))
         angle = path.orientation_error(contract_tool_rotation(q), state.arc)
         orientation = max(orientation, float(angle.max()))
+    position = math.sqrt(squared)
     return ServoSamples.of_store(
         ServoStore.of_motion(motion),
         trajectory.qd_max_abs,
