@@ -23,14 +23,23 @@
 Prints the tables (plain text, or Markdown with ``--markdown``) and the
 targets with a pass/fail word each, computed from the measured numbers.
 
-Usage: ``python benchmarks/pipeline.py [--repeat N] [--markdown]``
+``--baseline BASE`` measures only item 2, here and in the checkout BASE (its own
+package, run with this Python unless ``--python``), in ``--rounds`` alternating
+rounds of one fresh process per side, so both sides see the same load on a
+shared machine: the medians over the rounds of each side's medians, with the
+servo stages (``interpolation``, ``servo_evaluation``) of the same plans.
+
+Usage: ``python benchmarks/pipeline.py [--repeat N] [--markdown] [--baseline BASE
+[--rounds N] [--python PYTHON]]``
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import platform
 import statistics
+import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -94,6 +103,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--repeat", type=int, default=3, help="timed calls per measurement (default: 3)"
     )
     parser.add_argument("--markdown", action="store_true", help="print Markdown tables")
+    parser.add_argument(
+        "--baseline", help="another checkout: the wall clock of plan + report + save, both sides"
+    )
+    parser.add_argument("--rounds", type=int, default=4, help="alternating rounds (default 4)")
+    parser.add_argument("--python", help="the baseline's Python (default: this one)")
     return parser
 
 
@@ -132,38 +146,76 @@ def measure_pipeline(path: Path, repeat: int) -> dict[str, Any]:
     }
 
 
-def measure_wall(repeat: int) -> dict[str, float]:
+_WALL = """
+import json, statistics, sys, tempfile, time
+from pathlib import Path
+from mwr_opt.problem import load_problem
+from mwr_opt.report import plan_summary, report_lines
+from mwr_opt.strategies import plan
+problem, repeat = load_problem(sys.argv[1]), int(sys.argv[2])
+rounds = []
+with tempfile.TemporaryDirectory(prefix="mwr-opt-bench-") as folder:
+    target = Path(folder) / "paper_line.npz"
+    for _ in range(repeat + 1):
+        begun = time.perf_counter()
+        solution = plan(problem, "optimal")
+        planned = time.perf_counter()
+        report_lines(plan_summary(solution, problem.seam.speed))
+        reported = time.perf_counter()
+        solution.save(target)
+        saved = time.perf_counter()
+        phases = solution.stats.phase_times_s
+        rounds.append({
+            "plan_s": planned - begun,
+            "report_s": reported - planned,
+            "save_s": saved - reported,
+            "total_s": saved - begun,
+            "interpolation_s": phases["interpolation"],
+            "servo_evaluation_s": phases["servo_evaluation"],
+        })
+timed = rounds[1:]
+print(json.dumps({key: statistics.median(r[key] for r in timed) for key in timed[0]}))
+"""
+"""One process's wall-clock measurement (see :func:`measure_wall`); JSON on its last line."""
+
+WALL_KEYS = ("plan_s", "report_s", "save_s", "total_s", "interpolation_s", "servo_evaluation_s")
+
+
+def measure_wall(repeat: int, python: str = sys.executable, root: Path = REPO) -> dict[str, float]:
     """Wall clock [s] of ``plan(paper_line, "optimal")``, its report and its NPZ save (medians
-    of ``repeat`` rounds after one warm-up), and of the three together."""
-    import tempfile
-    import time
+    of ``repeat`` rounds after one warm-up), of the three together, and the plans' servo
+    stages; measured in a fresh process of ``python`` in checkout ``root`` (``python -c``
+    imports the package of its working folder) on this checkout's paper_line."""
+    result = subprocess.run(
+        [python, "-c", _WALL, str(PAPER), str(repeat)],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=root,
+    )
+    measured: dict[str, float] = json.loads(result.stdout.strip().splitlines()[-1])
+    return measured
 
-    from mwr_opt.problem import load_problem
-    from mwr_opt.report import plan_summary, report_lines
-    from mwr_opt.strategies import plan
 
-    problem = load_problem(PAPER)
-    rounds: list[dict[str, float]] = []
-    with tempfile.TemporaryDirectory(prefix="mwr-opt-bench-") as folder:
-        target = Path(folder) / "paper_line.npz"
-        for _ in range(repeat + 1):
-            begun = time.perf_counter()
-            solution = plan(problem, "optimal")
-            planned = time.perf_counter()
-            report_lines(plan_summary(solution, problem.seam.speed))
-            reported = time.perf_counter()
-            solution.save(target)
-            saved = time.perf_counter()
-            rounds.append(
-                {
-                    "plan_s": planned - begun,
-                    "report_s": reported - planned,
-                    "save_s": saved - reported,
-                    "total_s": saved - begun,
-                }
-            )
-    timed = rounds[1:]
-    return {key: statistics.median(r[key] for r in timed) for key in timed[0]}
+def compare_wall(baseline: Path, python: str, rounds: int, repeat: int, markdown: bool) -> None:
+    """Print item 2 here and in ``baseline``, ``rounds`` alternating rounds (see the module)."""
+    sides: dict[str, list[dict[str, float]]] = {"baseline": [], "this": []}
+    for _ in range(rounds):
+        sides["baseline"].append(measure_wall(repeat, python, baseline))
+        sides["this"].append(measure_wall(repeat))
+    rows = []
+    for key in WALL_KEYS:
+        before = statistics.median(run[key] for run in sides["baseline"])
+        after = statistics.median(run[key] for run in sides["this"])
+        rows.append((key.removesuffix("_s"), _ms(before), _ms(after), f"{after / before:.3f}"))
+    print(
+        f'plan(paper_line, "optimal"), its report and its .npz save, wall clock: medians of '
+        f"{repeat} rounds per process and of {rounds} alternating processes per side; "
+        f"baseline {baseline}"
+    )
+    print()
+    header = ("measured", "baseline [ms]", "this [ms]", "this / baseline")
+    print(format_table(header, rows, 1, markdown))
 
 
 def measure_nlp(repeat: int) -> list[dict[str, Any]]:
@@ -309,6 +361,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.repeat < 1:
         build_parser().error("--repeat must be at least 1")
+    if args.baseline is not None:
+        compare_wall(
+            Path(args.baseline).resolve(),
+            args.python or sys.executable,
+            args.rounds,
+            args.repeat,
+            args.markdown,
+        )
+        return 0
     if str(REPO) not in sys.path:
         sys.path.insert(0, str(REPO))
     from mwr_opt import __version__

@@ -42,10 +42,9 @@ from mwr_opt.robot import (
 )
 
 if TYPE_CHECKING:
-    from mwr_opt.interpolate import ServoTrajectory
     from mwr_opt.path import SeamPath
     from mwr_opt.problem import Geometry, Problem
-    from mwr_opt.servo_store import ServoStore
+    from mwr_opt.servo_store import PathMotion, ServoStore
 
 __all__ = [
     "ARC_ON",
@@ -505,29 +504,30 @@ class ServoSamples:
         return self.phase
 
 
-def servo_samples(geometry: Geometry, path: SeamPath, trajectory: ServoTrajectory) -> ServoSamples:
+def servo_samples(
+    geometry: Geometry,
+    path: SeamPath,
+    motion: PathMotion,
+    qd_max_abs: np.ndarray,
+    peak_speed_m_s: float,
+) -> ServoSamples:
     """The servo part of a Solution, with what the executed trajectory does along the seam.
 
-    trajectory: the servo stage's samples as their compact form, with the limit
-    check's qd_max_abs and peak σ̇. The TCP of each sample (contract FK) is
-    measured against ``path.position(σ)`` and the tool orientation against
-    ``path.rotation(σ)``, block by block from the compact form (the same
-    :meth:`~mwr_opt.servo_store.PathMotion.state` and ``positions`` that
+    motion: the servo stage's samples as their compact form; qd_max_abs (6,) and
+    peak_speed_m_s: the largest |q̇| of each joint and σ̇ [m/s], which its limit
+    check found (:class:`~mwr_opt.interpolate.ServoTrajectory`). The TCP of each
+    sample (contract FK) is measured against ``path.position(σ)`` and the tool
+    orientation against ``path.rotation(σ)``, block by block from the compact form
+    (the same :meth:`~mwr_opt.servo_store.PathMotion.state` and ``positions`` that
     materialise the arrays): the samples are not kept.
     """
-    from mwr_opt import kinematics
-    from mwr_opt.ops import ARRAY_OPS
     from mwr_opt.servo_store import ServoStore
 
-    motion = trajectory.motion
     squared, orientation = 0.0, 0.0
     for start, stop in motion.blocks():
         state = motion.state(start, stop)
         q = motion.positions(state)
-        with np.errstate(invalid="ignore", over="ignore"):  # as robot.contract_points
-            columns = list(np.ascontiguousarray(q.T))
-            tcp = kinematics.contract_points(ARRAY_OPS, geometry, columns)["tcp"]
-        gap = tcp - path.position(state.arc)
+        gap = contract_points(geometry, q)["tcp"] - path.position(state.arc)
         # the largest squared distance, then its root (exact: the root is monotone)
         squared = max(squared, float((gap[:, 0] ** 2 + gap[:, 1] ** 2 + gap[:, 2] ** 2).max()))
         angle = path.orientation_error(contract_tool_rotation(q), state.arc)
@@ -535,8 +535,8 @@ def servo_samples(geometry: Geometry, path: SeamPath, trajectory: ServoTrajector
     position = math.sqrt(squared)
     return ServoSamples.of_store(
         ServoStore.of_motion(motion),
-        trajectory.qd_max_abs,
-        peak_speed_m_s=float(trajectory.peak_path_speed),
+        qd_max_abs,
+        peak_speed_m_s=float(peak_speed_m_s),
         max_position_error_m=position,
         max_orientation_error_rad=orientation,
     )

@@ -174,6 +174,21 @@ def test_the_job_keeps_every_limit_at_every_servo_sample():
     assert np.all(np.abs(np.diff(servo.q, axis=0)) <= step)
 
 
+def test_the_positions_move_as_the_rates_say_across_every_phase_edge():
+    """Δq over each servo period is the trapezoid of q̇ at its ends, to the jerk's
+    T³/12: no sample lost where run-in, weld and run-out meet (one was, before issue 14,
+    doubling the vehicle's step there), and the time stamps run at the servo period."""
+    problem, servo = load_problem(JOB), _job().servo
+    limits, period = problem.limits, problem.planner.servo_period
+    np.testing.assert_allclose(np.diff(servo.t), period, rtol=1e-6)
+    trapezoid = (servo.qd[1:] + servo.qd[:-1]) / 2 * period
+    miss = np.abs(np.diff(servo.q, axis=0) - trapezoid)
+    assert np.all(miss <= limits.jerk * period**3 / 12 * SLACK + 1e-12)
+    edges = np.flatnonzero(np.diff(servo.phase)) + 1
+    names = {(PHASES[servo.phase[k - 1]], PHASES[servo.phase[k]]) for k in edges}
+    assert {("run-in", "weld"), ("weld", "run-out")} <= names
+
+
 def test_the_dwells_are_at_rest_with_the_arc_on():
     problem, solution = load_problem(JOB), _job()
     servo = solution.servo

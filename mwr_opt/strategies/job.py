@@ -419,20 +419,25 @@ def _weld_pieces(
     start: float,
     end: float,
 ) -> list[_Piece]:
-    """The weld's servo samples split into run-in, weld and run-out by the path coordinate."""
+    """The weld's servo samples split into run-in, weld and run-out by the path coordinate.
+
+    Each piece after the first starts at the last sample of the one before (as every
+    piece of the job starts where the one before ended: :func:`_joined` drops that
+    shared first sample), so no sample is lost and the time axis runs on.
+    """
     phases = np.where(arc < start - 1e-12, 1, np.where(arc > end + 1e-12, 2, 0))
     names = ("weld", "run-in", "run-out")
     pieces = []
     edges = np.flatnonzero(np.diff(phases)) + 1
     for begin, stop in zip(np.r_[0, edges], np.r_[edges, len(arc)], strict=True):
-        block = slice(int(begin), int(stop))
+        block = slice(max(int(begin) - 1, 0), int(stop))
         pieces.append(
             _Piece(
                 servo.t[block] - servo.t[block][0],
                 servo.q[block],
                 servo.qd[block],
                 servo.qdd[block],
-                names[int(phases[begin])],
+                names[int(phases[stop - 1])],
                 index,
                 arc[block],
                 path,

@@ -155,7 +155,15 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
     )
     options.report(1.0)
     parts["retimed"] = RetimedSummary(retimed.duration)
-    parts["servo"] = clock.run("servo_evaluation", servo_samples, problem.geometry, path, servo)
+    parts["servo"] = clock.run(
+        "servo_evaluation",
+        servo_samples,
+        problem.geometry,
+        path,
+        servo.motion,
+        servo.qd_max_abs,
+        servo.peak_path_speed,
+    )
     samples = TrackedPath(
         t=retimed.t,
         q=retimed.q,
