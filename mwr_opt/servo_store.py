@@ -5,12 +5,14 @@ table (:mod:`mwr_opt.interpolate`): Ruckig plans the path coordinate σ(t) as
 phases of constant jerk, and the joints follow the retimed path's cubic spline
 q(σ) by the chain rule. A :class:`PathMotion` keeps exactly that: the phase
 table, the spline's knots and coefficients, the servo period and Ruckig's
-duration; :meth:`PathMotion.materialise` evaluates samples ``[start, stop)``.
-The plan itself takes its servo samples from this method (block by block), and
-every operation is elementwise, so any block regenerated later, from the same
-tables, is equal to the planned samples (``np.array_equal``) on the same numpy and
-scipy builds (another build may round its ``pow`` or scipy's compiled polynomial
-evaluation differently in the last bit). A :class:`ServoStore` strings motions
+duration; :meth:`PathMotion.materialise` evaluates samples ``[start, stop)`` from
+:meth:`~PathMotion.state` (σ and its rates), :meth:`~PathMotion.positions` (q) and
+:meth:`~PathMotion.rates` (q̇, q̈). The plan's limit check and its evaluation along
+the seam call those same methods block by block and keep no sample, and every
+operation is elementwise, so any block materialised later, from the same tables,
+is equal to what they saw (``np.array_equal``) on the same numpy and scipy builds
+(another build may round its ``pow`` or scipy's compiled polynomial evaluation
+differently in the last bit). A :class:`ServoStore` strings motions
 and raw arrays together as segments (a weld job: free moves and dwells as raw
 arrays, approach, weld and retract as motions) and materialises any block of its
 samples on demand. Solution files keep the store instead of the arrays

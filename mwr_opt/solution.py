@@ -11,8 +11,10 @@ Strategies that do more fill typed parts: ``weld`` (the speeds of the weld),
 (:func:`mwr_opt.fingerprint.problem_hash`), ``strategy`` and
 ``solver_settings`` (the planner settings as a dict).
 
-Files (JSON or NPZ, format version 3; versions 1 and 2 still read) are written and
-read by :mod:`mwr_opt.solution_files`: :meth:`Solution.save` and
+The ``optimal`` plan's servo samples are held as their exact compact form
+(:class:`ServoSamples`: ``servo.q`` and the other arrays are materialised on first
+access). Files (JSON or NPZ, format version 3; versions 1 and 2 still read) are
+written and read by :mod:`mwr_opt.solution_files`: :meth:`Solution.save` and
 :func:`load_solution`.
 """
 

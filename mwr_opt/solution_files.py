@@ -3,18 +3,20 @@
 Format version 3 (:data:`~mwr_opt.solution.FORMAT_VERSION`): the Solution's
 header fields, ``stats`` and ``metadata``, the per-sample arrays, and its typed
 parts ``ik_corrections``, ``weld``, ``nlp``, ``retimed`` and ``servo`` as
-nested objects. An ``.npz`` holds the same: a JSON ``header`` member with
-everything but the arrays, and one deflated member per array, named by its path
-(``t``, ``servo.q``, ``ik_corrections.sample``, …); where the servo samples have
-their exact compact form (:class:`~mwr_opt.servo_store.ServoStore`), the archive
-keeps it instead of ``servo.t/q/qd/qdd``: the counts in ``header["servo"]["compact"]``
-and the tables as members ``servo.compact.<name>`` (docs/regression.md), from which
-reading regenerates the arrays bit for bit. A ``.json`` file is written block by
-block and refused above ``MAX_JSON_BYTES`` (:class:`JSONTooLargeError`). Version-2
-files (the same without the compact form, members stored) read as they are;
-version-1 files (flat ``servo_*``, ``step_*`` and ``correction_*`` arrays, the NLP
-and durations in ``metadata["pipeline"]``, the servo summary of a file saved
-without servo samples in the metadata) are read and converted to the same parts.
+nested objects. An ``.npz`` holds the same: a JSON ``header`` member with everything
+but the arrays, and one deflated member per array, named by its path (``t``,
+``servo.q``, ``ik_corrections.sample``, …); where the servo samples have their exact
+compact form (:class:`~mwr_opt.servo_store.ServoStore`), the archive keeps it
+instead of ``servo.t/q/qd/qdd``: the counts in ``header["servo"]["compact"]`` and
+the tables as members ``servo.compact.<name>`` (docs/regression.md). Neither writing
+nor reading materialises them: reading keeps the form, checked block by block, and
+the arrays it regenerates bit for bit are materialised on first access. A ``.json``
+file is written block by block and refused above ``MAX_JSON_BYTES``
+(:class:`JSONTooLargeError`). Version-2 files (the same without the compact form,
+members stored) read as they are; version-1 files (flat ``servo_*``, ``step_*`` and
+``correction_*`` arrays, the NLP and durations in ``metadata["pipeline"]``, the
+servo summary of a file saved without servo samples in the metadata) are read and
+converted to the same parts.
 
 Reading trusts nothing: only regular files of at most ``MAX_FILE_BYTES``
 (FIFOs, devices, folders refused before opening), pickles never, JSON nested
@@ -22,7 +24,7 @@ too deeply refused, an archive member's declared shape and type checked
 against the header's counts before its data is read, every field type-,
 shape- and range-checked, unknown fields refused in both formats alike; a
 compact form's counts are capped (``MAX_COMPACT_SAMPLES``) and its tables
-checked against each other before it regenerates anything.
+checked against each other before it regenerates anything (block by block).
 """
 
 from __future__ import annotations
