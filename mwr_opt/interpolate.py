@@ -37,7 +37,7 @@ from mwr_opt.errors import InputError, MwrError
 from mwr_opt.feasibility import speed_profile, velocity_use
 from mwr_opt.problem import Limits
 from mwr_opt.retime import Retimed
-from mwr_opt.servo_store import MotionBlock, PathMotion
+from mwr_opt.servo_store import MotionBlock, PathMotion, PathState
 
 __all__ = [
     "MAX_SERVO_SAMPLES",
@@ -98,9 +98,10 @@ class ServoTrajectory:
     piece_bounds (K, 3) each piece's bound on σ̇, σ̈, σ⃛ [m/s, m/s², m/s³],
     trajectories: Ruckig's trajectory of each piece.
 
-    The arrays t (S,), arc (S,) σ [m], path_speed (S,) σ̇ [m/s] and q, qd, qdd (S, 6)
-    are materialised from ``motion`` on first access (all at once: ~150 bytes a
-    sample); the plan itself reads them block by block (:meth:`blocks`).
+    The arrays t (S,), arc (S,) σ [m], path_speed (S,) σ̇ [m/s] (24 bytes a sample)
+    and q, qd, qdd (S, 6) (144 bytes a sample) are materialised from ``motion`` on
+    first access, each group at once; the plan itself reads them block by block
+    (:meth:`blocks`).
     """
 
     period: float
@@ -130,38 +131,43 @@ class ServoTrajectory:
             yield self.motion.materialise(start, stop)
 
     @cached_property
-    def _arrays(self) -> MotionBlock:
-        return self.motion.materialise(0, self.samples)
+    def _state(self) -> PathState:
+        return self.motion.state(0, self.samples)
+
+    @cached_property
+    def _joints(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        state = self._state
+        return (self.motion.positions(state), *self.motion.rates(state))
 
     @property
     def t(self) -> np.ndarray:
-        """(S,) sample times [s] (materialised on first access)."""
-        return self._arrays.t
+        """(S,) sample times [s] (materialised on first access, with arc and path_speed)."""
+        return self._state.t
 
     @property
     def arc(self) -> np.ndarray:
         """(S,) σ of each sample [m] (materialised on first access)."""
-        return self._arrays.arc
+        return self._state.arc
 
     @property
     def path_speed(self) -> np.ndarray:
         """(S,) σ̇ of each sample [m/s] (materialised on first access)."""
-        return self._arrays.path_speed
+        return self._state.path_speed
 
     @property
     def q(self) -> np.ndarray:
-        """(S, 6) [m, rad] (materialised on first access)."""
-        return self._arrays.q
+        """(S, 6) [m, rad] (materialised on first access, with qd and qdd)."""
+        return self._joints[0]
 
     @property
     def qd(self) -> np.ndarray:
         """(S, 6) [m/s, rad/s] (materialised on first access)."""
-        return self._arrays.qd
+        return self._joints[1]
 
     @property
     def qdd(self) -> np.ndarray:
         """(S, 6) [m/s², rad/s²] (materialised on first access)."""
-        return self._arrays.qdd
+        return self._joints[2]
 
 
 def rest_to_rest_duration(length: float, speed: float, acceleration: float, jerk: float) -> float:

@@ -290,3 +290,8 @@ def test_blockwise_sampling_equals_sampling_at_once(monkeypatch):
     np.testing.assert_array_equal(blocks.excess, _ratios(whole.qd, whole.qdd, _limits()).max(0))
     np.testing.assert_array_equal(whole.qd_max_abs, np.abs(whole.qd).max(axis=0))
     assert whole.peak_path_speed == whole.path_speed.max()
+    pieces = list(blocks.blocks())
+    assert len(pieces) == -(-blocks.samples // 1000)
+    for name in ("t", "arc", "path_speed", "q", "qd", "qdd"):
+        joined = np.concatenate([getattr(piece, name) for piece in pieces])
+        np.testing.assert_array_equal(joined, getattr(whole, name), err_msg=name)
