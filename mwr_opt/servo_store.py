@@ -197,7 +197,12 @@ class PathMotion:
         :meth:`positions`, :meth:`rates`: the plan's checks and evaluation call the
         same methods, so every value equals what they saw).
         """
-        state = self.state(start, stop)
+        return self.at(np.arange(start, stop))
+
+    def at(self, samples: np.ndarray) -> MotionBlock:
+        """The samples numbered ``samples`` (B,) (integers), as :meth:`materialise` gives them
+        (every value is elementwise: equal to the same sample of any block)."""
+        state = self.state_of(samples)
         qd, qdd = self.rates(state)
         return MotionBlock(
             t=state.t,

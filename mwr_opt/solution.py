@@ -344,13 +344,13 @@ class ServoSamples:
     qdd in their exact compact form (:class:`~mwr_opt.servo_store.ServoStore`, which
     regenerates them bit for bit), or None (the arrays are all there is).
 
-    Built from the compact form alone (:meth:`of_store`; the ``optimal`` plan and a
-    loaded NPZ file), the samples are held only as that form: t, q, qd and qdd are
-    materialised on first access (all four at once, ~150 bytes a sample: 380 MB
-    for a 20 m seam) and kept; :meth:`blocks` gives them a block at a time
-    instead. Given as arrays beside a compact form (a weld job), both are kept,
-    and an NPZ file stores the compact form where it regenerates the arrays
-    (checked on saving: arrays replaced since are written as they are).
+    Built from the compact form alone (:meth:`of_store`: the ``optimal`` plan, a weld
+    job and a loaded NPZ file), the samples are held only as that form: t, q, qd and
+    qdd are materialised on first access (all four at once, ~150 bytes a sample: 380
+    MB for a 20 m seam) and kept; :meth:`blocks` gives them a block at a time
+    instead. Given as arrays beside a compact form (built by hand, or arrays
+    replaced since), both are kept, and an NPZ file stores the compact form where it
+    regenerates the arrays (checked on saving; else the arrays are written).
     """
 
     t: np.ndarray = field(metadata=compared("time"), repr=False)

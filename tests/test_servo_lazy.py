@@ -196,3 +196,22 @@ def test_samples_held_as_a_compact_form_need_one():
             q_end=np.zeros(6),
             qd_max_abs=np.zeros(6),
         )
+
+
+def test_a_weld_job_holds_its_servo_samples_as_their_compact_form():
+    """two_seams: free moves and dwells as raw rows, the rest as pieces of the seams'
+    motions; the plan holds no array, and the Solution's samples are servo samples."""
+    solution = plan(load_problem(REPO / "problems" / "jobs" / "two_seams.toml"))
+    servo = solution.servo
+    assert servo is not None and servo.from_compact and not servo.materialised
+    assert len(servo.compact.motions) >= 6 and len(servo.compact.raw_t) > 0
+    fresh = servo.replaced()
+    k = np.searchsorted(fresh.t, solution.t)  # materialises the copy only
+    assert not servo.materialised
+    np.testing.assert_array_equal(fresh.t[k], solution.t)
+    for name in ("q", "qd", "qdd"):
+        np.testing.assert_array_equal(getattr(fresh, name)[k], getattr(solution, name))
+    np.testing.assert_array_equal(fresh.qd_max_abs, np.abs(fresh.qd).max(axis=0))
+    np.testing.assert_array_equal(fresh.q_end, fresh.q[-1])
+    assert fresh.duration_s == fresh.t[-1] - fresh.t[0]
+    assert len(fresh.phase) == len(fresh.t) == fresh.samples

@@ -45,7 +45,7 @@ from mwr_opt.problem import Problem
 from mwr_opt.process_path import ExtendedPath, WovenPath, approach_line, retract_line
 from mwr_opt.retime import retime
 from mwr_opt.robot import contract_points, contract_tool_rotation
-from mwr_opt.servo_store import RAW, PathMotion, Segment, ServoStore
+from mwr_opt.servo_store import BLOCK, RAW, PathMotion, Segment, ServoStore
 from mwr_opt.singularity import SINGULAR_TOLERANCE
 from mwr_opt.solution import (
     PHASES,
@@ -97,22 +97,49 @@ class ProcessError(MwrError):
 
 @dataclass(frozen=True)
 class _Piece:
-    """Servo samples of one phase: t (S,) from 0 every period, q, qd, qdd (S, 6), the phase's
-    name, the seam's index, and where the samples lie: arc (S,) along ``path`` (None for a
-    free move). motion: the samples' exact compact form, samples ``first`` on of it timed
-    ``motion time − base`` (None: the arrays themselves are kept, a free move or a dwell)."""
+    """Servo samples of one phase: the phase's name, the seam's index, and where the S
+    samples lie: arc (S,) along ``path`` (None for a free move). The samples: samples
+    ``first`` to ``first + S`` of ``motion`` (their exact compact form, not materialised),
+    timed ``motion time − base`` [s]; or, without a motion (a free move, a dwell), the
+    arrays ``raw``: t (S,) from 0 every period, q, qd, qdd (S, 6). fastest: (6,) the
+    largest |q̇| of each joint over the samples."""
 
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
     phase: str
     seam: int
     arc: np.ndarray
     path: SeamPath | None
+    fastest: np.ndarray
     motion: PathMotion | None = None
     first: int = 0
     base: float = 0.0
+    raw: tuple[np.ndarray, ...] | None = None
+
+    @property
+    def count(self) -> int:
+        """The number of samples S."""
+        return len(self.arc)
+
+    def rows(self, rows: np.ndarray) -> tuple[np.ndarray, ...]:
+        """t (from the piece's start) (R,), q, qd, qdd (R, 6) of the samples ``rows`` (R,)."""
+        if self.raw is not None:
+            return tuple(array[rows] for array in self.raw)
+        assert self.motion is not None
+        block = self.motion.at(self.first + np.asarray(rows, dtype=np.int64))
+        return block.t - self.base, block.q, block.qd, block.qdd
+
+    def q_at(self, row: int) -> np.ndarray:
+        """q (6,) of sample ``row`` (−1: the last)."""
+        return self.rows(np.array([row % self.count]))[1][0]
+
+    @property
+    def duration(self) -> float:
+        """The time from the first sample to the last [s]."""
+        return float(self.rows(np.array([self.count - 1]))[0][0])
+
+    def after_first(self) -> _Piece:
+        """The piece without its first sample."""
+        raw = None if self.raw is None else tuple(array[1:] for array in self.raw)
+        return dataclasses.replace(self, arc=self.arc[1:], first=self.first + 1, raw=raw)
 
 
 @dataclass(frozen=True)
@@ -174,11 +201,11 @@ def plan_job(problem: Problem, options: PlanOptions) -> StrategyResult:
             error.seam = index
             raise
         approach, retract = seam_pieces[0], seam_pieces[-1]
-        start_q = approach.q[0]
+        start_q = approach.q_at(0)
         if current is not None:
             pieces.append(_transit(current, start_q, sub, index, "transit"))
         pieces.extend(seam_pieces)
-        current = retract.q[-1]
+        current = retract.q_at(-1)
         welds.append(row)
         servo_errors = [
             max(servo_errors[0], servo.max_position_error_m or 0.0),
@@ -189,7 +216,7 @@ def plan_job(problem: Problem, options: PlanOptions) -> StrategyResult:
         _add(clock, "process", time.perf_counter() - begun)
     if problem.home is not None and current is not None:
         pieces.append(_transit(current, np.array(problem.home), problem, count - 1, "transit"))
-    pieces = [piece for piece in pieces if len(piece.t)]
+    pieces = [piece for piece in pieces if piece.count]
     return _assembled(problem, pieces, welds, parts, clock, ik_calls, servo_errors)
 
 
@@ -271,13 +298,17 @@ def _seam_phases(
     weld_speed = float(speed.max())
     _require_bead_speed(problem, index, path, servo, trajectory, weld, (start, end))
     ramp_in, ramp_out = _bead_speed(problem, index, path, arc, speed, start, end, weld_speed)
-    q0, q1 = servo.q[0], servo.q[-1]
+    motion = trajectory.motion
+    q0, q1 = (
+        motion.materialise(0, 1).q[0],
+        motion.materialise(motion.samples - 1, motion.samples).q[0],
+    )
     approach = _line_piece(problem, index, "approach", path, 0.0, q0)
     retract = _line_piece(problem, index, "retract", path, path.length, q1)
     pieces = [
         approach,
         _dwell(q0, process.start_dwell, period, index, path, 0.0),
-        *_weld_pieces(servo, trajectory.motion, arc, index, path, start, end),
+        *_weld_pieces(trajectory, index, path, start, end),
         _dwell(q1, process.end_dwell, period, index, path, path.length),
         retract,
     ]
@@ -291,7 +322,7 @@ def _seam_phases(
         weld_speed_m_s=weld_speed,
         fastest_speed_m_s=float(weld.parts["weld"].eq4_fastest_speed_m_s),
         fastest_unwoven_m_s=_fastest_unwoven(problem, path, weld),
-        **_measured_weave(problem, path, servo, arc, start, end),
+        **_measured_weave(problem, path, motion, arc, start, end),
     )
     return pieces, row
 
@@ -411,13 +442,7 @@ def _bead_speed(
 
 
 def _weld_pieces(
-    servo: ServoSamples,
-    motion: PathMotion,
-    arc: np.ndarray,
-    index: int,
-    path: SeamPath,
-    start: float,
-    end: float,
+    trajectory: ServoTrajectory, index: int, path: SeamPath, start: float, end: float
 ) -> list[_Piece]:
     """The weld's servo samples split into run-in, weld and run-out by the path coordinate.
 
@@ -425,25 +450,23 @@ def _weld_pieces(
     piece of the job starts where the one before ended: :func:`_joined` drops that
     shared first sample), so no sample is lost and the time axis runs on.
     """
+    arc, motion = trajectory.arc, trajectory.motion
     phases = np.where(arc < start - 1e-12, 1, np.where(arc > end + 1e-12, 2, 0))
     names = ("weld", "run-in", "run-out")
     pieces = []
     edges = np.flatnonzero(np.diff(phases)) + 1
     for begin, stop in zip(np.r_[0, edges], np.r_[edges, len(arc)], strict=True):
-        block = slice(max(int(begin) - 1, 0), int(stop))
+        first = max(int(begin) - 1, 0)
         pieces.append(
             _Piece(
-                servo.t[block] - servo.t[block][0],
-                servo.q[block],
-                servo.qd[block],
-                servo.qdd[block],
                 names[int(phases[stop - 1])],
                 index,
-                arc[block],
+                arc[first:stop],
                 path,
+                trajectory.qd_max_abs,  # over the motion: each piece's at most that
                 motion,
-                block.start,
-                float(servo.t[block][0]),
+                first,
+                float(trajectory.t[first]),
             )
         )
     return pieces
@@ -455,16 +478,8 @@ def _dwell(
     """At rest at ``q`` for ``seconds`` [s] (rounded up to whole periods); none for 0."""
     count = 0 if seconds <= 0 else math.ceil(seconds / period - 1e-9) + 1
     still = np.zeros((count, 6))
-    return _Piece(
-        np.arange(count) * period,
-        np.tile(q, (count, 1)),
-        still,
-        still.copy(),
-        "dwell",
-        index,
-        np.full(count, at),
-        path,
-    )
+    raw = (np.arange(count) * period, np.tile(q, (count, 1)), still, still.copy())
+    return _Piece("dwell", index, np.full(count, at), path, np.zeros(6), raw=raw)
 
 
 def _line_piece(
@@ -476,9 +491,8 @@ def _line_piece(
     distance = problem.process.approach
     if distance <= 0:
         empty = np.zeros((0, 6))
-        return _Piece(
-            np.zeros(0), np.tile(q, (1, 1))[:0], empty, empty, phase, index, np.zeros(0), None
-        )
+        raw = (np.zeros(0), np.tile(q, (1, 1))[:0], empty, empty)
+        return _Piece(phase, index, np.zeros(0), None, np.zeros(6), raw=raw)
     geometry = problem.geometry
     point, direction = path.position(at), contract_points(geometry, q)["t"]
     rotation = contract_tool_rotation(q)
@@ -501,9 +515,7 @@ def _line_piece(
     limits, period = problem.limits, problem.planner.servo_period
     retimed = retime(arc, knots, limits, LINE_SPEED_CAP)
     servo = interpolate_path(retimed, limits, period, LINE_SPEED_CAP)
-    return _Piece(
-        servo.t, servo.q, servo.qd, servo.qdd, phase, index, servo.arc, line, servo.motion
-    )
+    return _Piece(phase, index, servo.arc, line, servo.qd_max_abs, servo.motion)
 
 
 def _check_line(
@@ -548,7 +560,8 @@ def _transit(
         t = np.r_[
             t[:-1], math.ceil(t[-1] / period - 1e-9) * period
         ]  # the goal, at rest, on the grid
-    return _Piece(t, move.q, move.qd, move.qdd, "transit", index, np.zeros(len(t)), None)
+    raw = (t, move.q, move.qd, move.qdd)
+    return _Piece("transit", index, np.zeros(len(t)), None, np.abs(move.qd).max(axis=0), raw=raw)
 
 
 def _fastest_unwoven(problem: Problem, path: SeamPath, weld: StrategyResult) -> float:
@@ -563,7 +576,7 @@ def _fastest_unwoven(problem: Problem, path: SeamPath, weld: StrategyResult) -> 
 def _measured_weave(
     problem: Problem,
     path: SeamPath,
-    servo: ServoSamples,
+    motion: PathMotion,
     arc: np.ndarray,
     start: float,
     end: float,
@@ -579,10 +592,14 @@ def _measured_weave(
     wavelength = path.weave.wavelength
     if end - start < 2.0 * wavelength:  # two upward crossings: a whole period between
         bead = np.ones(len(arc), dtype=bool)
-    s = arc[bead]
-    tcp = contract_points(problem.geometry, servo.q[bead])["tcp"]
-    lateral = path.inner.frame(s)[1]
-    offset = np.sum((tcp - path.inner.position(s)) * lateral, axis=1)
+    s, rows = arc[bead], np.flatnonzero(bead)
+    offset = np.empty(len(rows))
+    for begin in range(0, len(rows), BLOCK):  # the servo samples' q, block by block
+        block = slice(begin, begin + BLOCK)
+        q = motion.positions(motion.state_of(rows[block]))
+        tcp = contract_points(problem.geometry, q)["tcp"]
+        lateral = path.inner.frame(s[block])[1]
+        offset[block] = np.sum((tcp - path.inner.position(s[block])) * lateral, axis=1)
     if s[-1] - s[0] < 2.0 * wavelength:
         return {"weave_amplitude_m": float(np.abs(offset).max()), "weave_wavelength_m": 0.0}
     amplitude, measured_wavelength = measured(s - path.origin, offset)
@@ -592,49 +609,36 @@ def _measured_weave(
 # --------------------------------------------------------------------------- the job
 
 
-def _joined(pieces: list[_Piece]) -> tuple[list[_Piece], list[np.ndarray], ServoStore]:
+def _joined(pieces: list[_Piece]) -> tuple[list[_Piece], list[float], ServoStore]:
     """The pieces on one time axis: each starts where the previous ended (the previous
-    piece's last sample is the next one's first, at rest, so the next drops it); their
-    times, and the job's servo samples in their exact compact form."""
-    times, kept, offsets = [], [], []
+    piece's last sample is the next one's first, at rest, so the next drops it); each
+    kept piece's offset on the job's time axis [s], and the job's servo samples in their
+    exact compact form."""
+    kept, offsets = [], []
     offset = 0.0
     for k, piece in enumerate(pieces):
-        skip = 1 if k else 0
-        part = _Piece(
-            piece.t[skip:],
-            piece.q[skip:],
-            piece.qd[skip:],
-            piece.qdd[skip:],
-            piece.phase,
-            piece.seam,
-            piece.arc[skip:],
-            piece.path,
-            piece.motion,
-            piece.first + skip,
-            piece.base,
-        )
-        kept.append(part)
-        times.append(part.t + offset)
+        kept.append(piece.after_first() if k else piece)
         offsets.append(offset)
-        offset += float(piece.t[-1])
-    return kept, times, _store(kept, offsets)
+        offset += piece.duration
+    return kept, offsets, _store(kept, offsets)
 
 
 def _store(pieces: list[_Piece], offsets: list[float]) -> ServoStore:
     """The joined pieces' samples as a :class:`~mwr_opt.servo_store.ServoStore`: a motion's
     samples as a segment of it, a free move's or a dwell's as raw rows, each timed from its
-    offset [s] on the job's time axis (the same sums as :func:`_joined`'s times)."""
+    offset [s] on the job's time axis."""
     motions: list[PathMotion] = []
     segments: list[Segment] = []
-    raw: list[_Piece] = []
+    raw: list[tuple[np.ndarray, ...]] = []
     rows = 0
     for piece, offset in zip(pieces, offsets, strict=True):
-        count = len(piece.t)
+        count = piece.count
         if count == 0:
             continue
         if piece.motion is None:
+            assert piece.raw is not None
             segments.append(Segment(RAW, rows, rows + count, 0.0, offset))
-            raw.append(piece)
+            raw.append(piece.raw)
             rows += count
             continue
         if not any(piece.motion is known for known in motions):
@@ -642,8 +646,8 @@ def _store(pieces: list[_Piece], offsets: list[float]) -> ServoStore:
         number = next(i for i, known in enumerate(motions) if known is piece.motion)
         segments.append(Segment(number, piece.first, piece.first + count, piece.base, offset))
     arrays = [
-        np.concatenate([getattr(piece, name) for piece in raw]) if raw else np.zeros((0, *tail))
-        for name, tail in (("t", ()), ("q", (6,)), ("qd", (6,)), ("qdd", (6,)))
+        np.concatenate([arrays[k] for arrays in raw]) if raw else np.zeros((0, *tail))
+        for k, tail in enumerate(((), (6,), (6,), (6,)))
     ]
     return ServoStore(tuple(motions), tuple(segments), *arrays)
 
@@ -657,27 +661,21 @@ def _assembled(
     ik_calls: int,
     servo_errors: list[float],
 ) -> StrategyResult:
-    """The job's servo samples, its Solution samples (every ``stride``-th servo sample of each
-    piece and its ends) and the job part."""
-    kept, times, store = _joined(pieces)
-    t = np.concatenate(times)
-    q = np.vstack([piece.q for piece in kept])
-    qd = np.vstack([piece.qd for piece in kept])
-    qdd = np.vstack([piece.qdd for piece in kept])
-    phase = np.concatenate([np.full(len(p.t), PHASES.index(p.phase), np.int8) for p in kept])
-    seam = np.concatenate([np.full(len(p.t), p.seam, np.int16) for p in kept])
+    """The job's servo samples (as their compact form, not materialised), its Solution
+    samples (every ``stride``-th servo sample of each piece and its ends, evaluated from
+    the pieces as the store evaluates them) and the job part."""
+    kept, offsets, store = _joined(pieces)
+    phase = np.concatenate([np.full(p.count, PHASES.index(p.phase), np.int8) for p in kept])
+    seam = np.concatenate([np.full(p.count, p.seam, np.int16) for p in kept])
     weld_speeds = [row.weld_speed_m_s for row in welds]
-    parts["servo"] = ServoSamples.of(
-        t,
-        q,
-        qd,
-        qdd,
+    parts["servo"] = ServoSamples.of_store(
+        store,
+        np.max([piece.fastest for piece in kept], axis=0),
         peak_speed_m_s=max(weld_speeds),
         max_position_error_m=servo_errors[0],
         max_orientation_error_rad=servo_errors[1],
         phase=phase,
         seam=seam,
-        compact=store,
     )
     parts["job"] = JobSummary.of(
         welds,
@@ -687,23 +685,23 @@ def _assembled(
         },
     )
     stride = max(1, round(problem.planner.step / problem.planner.servo_period))
-    picks, sample_pieces, arcs = [], [], []
-    begin = 0
-    for piece, piece_times in zip(kept, times, strict=True):
-        chosen = np.unique(np.r_[np.arange(0, len(piece.t), stride), len(piece.t) - 1])
-        picks.append(begin + chosen)
+    columns: list[list[np.ndarray]] = [[], [], [], []]
+    sample_pieces, arcs = [], []
+    stop = 0
+    for piece, offset in zip(kept, offsets, strict=True):
+        chosen = np.unique(np.r_[np.arange(0, piece.count, stride), piece.count - 1])
+        t, q, qd, qdd = piece.rows(chosen)
+        for column, values in zip(columns, (t + offset, q, qd, qdd), strict=True):
+            column.append(values)
         arcs.append(piece.arc[chosen])
-        begin += len(piece.t)
-        stop = sum(len(p) for p in picks)
+        stop += len(chosen)
         sample_pieces.append(SamplePiece(stop, piece.phase, piece.path))
-        del piece_times
-    index = np.concatenate(picks)
     samples = TrackedPath(
-        t=t[index],
-        q=q[index],
-        qd=qd[index],
-        qdd=qdd[index],
-        ik_used=np.zeros(len(index), dtype=bool),
+        t=np.concatenate(columns[0]),
+        q=np.vstack(columns[1]),
+        qd=np.vstack(columns[2]),
+        qdd=np.vstack(columns[3]),
+        ik_used=np.zeros(stop, dtype=bool),
         corrections=Corrections.none(),
         status=PlanStatus.COMPLETE,
         message="",
