@@ -189,6 +189,23 @@ def test_the_positions_move_as_the_rates_say_across_every_phase_edge():
     assert {("run-in", "weld"), ("weld", "run-out")} <= names
 
 
+def test_a_seam_without_an_approach_is_reached_by_the_free_move_itself():
+    """approach = 0 on the first seam of a job from home (an IndexError before issue 14):
+    the transit from home ends at the weld's first sample, at rest."""
+    problem = with_values(load_problem(JOB), {"seams[0].process.approach": 0.0})
+    solution = plan(problem)
+    assert solution.complete, solution.message
+    servo = solution.servo
+    assert _code("approach") in servo.phase  # the second seam's
+    first_seam = servo.seam == 0
+    assert _code("approach") not in servo.phase[first_seam]
+    transit = np.flatnonzero((servo.phase == _code("transit")) & first_seam)
+    k = transit[-1] + 1  # the first sample after the move from home
+    assert servo.phase[k] == _code("dwell")  # the ignition dwell at the seam start
+    np.testing.assert_allclose(servo.q[transit[-1]], servo.q[k], atol=1e-12)
+    np.testing.assert_allclose(servo.qd[transit[-1]], 0.0, atol=1e-12)
+
+
 def test_the_dwells_are_at_rest_with_the_arc_on():
     problem, solution = load_problem(JOB), _job()
     servo = solution.servo

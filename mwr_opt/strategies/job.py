@@ -200,12 +200,12 @@ def plan_job(problem: Problem, options: PlanOptions) -> StrategyResult:
         except ProcessError as error:
             error.seam = index
             raise
-        approach, retract = seam_pieces[0], seam_pieces[-1]
-        start_q = approach.q_at(0)
+        held = [piece for piece in seam_pieces if piece.count]  # no approach: the weld's
+        start_q = held[0].q_at(0)
         if current is not None:
             pieces.append(_transit(current, start_q, sub, index, "transit"))
         pieces.extend(seam_pieces)
-        current = retract.q_at(-1)
+        current = held[-1].q_at(-1)
         welds.append(row)
         servo_errors = [
             max(servo_errors[0], servo.max_position_error_m or 0.0),
