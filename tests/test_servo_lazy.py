@@ -215,3 +215,19 @@ def test_a_weld_job_holds_its_servo_samples_as_their_compact_form():
     np.testing.assert_array_equal(fresh.q_end, fresh.q[-1])
     assert fresh.duration_s == fresh.t[-1] - fresh.t[0]
     assert len(fresh.phase) == len(fresh.t) == fresh.samples
+
+
+def test_a_pickled_plan_keeps_the_compact_form():
+    """Sweep workers send plans back pickled: the form travels, not the arrays."""
+    import pickle
+
+    solution = _planned("paper_line")
+    servo = solution.servo
+    assert servo is not None
+    fresh = dataclasses.replace(solution, servo=servo.replaced())
+    data = pickle.dumps(fresh)
+    assert len(data) < 0.2 * servo.samples * BYTES_PER_SAMPLE
+    back = pickle.loads(data).servo
+    assert back.from_compact and not back.materialised
+    for name in SERVO:
+        assert np.array_equal(getattr(back, name), getattr(servo, name)), name
