@@ -60,10 +60,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from mwr_opt.casadi_call import NumericFunction
 from mwr_opt.errors import MwrError
 from mwr_opt.feasibility import speed_profile
 from mwr_opt.ik import VERTICAL_TOLERANCE
 from mwr_opt.kinematics import arm_position_ik, torch_angles
+from mwr_opt.kkt import kkt_certificate
 from mwr_opt.ops import ARRAY_OPS, SYMBOLIC_OPS
 from mwr_opt.path import SeamPath, torch_direction, torch_direction_rate
 from mwr_opt.problem import Geometry, Problem
@@ -418,6 +420,56 @@ class WeldNLP:
             "objective", [self.x, self.p], [self.f, ca.gradient(self.f, self.x)]
         ).expand()
 
+    @functools.cached_property
+    def numeric(self) -> _Numeric:
+        """The functions above on numpy arrays, through CasADi's buffers (built at the first
+        use; see :mod:`mwr_opt.casadi_call`)."""
+        return _Numeric(self)
+
+    @functools.cached_property
+    def symbolic(self) -> tuple[ca.SX, ca.SX, ca.SX, list[ca.SX]]:
+        """(x, p, f, rows): the NLP as SX expressions (the rows block by block, each
+        vectorised column by column), for its derivatives (built once, at the first use)."""
+        x = ca.SX.sym("x", self.variables.size)
+        p = ca.SX.sym("p", self.parameters.size)
+        f = self.objective(x, p)[0]
+        return x, p, f, [ca.vec(block) for block in self.rows(x, p)]
+
+    @functools.cached_property
+    def jacobian(self) -> ca.Function:
+        """``(x, p) -> J``: the Jacobian of every row (in :data:`_BLOCKS` order, each block
+        vectorised column by column) with respect to x, sparse (built at the first use)."""
+        x, p, _, rows = self.symbolic
+        return ca.Function("row_jacobian", [x, p], [ca.jacobian(ca.vertcat(*rows), x)])
+
+
+class _Numeric:
+    """A :class:`WeldNLP`'s functions as :class:`~mwr_opt.casadi_call.NumericFunction`,
+    each built at its first use."""
+
+    def __init__(self, built: WeldNLP) -> None:
+        self._built = built
+
+    @functools.cached_property
+    def rows(self) -> NumericFunction:
+        """``(x, p) -> blocks`` (arrays, rows × columns)."""
+        return NumericFunction(self._built.rows)
+
+    @functools.cached_property
+    def configuration(self) -> NumericFunction:
+        """``(x, p) -> (q (6, K+1), qd (6, K))``."""
+        return NumericFunction(self._built.configuration)
+
+    @functools.cached_property
+    def objective(self) -> NumericFunction:
+        """``(x, p) -> (f, ∂f/∂x)``."""
+        return NumericFunction(self._built.objective)
+
+    @functools.cached_property
+    def jacobian(self) -> NumericFunction:
+        """``(x, p) -> J`` (CSC)."""
+        return NumericFunction(self._built.jacobian)
+
 
 @functools.lru_cache(maxsize=16)
 def build_weld_nlp(
@@ -729,12 +781,12 @@ def nlp_inputs(
 
     # the closed-form IK at the guess redundancy picks θ2 and θ3 on the guess path's turns
     unit = pack(guess_redundancy, 1.0)
-    bare, unit_rates = built.configuration(unit, parameters(np.zeros((2, K + 1)), 1.0))
+    bare, unit_rates = built.numeric.configuration(unit, parameters(np.zeros((2, K + 1)), 1.0))
     turns = np.round((knots[:, 2:4].T - np.asarray(bare)[2:4]) / (2 * math.pi))
     turns[:, 0] = 0.0  # the start is a parameter, not a knot of the IK
     wraps = 2 * math.pi * turns
     p = parameters(wraps, speed)
-    _, unit_rates = built.configuration(unit, parameters(wraps, 1.0))
+    _, unit_rates = built.numeric.configuration(unit, parameters(wraps, 1.0))
     guess_rates = speed * np.asarray(unit_rates).T  # (K, 6) at the requested speed
 
     # the box shrunk by VELOCITY_HEADROOM about its centre: the step loop that follows
@@ -839,10 +891,20 @@ SCREENED_ITERATIONS = 25
 SLOT_ROUNDS = 6
 """Solves with rows left out before every row is held (the full reduced NLP)."""
 
+CERTIFIED_ACTIVE = 1e-9
+"""Slack (in the rows' scale) within which a row counts as active at a certified start."""
+
+CERTIFIED_STATIONARITY = 1e-12
+"""Largest ‖∇f + Aᵀy‖∞ (relative to ‖∇f‖∞, at least 1) of a certified start."""
+
+CERTIFIED_STEP = 1e-9
+"""Largest coordinate [m/s, rad, 1] of the Newton step that a certified start predicts to
+the KKT point it certifies (IPOPT's answers there are 1e-11 from the start)."""
+
 
 def _slacks(built: WeldNLP, inputs: NLPInputs, x: np.ndarray) -> dict[str, np.ndarray]:
     """Each block's slack to its nearer bound at x, in the rows' scale (< 0: violated)."""
-    values = built.rows(x, inputs.p)
+    values = built.numeric.rows(x, inputs.p)
     slacks = {}
     for (name, (lower, upper, scale)), value in zip(inputs.bounds.items(), values, strict=True):
         value = np.asarray(value)
@@ -877,7 +939,7 @@ def _solve_fixed(built: WeldNLP, inputs: NLPInputs) -> tuple[np.ndarray, str]:
         return x, "Diverging_Iterates"
 
     def slope(speed: float) -> float:
-        return float(np.sum(np.asarray(built.objective(speed * unit, inputs.p)[1])))
+        return float(np.sum(built.numeric.objective(speed * unit, inputs.p)[1]))
 
     if slope(high) > 0:  # the objective rises towards the top: its least value is inside
         below, above = low, high
@@ -901,7 +963,7 @@ def _speed_interval(built: WeldNLP, inputs: NLPInputs, x: np.ndarray) -> tuple[f
             for name in built.variables.blocks
         }
     )
-    values = dict(zip(inputs.bounds, built.rows(unit, inputs.p), strict=True))
+    values = dict(zip(inputs.bounds, built.numeric.rows(unit, inputs.p), strict=True))
     low, high = float(inputs.lbx[-1]), float(inputs.ubx[-1])
     for name in ("position", "angle_rate"):
         if name in values:
@@ -925,6 +987,75 @@ def _speed_interval(built: WeldNLP, inputs: NLPInputs, x: np.ndarray) -> tuple[f
         low = max(low, float(floor.max(initial=0.0)))
         high = min(high, float(ceiling.min(initial=np.inf)))
     return low, high
+
+
+@functools.lru_cache(maxsize=32)
+def _lagrangian_hessian(built: WeldNLP, blocks: tuple[str, ...]) -> NumericFunction:
+    """``(x, p, y) -> H``: the Hessian of f + yᵀg over x, g the rows of ``blocks`` (in
+    :data:`_BLOCKS` order, vectorised column by column), full and sparse."""
+    x, p, f, rows = built.symbolic
+    g = ca.vertcat(*(row for name, row in zip(built.blocks, rows, strict=True) if name in blocks))
+    y = ca.SX.sym("y", g.numel())
+    hessian, _ = ca.hessian(f + ca.dot(y, g), x)
+    return NumericFunction(ca.Function("lagrangian_hessian", [x, p, y], [hessian]))
+
+
+def _flat_bounds(inputs: NLPInputs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lower, upper, scale) of every row, each block vectorised column by column."""
+    return tuple(  # type: ignore[return-value]
+        np.concatenate([bound[i].ravel(order="F") for bound in inputs.bounds.values()])
+        for i in range(3)
+    )
+
+
+def _certified_start(built: WeldNLP, inputs: NLPInputs) -> bool:
+    """Whether the start x0 is already a strict local minimum of the reduced NLP, every
+    row held (:func:`mwr_opt.kkt.kkt_certificate`, within :data:`CERTIFIED_STEP`).
+
+    On paper_line it is (θ1 = 0 is where the seam's mirror symmetry puts the optimum,
+    and the start's speed or μ is the closed form's at that redundancy): IPOPT took 7
+    to 9 iterations to return it, within 1e-11.
+    """
+    x, p = inputs.x0, inputs.p
+    values = np.concatenate([block.ravel(order="F") for block in built.numeric.rows(x, p)])
+    lower, upper, scale = _flat_bounds(inputs)
+    with np.errstate(invalid="ignore"):
+        near = (np.minimum(upper - values, values - lower) / scale <= CERTIFIED_ACTIVE) | (
+            lower == upper
+        )
+    sizes = [inputs.bounds[name][0].size for name in built.blocks]
+    ends = np.cumsum(sizes)
+    blocks = tuple(
+        name
+        for name, start, end in zip(built.blocks, ends - sizes, ends, strict=True)
+        if near[start:end].any()
+    )
+    hessian_of = _lagrangian_hessian(built, blocks)
+    keep = np.concatenate(
+        [np.full(size, name in blocks) for name, size in zip(built.blocks, sizes, strict=True)]
+    )
+    gradient = built.numeric.objective(x, p)[1].ravel()
+    (jacobian,) = built.numeric.jacobian(x, p)
+
+    def hessian(multipliers: np.ndarray) -> Any:
+        return hessian_of(x, p, multipliers[keep])[0]
+
+    certificate = kkt_certificate(
+        x,
+        gradient,
+        jacobian,
+        values,
+        lower,
+        upper,
+        scale,
+        inputs.lbx,
+        inputs.ubx,
+        hessian,
+        active=CERTIFIED_ACTIVE,
+        stationarity=CERTIFIED_STATIONARITY,
+        step=CERTIFIED_STEP,
+    )
+    return certificate is not None
 
 
 def _near(slack: np.ndarray) -> int:
@@ -958,6 +1089,8 @@ def _solve_slots(built: WeldNLP, inputs: NLPInputs) -> tuple[np.ndarray, str, bo
     :data:`SLOT_ROUNDS` solves, or when a screened solve fails, every row is held.
     """
     x = np.array(inputs.x0, dtype=float)
+    if _certified_start(built, inputs):
+        return x, "Solve_Succeeded", True, 0
     counts = {}
     slacks = _slacks(built, inputs, x)
     for name, slack in slacks.items():
@@ -1087,7 +1220,7 @@ def solve_weld_nlp(
             status,
             problem,
         )
-    knots_out, rates = built.configuration(x, inputs.p)
+    knots_out, rates = built.numeric.configuration(x, inputs.p)
     q, qd = np.asarray(knots_out).T, np.asarray(rates).T
     nlp_speed = float(built.variables.unpack(x, "speed")[0, 0]) if built.free_speed else speed
     lo, hi = problem.limits.velocity_min, problem.limits.velocity_max

@@ -453,8 +453,10 @@ def test_nlp_iteration_limit_is_a_clear_nlp_error(monkeypatch: pytest.MonkeyPatc
     (The NLP answers for the whole seam at once: there is no valid part to keep.)
     """
     monkeypatch.setattr(nlp_module, "MAX_ITERATIONS", 1)
+    # long_seam_y: its guess θ1 is not the optimum (paper_line's start is certified optimal
+    # and needs no iterations: test_nlp_reduced.py)
     with pytest.raises(NLPError) as raised:
-        plan(_paper(), "optimal", objective=objective)
+        plan(load_problem(REPO / "problems" / "long_seam_y.toml"), "optimal", objective=objective)
     error = raised.value
     assert error.status == "Maximum_Iterations_Exceeded"
     assert "Maximum_Iterations_Exceeded" in str(error) and "MAX_ITERATIONS = 1" in str(error)
