@@ -141,6 +141,49 @@ def test_screened_rows_are_checked_after_the_solve(monkeypatch: pytest.MonkeyPat
     assert screened.speed == pytest.approx(reference.speed, rel=RELATIVE)
 
 
+def _fastest(result) -> np.ndarray:
+    return (1 + result.margin) * result.speed
+
+
+@pytest.mark.parametrize("objective", ["track", "min_time"])
+def test_a_certified_start_is_ipopts_answer(monkeypatch: pytest.MonkeyPatch, objective):
+    """paper_line's start (θ1 = 0 where the seam's mirror symmetry puts the optimum, the
+    speed or μ the closed form's there) is certified a strict local minimum: returned
+    without an iteration; IPOPT from the same start (the certificate switched off)
+    returns it within 1e-9."""
+    arguments = _arguments("paper_line")
+    certified = nlp.solve_weld_nlp(*arguments, objective)
+    assert certified.iterations == 0 and certified.status == "Solve_Succeeded"
+    monkeypatch.setattr(nlp, "_certified_start", lambda built, inputs: False)
+    solved = nlp.solve_weld_nlp(*arguments, objective)
+    assert solved.iterations > 0
+    assert certified.speed == pytest.approx(solved.speed, rel=1e-9)
+    np.testing.assert_allclose(_fastest(certified), _fastest(solved), rtol=1e-9)
+    np.testing.assert_allclose(certified.q, solved.q, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("objective", ["track", "min_time"])
+def test_a_start_off_the_optimum_is_not_certified(objective):
+    """paper_line with the guess's θ1 moved off 0 (all knots but the start): no certificate,
+    IPOPT iterates from there to the certified answer (1e-6 relative, 1e-6 rad)."""
+    problem, path, speed, guess_arc, guess_q = _arguments("paper_line")
+    moved = guess_q.copy()
+    moved[1:, 1] += 0.05 * np.sin(np.linspace(0, np.pi, len(moved) - 1))
+    off = nlp.solve_weld_nlp(problem, path, speed, guess_arc, moved, objective)
+    certified = nlp.solve_weld_nlp(problem, path, speed, guess_arc, guess_q, objective)
+    assert off.iterations > 0 and certified.iterations == 0
+    assert off.speed == pytest.approx(certified.speed, rel=RELATIVE)
+    np.testing.assert_allclose(_fastest(off), _fastest(certified), rtol=RELATIVE)
+    np.testing.assert_allclose(off.q, certified.q, rtol=0, atol=1e-6)
+
+
+def test_a_start_ipopt_needs_to_move_is_not_certified():
+    """long_seam_y's guess θ1 is not its optimum: IPOPT iterates (the answer against the
+    full formulation is test_reduced_nlp_gives_the_full_nlps_speed_and_margins)."""
+    for objective in ("track", "min_time"):
+        assert _both("long_seam_y", objective)[1].iterations > 0
+
+
 GOLDEN = REPO / "tests" / "golden"
 
 
