@@ -12,7 +12,12 @@ Reported: the wall time of the whole call (inputs, solve, result) [ms], min and
 median, IPOPT's iterations (all rounds of the screened solve; 0 for the closed
 form), the ratio of the medians, and the answers' differences: the weld speed
 (relative), the segments' fastest speeds ``(1 + margin)·speed`` (the largest
-relative difference) and the knots (the largest difference [m, rad]).
+relative difference) and the knots (the largest difference [m, rad]), each against
+the full formulation converged to the reduced one's IPOPT tolerance
+(``nlp.TOLERANCE``, one more untimed solve: at its shipped 1e-9 the full NLP's
+min_time segments on long_seam_y are 2e-5 from their converged speeds, see
+docs/pipeline.md). "iterations after" is 0 where no solver ran: the closed form
+(``fixed``) or a start certified a strict local minimum (paper_line).
 
 Prints a plain-text table (Markdown with ``--markdown``) and the targets
 (≤ 50 ms at 500 segments, ≤ 10 ms at 100, both objectives, the answers within
@@ -96,7 +101,8 @@ def measure(name: str, problem: Any, objective: str, repeat: int) -> dict[str, A
             results[key], elapsed = _timed(solve, args, objective)
             times[key].append(elapsed)
     before, after = results["before"], results["after"]
-    fastest_before = (1 + before.margin) * before.speed
+    converged = nlp_full.solve_weld_nlp(*args, objective, tolerance=nlp.TOLERANCE)
+    fastest_converged = (1 + converged.margin) * converged.speed
     fastest_after = (1 + after.margin) * after.speed
     return {
         "problem": name,
@@ -108,9 +114,9 @@ def measure(name: str, problem: Any, objective: str, repeat: int) -> dict[str, A
         "after_median_s": statistics.median(times["after"]),
         "iterations_before": before.iterations,
         "iterations_after": after.iterations,
-        "speed_rel": abs(after.speed / before.speed - 1),
-        "fastest_rel": float(np.max(np.abs(fastest_after / fastest_before - 1))),
-        "q_diff": float(np.max(np.abs(after.q - before.q))),
+        "speed_rel": abs(after.speed / converged.speed - 1),
+        "fastest_rel": float(np.max(np.abs(fastest_after / fastest_converged - 1))),
+        "q_diff": float(np.max(np.abs(after.q - converged.q))),
     }
 
 
