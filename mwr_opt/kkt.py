@@ -5,7 +5,8 @@ equality) and ``lbx ≤ x ≤ ubx``. :func:`kkt_certificate` takes the numbers a
 x (the rows' values and bounds, the gradient ∇f, the rows' Jacobian, the Hessian of the
 Lagrangian as a callback of the multipliers) and returns a :class:`Certificate` when
 
-1. every row and bound holds (slack ≥ −``active``, in the rows' scale);
+1. the gradient and the rows are finite, every row and bound holds (slack ≥
+   −``active``, in the rows' scale);
 2. the rows within ``active`` of a bound (and the equalities, and the variables at a
    bound) have multipliers y with ∇f + Aᵀy = 0 (least squares over the active set,
    residual within ``stationarity`` of ‖∇f‖) of the right signs (y ≥ 0 at an upper
@@ -84,6 +85,8 @@ def kkt_certificate(
     (symmetric).
     """
     n = len(x)
+    if not (np.all(np.isfinite(gradient)) and np.all(np.isfinite(values))):
+        return None
     with np.errstate(invalid="ignore"):
         above, below = (values - lower) / scale, (upper - values) / scale
     if not (np.all(above >= -active) and np.all(below >= -active)):  # NaN fails too

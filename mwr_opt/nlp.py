@@ -1034,15 +1034,14 @@ def _certified_start(built: WeldNLP, inputs: NLPInputs) -> bool:
         for name, start, end in zip(built.blocks, ends - sizes, ends, strict=True)
         if near[start:end].any()
     )
-    hessian_of = _lagrangian_hessian(built, blocks)
     keep = np.concatenate(
         [np.full(size, name in blocks) for name, size in zip(built.blocks, sizes, strict=True)]
     )
     gradient = built.numeric.gradient(x, p)[0].ravel()
     (jacobian,) = built.numeric.jacobian(x, p)
 
-    def hessian(multipliers: np.ndarray) -> Any:
-        return hessian_of(x, p, multipliers[keep])[0]
+    def hessian(multipliers: np.ndarray) -> Any:  # built only where the first order holds
+        return _lagrangian_hessian(built, blocks)(x, p, multipliers[keep])[0]
 
     certificate = kkt_certificate(
         x,

@@ -83,6 +83,27 @@ def test_a_point_outside_a_bound_is_not_certified():
     assert _certify(x, q, c, a, lower, upper) is None
 
 
+def test_a_point_where_the_functions_are_not_finite_is_not_certified():
+    x, q, c, a, lower, upper, _ = _quadratic_problem(5, 3, 1)
+    for field in ("gradient", "values"):
+        arguments = dict(
+            x=x,
+            gradient=q @ x + c,
+            jacobian=sp.csr_matrix(a),
+            values=a @ x,
+            lower=lower,
+            upper=upper,
+            scale=np.ones(len(lower)),
+            lbx=np.full(3, -np.inf),
+            ubx=np.full(3, np.inf),
+            hessian=lambda y: sp.csc_matrix(q),
+        )
+        arguments[field] = arguments[field].copy()
+        arguments[field][0] = np.nan
+        assert kkt_certificate(**arguments) is None
+    assert _certify(x, q, c, a, lower, upper) is not None  # the same point, finite
+
+
 def test_a_saddle_is_not_certified_unless_a_row_fixes_its_descent():
     """f = x0² − x1² at 0: stationary, not a minimum; with the row x1 = 0 it is one."""
     q, c, x = np.diag([2.0, -2.0]), np.zeros(2), np.zeros(2)
