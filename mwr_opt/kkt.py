@@ -18,8 +18,8 @@ Lagrangian as a callback of the multipliers) and returns a :class:`Certificate` 
 4. the Newton step to the KKT point that this predicts, ``(H + ρAₛᵀAₛ)⁻¹(∇f + Aᵀy)``,
    is at most ``step`` in every coordinate (so x is that point to within ``step``).
 
-Such a point is an isolated local minimum (second-order sufficient conditions); an
-interior-point solver started there converges to it. Otherwise (any test fails, or the
+Such a point is an isolated local minimum (the second-order sufficient conditions hold),
+the kind of point IPOPT converges to. Otherwise (any test fails, or the
 linear algebra is singular) the answer is None: nothing is certified, the caller solves.
 """
 

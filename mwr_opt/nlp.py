@@ -42,9 +42,12 @@ This is the same problem as the full formulation :mod:`mwr_opt.nlp_full` (knots,
 velocities, speed and μ all variables, the seam and the motion as equalities),
 with the equalities solved in closed form; the tests compare the two. Solving:
 the ``fixed`` kind needs no solver (:func:`_solve_fixed`: the rows at s = 1 give
-the speed interval in closed form); the others IPOPT through CasADi, started
-from the guess path's redundancy (``min_time``: at the fastest speed the rows
-allow there), with the rows far from their bounds screened out and checked
+the speed interval in closed form); the others start from the guess path's
+redundancy (``min_time``: at the fastest speed the rows allow there). A start that
+is already a strict local minimum, every row held (the KKT conditions of first and
+second order, :mod:`mwr_opt.kkt`; on paper_line, where the seam's mirror symmetry
+puts θ1 = 0), is the answer (:func:`_certified_start`, 0 iterations); otherwise IPOPT
+through CasADi solves, with the rows far from their bounds screened out and checked
 after the solve (:func:`_solve_slots`).
 """
 
