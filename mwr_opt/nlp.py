@@ -899,8 +899,10 @@ SLOT_ROUNDS = 6
 CERTIFIED_ACTIVE = 1e-9
 """Slack (in the rows' scale) within which a row counts as active at a certified start."""
 
-CERTIFIED_STATIONARITY = 1e-12
-"""Largest ‖∇f + Aᵀy‖∞ (relative to ‖∇f‖∞, at least 1) of a certified start."""
+CERTIFIED_STATIONARITY = 1e-9
+"""Largest ‖∇f + Aᵀy‖∞ (relative to ‖∇f‖∞, at least 1) of a certified start (the
+distance to the KKT point is bounded by :data:`CERTIFIED_STEP`; at 1e-12 rounding in
+the multipliers' least squares, 4e-12 with a multiplier of 312, refused optima)."""
 
 CERTIFIED_STEP = 1e-9
 """Largest coordinate [m/s, rad, 1] of the Newton step that a certified start predicts to

@@ -162,6 +162,56 @@ def test_a_certified_start_is_ipopts_answer(monkeypatch: pytest.MonkeyPatch, obj
     np.testing.assert_allclose(certified.q, solved.q, rtol=0, atol=1e-9)
 
 
+def test_a_certified_start_is_ipopts_answer_at_other_limits(monkeypatch: pytest.MonkeyPatch):
+    """paper_line with its velocity limits scaled (0.3–3×, each joint ±10 %) and other
+    requested speeds, at 16 seeded draws: wherever the start is certified, IPOPT from
+    the same start returns it (1e-9); at least half are (the others: the acceleration
+    rows bind and θ1 = 0 is a saddle, test_a_saddle_of_paper_line_is_not_certified)."""
+    problem, path, speed, guess_arc, guess_q = _arguments("paper_line")
+    rng = np.random.default_rng(7)
+    certified_count = 0
+    for draw in range(16):
+        factors = rng.uniform(0.3, 3.0) * rng.uniform(0.9, 1.1, 6)
+        requested = speed * rng.uniform(0.5, 20.0)
+        limits = (problem.limits.velocity_max * factors).tolist()
+        arguments = (
+            with_values(problem, {"limits.velocity": limits}),
+            path,
+            requested,
+            guess_arc,
+            guess_q,
+            ("track", "min_time")[draw % 2],
+        )
+        certified = nlp.solve_weld_nlp(*arguments)
+        if certified.iterations > 0:
+            continue
+        certified_count += 1
+        with monkeypatch.context() as patch:
+            patch.setattr(nlp, "_certified_start", lambda built, inputs: False)
+            solved = nlp.solve_weld_nlp(*arguments)
+        assert solved.iterations > 0
+        assert certified.speed == pytest.approx(solved.speed, rel=1e-9)
+        np.testing.assert_allclose(_fastest(certified), _fastest(solved), rtol=1e-9)
+        np.testing.assert_allclose(certified.q, solved.q, rtol=0, atol=1e-9)
+    assert certified_count >= 8
+
+
+def test_a_saddle_of_paper_line_is_not_certified():
+    """With the vehicle's velocity limit 1.34× and the joints' 0.3× (track, 0.5 mm/s), θ1 = 0
+    is a saddle: the certificate refuses it, and IPOPT, whose symmetric start keeps θ1's
+    gradient at exactly 0, returns it; from a guess with θ1 moved off 0 IPOPT finds a
+    larger minimum speed margin (so θ1 = 0 is not a minimum)."""
+    problem, path, speed, guess_arc, guess_q = _arguments("paper_line")
+    limits = (problem.limits.velocity_max * np.array([1.3364, 0.3, 0.3, 0.3, 0.3, 0.3])).tolist()
+    problem = with_values(problem, {"limits.velocity": limits})
+    symmetric = nlp.solve_weld_nlp(problem, path, 0.5 * speed, guess_arc, guess_q, "track")
+    assert symmetric.iterations > 0 and np.all(symmetric.q[:, 1] == 0)
+    moved = guess_q.copy()
+    moved[1:, 1] += 0.01
+    broken = nlp.solve_weld_nlp(problem, path, 0.5 * speed, guess_arc, moved, "track")
+    assert broken.min_margin > symmetric.min_margin * (1 + 1e-4)
+
+
 @pytest.mark.parametrize("objective", ["track", "min_time"])
 def test_a_start_off_the_optimum_is_not_certified(objective):
     """paper_line with the guess's θ1 moved off 0 (all knots but the start): no certificate,
