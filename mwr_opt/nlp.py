@@ -399,7 +399,9 @@ class WeldNLP:
     segments or knots), in :data:`_BLOCKS` order; configuration: ``(x, p) -> (q (6,
     K+1), qd (6, K))`` the knots and the velocities as expressions of the unknowns;
     rows: ``(x, p) -> blocks`` (numbers, every row); objective: ``(x, p) -> (f, ∂f/∂x)``
-    (built at its first use: only the closed-form ``min_time`` solve needs it).
+    (built at its first use: only the closed-form ``min_time`` solve needs it);
+    jacobian, gradient: the rows' Jacobian and ∂f/∂x for the start's certificate
+    (built at their first use); numeric: these functions called on numpy arrays.
     """
 
     x: ca.MX
@@ -433,7 +435,8 @@ class WeldNLP:
     def jacobian(self) -> ca.Function:
         """``(x, p) -> J``: the Jacobian of every row (in :data:`_BLOCKS` order, each block
         vectorised column by column) with respect to x, sparse (built at the first use; MX,
-        not expanded: 10 times faster to build, as fast to evaluate)."""
+        not expanded: the SX form took 10 / 136 ms to build at 100 / 500 segments, for
+        0.1 / 1.5 ms less an evaluation)."""
         rows = ca.vertcat(*(ca.vec(block) for block in self.blocks.values()))
         return ca.Function("row_jacobian", [self.x, self.p], [ca.jacobian(rows, self.x)])
 
