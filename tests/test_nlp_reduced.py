@@ -141,6 +141,99 @@ def test_screened_rows_are_checked_after_the_solve(monkeypatch: pytest.MonkeyPat
     assert screened.speed == pytest.approx(reference.speed, rel=RELATIVE)
 
 
+def _fastest(result) -> np.ndarray:
+    return (1 + result.margin) * result.speed
+
+
+@pytest.mark.parametrize("objective", ["track", "min_time"])
+def test_a_certified_start_is_ipopts_answer(monkeypatch: pytest.MonkeyPatch, objective):
+    """paper_line's start (θ1 = 0 where the seam's mirror symmetry puts the optimum, the
+    speed or μ the closed form's there) is certified a strict local minimum: returned
+    without an iteration; IPOPT from the same start (the certificate switched off)
+    returns it within 1e-9."""
+    arguments = _arguments("paper_line")
+    certified = nlp.solve_weld_nlp(*arguments, objective)
+    assert certified.iterations == 0 and certified.status == "Solve_Succeeded"
+    monkeypatch.setattr(nlp, "_certified_start", lambda built, inputs: False)
+    solved = nlp.solve_weld_nlp(*arguments, objective)
+    assert solved.iterations > 0
+    assert certified.speed == pytest.approx(solved.speed, rel=1e-9)
+    np.testing.assert_allclose(_fastest(certified), _fastest(solved), rtol=1e-9)
+    np.testing.assert_allclose(certified.q, solved.q, rtol=0, atol=1e-9)
+
+
+def test_a_certified_start_is_ipopts_answer_at_other_limits(monkeypatch: pytest.MonkeyPatch):
+    """paper_line with its velocity limits scaled (0.3–3×, each joint ±10 %) and other
+    requested speeds, at 16 seeded draws: wherever the start is certified, IPOPT from
+    the same start returns it (1e-9); at least half are (the others: the acceleration
+    rows bind and θ1 = 0 is a saddle, test_a_saddle_of_paper_line_is_not_certified)."""
+    problem, path, speed, guess_arc, guess_q = _arguments("paper_line")
+    rng = np.random.default_rng(7)
+    certified_count = 0
+    for draw in range(16):
+        factors = rng.uniform(0.3, 3.0) * rng.uniform(0.9, 1.1, 6)
+        requested = speed * rng.uniform(0.5, 20.0)
+        limits = (problem.limits.velocity_max * factors).tolist()
+        arguments = (
+            with_values(problem, {"limits.velocity": limits}),
+            path,
+            requested,
+            guess_arc,
+            guess_q,
+            ("track", "min_time")[draw % 2],
+        )
+        certified = nlp.solve_weld_nlp(*arguments)
+        if certified.iterations > 0:
+            continue
+        certified_count += 1
+        with monkeypatch.context() as patch:
+            patch.setattr(nlp, "_certified_start", lambda built, inputs: False)
+            solved = nlp.solve_weld_nlp(*arguments)
+        assert solved.iterations > 0
+        assert certified.speed == pytest.approx(solved.speed, rel=1e-9)
+        np.testing.assert_allclose(_fastest(certified), _fastest(solved), rtol=1e-9)
+        np.testing.assert_allclose(certified.q, solved.q, rtol=0, atol=1e-9)
+    assert certified_count >= 8
+
+
+def test_a_saddle_of_paper_line_is_not_certified():
+    """With the vehicle's velocity limit 1.34× and the joints' 0.3× (track, 0.5 mm/s), θ1 = 0
+    is a saddle: the certificate refuses it, and IPOPT, whose symmetric start keeps θ1's
+    gradient at exactly 0, returns it; from a guess with θ1 moved off 0 IPOPT finds a
+    larger minimum speed margin (so θ1 = 0 is not a minimum)."""
+    problem, path, speed, guess_arc, guess_q = _arguments("paper_line")
+    limits = (problem.limits.velocity_max * np.array([1.3364, 0.3, 0.3, 0.3, 0.3, 0.3])).tolist()
+    problem = with_values(problem, {"limits.velocity": limits})
+    symmetric = nlp.solve_weld_nlp(problem, path, 0.5 * speed, guess_arc, guess_q, "track")
+    assert symmetric.iterations > 0 and np.all(symmetric.q[:, 1] == 0)
+    moved = guess_q.copy()
+    moved[1:, 1] += 0.01
+    broken = nlp.solve_weld_nlp(problem, path, 0.5 * speed, guess_arc, moved, "track")
+    assert broken.min_margin > symmetric.min_margin * (1 + 1e-4)
+
+
+@pytest.mark.parametrize("objective", ["track", "min_time"])
+def test_a_start_off_the_optimum_is_not_certified(objective):
+    """paper_line with the guess's θ1 moved off 0 (all knots but the start): no certificate,
+    IPOPT iterates from there to the certified answer (1e-6 relative, 1e-6 rad)."""
+    problem, path, speed, guess_arc, guess_q = _arguments("paper_line")
+    moved = guess_q.copy()
+    moved[1:, 1] += 0.05 * np.sin(np.linspace(0, np.pi, len(moved) - 1))
+    off = nlp.solve_weld_nlp(problem, path, speed, guess_arc, moved, objective)
+    certified = nlp.solve_weld_nlp(problem, path, speed, guess_arc, guess_q, objective)
+    assert off.iterations > 0 and certified.iterations == 0
+    assert off.speed == pytest.approx(certified.speed, rel=RELATIVE)
+    np.testing.assert_allclose(_fastest(off), _fastest(certified), rtol=RELATIVE)
+    np.testing.assert_allclose(off.q, certified.q, rtol=0, atol=1e-6)
+
+
+def test_a_start_ipopt_needs_to_move_is_not_certified():
+    """long_seam_y's guess θ1 is not its optimum: IPOPT iterates (the answer against the
+    full formulation is test_reduced_nlp_gives_the_full_nlps_speed_and_margins)."""
+    for objective in ("track", "min_time"):
+        assert _both("long_seam_y", objective)[1].iterations > 0
+
+
 GOLDEN = REPO / "tests" / "golden"
 
 
