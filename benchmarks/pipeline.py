@@ -7,7 +7,12 @@
    ``stats.compute_time_s`` (end to end), the tracking steps (``len(solution.t)``),
    NLP segments and iterations, servo samples and the Ruckig time per servo
    cycle (interpolation time / servo samples).
-2. The NLP alone (:func:`mwr_opt.nlp.solve_weld_nlp`) on ``paper_line`` with
+2. ``plan(paper_line, "optimal")`` timed by the wall clock together with what its
+   report and its save then need (so that work left lazy is not just moved):
+   :func:`mwr_opt.report.plan_summary` and ``report_lines``, then
+   ``Solution.save`` to an ``.npz`` (the servo samples as their compact form); the
+   medians of ``--repeat`` rounds after one warm-up, each part and the sum.
+3. The NLP alone (:func:`mwr_opt.nlp.solve_weld_nlp`) on ``paper_line`` with
    ``planner.step`` = 0.05 s (a 1001-sample hybrid guess) and
    ``planner.nlp_segments`` = 100 and 500, both objectives. "Cold" is the first
    solve of a new problem size: the solver cache is cleared first, so the
@@ -18,14 +23,23 @@
 Prints the tables (plain text, or Markdown with ``--markdown``) and the
 targets with a pass/fail word each, computed from the measured numbers.
 
-Usage: ``python benchmarks/pipeline.py [--repeat N] [--markdown]``
+``--baseline BASE`` measures only item 2, here and in the checkout BASE (its own
+package, run with this Python unless ``--python``), in ``--rounds`` alternating
+rounds of one fresh process per side, so both sides see the same load on a
+shared machine: the medians over the rounds of each side's medians, with the
+servo stages (``interpolation``, ``servo_evaluation``) of the same plans.
+
+Usage: ``python benchmarks/pipeline.py [--repeat N] [--markdown] [--baseline BASE
+[--rounds N] [--python PYTHON]]``
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import platform
 import statistics
+import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -51,6 +65,7 @@ NLP_SEGMENTS = (100, 500)
 NLP_OBJECTIVES = ("track", "min_time")
 
 END_TO_END_TARGET_S = 0.1  # paper_line, optimal, median of stats.compute_time_s
+WALL_TARGET_S = 30e-3  # paper_line, optimal: plan + report + save, median wall clock
 RUCKIG_TARGET_S = 20e-6  # per servo cycle, every problem
 NLP_WARM_TARGET_S = 50e-3  # warm solve with 500 segments, both objectives
 
@@ -65,6 +80,7 @@ PIPELINE_HEADER = (
     "servo samples",
     "Ruckig [µs/cycle]",
 )
+WALL_HEADER = ("plan [ms]", "report [ms]", "save .npz [ms]", "plan + report + save [ms]")
 NLP_HEADER = (
     "segments",
     "objective",
@@ -87,6 +103,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--repeat", type=int, default=3, help="timed calls per measurement (default: 3)"
     )
     parser.add_argument("--markdown", action="store_true", help="print Markdown tables")
+    parser.add_argument(
+        "--baseline", help="another checkout: the wall clock of plan + report + save, both sides"
+    )
+    parser.add_argument("--rounds", type=int, default=4, help="alternating rounds (default 4)")
+    parser.add_argument("--python", help="the baseline's Python (default: this one)")
     return parser
 
 
@@ -123,6 +144,78 @@ def measure_pipeline(path: Path, repeat: int) -> dict[str, Any]:
         "servo_samples": last.servo.samples,
         "ruckig_s_per_cycle": phases["interpolation"] / last.servo.samples,
     }
+
+
+_WALL = """
+import json, statistics, sys, tempfile, time
+from pathlib import Path
+from mwr_opt.problem import load_problem
+from mwr_opt.report import plan_summary, report_lines
+from mwr_opt.strategies import plan
+problem, repeat = load_problem(sys.argv[1]), int(sys.argv[2])
+rounds = []
+with tempfile.TemporaryDirectory(prefix="mwr-opt-bench-") as folder:
+    target = Path(folder) / "paper_line.npz"
+    for _ in range(repeat + 1):
+        begun = time.perf_counter()
+        solution = plan(problem, "optimal")
+        planned = time.perf_counter()
+        report_lines(plan_summary(solution, problem.seam.speed))
+        reported = time.perf_counter()
+        solution.save(target)
+        saved = time.perf_counter()
+        phases = solution.stats.phase_times_s
+        rounds.append({
+            "plan_s": planned - begun,
+            "report_s": reported - planned,
+            "save_s": saved - reported,
+            "total_s": saved - begun,
+            "interpolation_s": phases["interpolation"],
+            "servo_evaluation_s": phases["servo_evaluation"],
+        })
+timed = rounds[1:]
+print(json.dumps({key: statistics.median(r[key] for r in timed) for key in timed[0]}))
+"""
+"""One process's wall-clock measurement (see :func:`measure_wall`); JSON on its last line."""
+
+WALL_KEYS = ("plan_s", "report_s", "save_s", "total_s", "interpolation_s", "servo_evaluation_s")
+
+
+def measure_wall(repeat: int, python: str = sys.executable, root: Path = REPO) -> dict[str, float]:
+    """Wall clock [s] of ``plan(paper_line, "optimal")``, its report and its NPZ save (medians
+    of ``repeat`` rounds after one warm-up), of the three together, and the plans' servo
+    stages; measured in a fresh process of ``python`` in checkout ``root`` (``python -c``
+    imports the package of its working folder) on this checkout's paper_line."""
+    result = subprocess.run(
+        [python, "-c", _WALL, str(PAPER), str(repeat)],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=root,
+    )
+    measured: dict[str, float] = json.loads(result.stdout.strip().splitlines()[-1])
+    return measured
+
+
+def compare_wall(baseline: Path, python: str, rounds: int, repeat: int, markdown: bool) -> None:
+    """Print item 2 here and in ``baseline``, ``rounds`` alternating rounds (see the module)."""
+    sides: dict[str, list[dict[str, float]]] = {"baseline": [], "this": []}
+    for _ in range(rounds):
+        sides["baseline"].append(measure_wall(repeat, python, baseline))
+        sides["this"].append(measure_wall(repeat))
+    rows = []
+    for key in WALL_KEYS:
+        before = statistics.median(run[key] for run in sides["baseline"])
+        after = statistics.median(run[key] for run in sides["this"])
+        rows.append((key.removesuffix("_s"), _ms(before), _ms(after), f"{after / before:.3f}"))
+    print(
+        f'plan(paper_line, "optimal"), its report and its .npz save, wall clock: medians of '
+        f"{repeat} rounds per process and of {rounds} alternating processes per side; "
+        f"baseline {baseline}"
+    )
+    print()
+    header = ("measured", "baseline [ms]", "this [ms]", "this / baseline")
+    print(format_table(header, rows, 1, markdown))
 
 
 def measure_nlp(repeat: int) -> list[dict[str, Any]]:
@@ -206,10 +299,21 @@ def nlp_cells(row: dict[str, Any]) -> tuple[str, ...]:
 
 
 def targets(
-    pipeline_rows: list[dict[str, Any]], nlp_rows: list[dict[str, Any]]
+    pipeline_rows: list[dict[str, Any]],
+    nlp_rows: list[dict[str, Any]],
+    wall: dict[str, float] | None = None,
 ) -> list[tuple[str, bool, str]]:
-    """(target, passed, measured) for the README's three targets, from the measured rows."""
+    """(target, passed, measured) for the README's targets, from the measured rows."""
     results = []
+    if wall is not None:
+        results.append(
+            (
+                f'plan(paper_line, "optimal") + report + save <= {WALL_TARGET_S * 1e3:g} ms '
+                "(wall, median)",
+                wall["total_s"] <= WALL_TARGET_S,
+                f"{wall['total_s'] * 1e3:.1f} ms",
+            )
+        )
     paper = [
         row for row in pipeline_rows if row["problem"] == "paper_line" and "skipped" not in row
     ]
@@ -257,6 +361,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.repeat < 1:
         build_parser().error("--repeat must be at least 1")
+    if args.baseline is not None:
+        compare_wall(
+            Path(args.baseline).resolve(),
+            args.python or sys.executable,
+            args.rounds,
+            args.repeat,
+            args.markdown,
+        )
+        return 0
     if str(REPO) not in sys.path:
         sys.path.insert(0, str(REPO))
     from mwr_opt import __version__
@@ -264,6 +377,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     pipeline_rows = [
         measure_pipeline(path, args.repeat) for path in sorted(PROBLEMS.glob("*.toml"))
     ]
+    wall = measure_wall(args.repeat)
     nlp_rows = measure_nlp(args.repeat)
     bullet = "- " if args.markdown else "  "
 
@@ -280,6 +394,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         if "skipped" in row:
             print(f"{bullet}skipped {row['problem']}: {row['skipped']}")
     print()
+    print('Wall clock of plan(paper_line, "optimal"), its report and its .npz save')
+    print()
+    print(
+        format_table(
+            WALL_HEADER,
+            [tuple(_ms(wall[key]) for key in ("plan_s", "report_s", "save_s", "total_s"))],
+            0,
+            args.markdown,
+        )
+    )
+    print()
     print(
         f"NLP alone: solve_weld_nlp on paper_line, planner.step {NLP_STEP:g} s "
         f"({nlp_rows[0]['reference_samples']} reference samples); cold = solver cache "
@@ -290,7 +415,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(format_table(NLP_HEADER, [nlp_cells(r) for r in nlp_rows], 3, args.markdown))
     print()
     print("Targets:")
-    for text, passed, value in targets(pipeline_rows, nlp_rows):
+    for text, passed, value in targets(pipeline_rows, nlp_rows, wall):
         print(f"{bullet}{'PASS' if passed else 'FAIL'}  {text}: measured {value}")
     return 0
 
