@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import PAPER_GEOMETRY, REPO, contract_fk, regular_configurations
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 from scipy.spatial import cKDTree
@@ -350,6 +350,7 @@ def _line_problem(first, last, alpha, beta, **extra) -> Problem:
     theta5=st.floats(-3.0, 3.0),
     heading=st.floats(-math.pi, math.pi),
 )
+@example(y=0.0, theta1=0.0, theta2=0.0, theta3=1.0, elbow=1.0, phi=1.0, theta5=0.0, heading=1e-11)
 def test_the_start_found_by_ik_is_on_the_seam_start(
     y, theta1, theta2, theta3, elbow, phi, theta5, heading
 ):
@@ -367,7 +368,7 @@ def test_the_start_found_by_ik_is_on_the_seam_start(
     assume(abs(math.sin(phi)) > 1e-6)  # a lean below path.VERTICAL_SNAP is held vertical
     problem = _line_problem(
         tcp,
-        tcp + 0.01 * tangent,
+        np.round(tcp + 0.01 * tangent, 12),  # the end too: a file's points are 0 or ≥ 1e-12 m
         alpha,
         beta,
         start={"elbow": "up" if elbow > 0 else "down", "theta5": float(q[5])},
