@@ -92,8 +92,9 @@ MAX_COMPACT_SAMPLES = 10_000_000
 one servo trajectory has (:data:`mwr_opt.interpolate.MAX_SERVO_SAMPLES`). A solution with
 more is written with its arrays."""
 
-COMPRESSION_LEVEL = 6
-"""zlib level of the NPZ members (lossless deflate; benchmarks/files.py measures it)."""
+COMPRESSION_LEVEL = 1
+"""zlib level of the NPZ members (lossless deflate): 1 saves in half the time of 6 for
+3 % more bytes (benchmarks/files.py measures the levels; docs/regression.md)."""
 
 _MOST_MOTIONS = 100_000
 """Most motions, segments of a compact form (a job has a few per seam)."""
