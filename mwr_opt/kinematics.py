@@ -26,6 +26,7 @@ from mwr_opt.problem import Geometry
 __all__ = [
     "arm_position_ik",
     "contract_points",
+    "tcp_and_tool_rotation",
     "tool_rotation",
     "torch_angles",
     "wrist_in_arm_plane",
@@ -62,20 +63,42 @@ def tool_rotation(q: np.ndarray) -> np.ndarray:
     """The tool orientation ``Rz(θ1)·Ry(θ2+θ3+θ4)·Ry(π)·Rz(θ5)``: (3, 3) or (N, 3, 3) at q."""
     q = np.asarray(q, dtype=float)
     t1, phi, t5 = q[..., 1], q[..., 2] + q[..., 3] + q[..., 4], q[..., 5]
-    c1, s1, cp, sp, c5, s5 = (
-        np.cos(t1),
-        np.sin(t1),
-        np.cos(phi),
-        np.sin(phi),
-        np.cos(t5),
-        np.sin(t5),
+    return _rotation(np.cos(t1), np.sin(t1), np.cos(phi), np.sin(phi), np.cos(t5), np.sin(t5))
+
+
+def tcp_and_tool_rotation(geometry: Geometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The TCP (N, 3) [m] and the tool orientation (N, 3, 3) at q (N, 6), sharing their sines.
+
+    The TCP of :func:`contract_points` with its terms gathered: the arm plane's radius
+    ``a2·sin θ2 + a3·sin(θ2+θ3) − d5·sin φ`` along (cos θ1, sin θ1) and the height
+    ``a1 + a2·cos θ2 + a3·cos(θ2+θ3) − d5·cos φ`` (equal to it within a few units in
+    the last place); the orientation is :func:`tool_rotation`'s. For the servo samples'
+    evaluation, where these two are all that is needed.
+    """
+    t1, t2, t23 = q[:, 1], q[:, 2], q[:, 2] + q[:, 3]
+    phi = t23 + q[:, 4]
+    c1, s1, cp, sp = np.cos(t1), np.sin(t1), np.cos(phi), np.sin(phi)
+    radius = geometry.a2 * np.sin(t2) + geometry.a3 * np.sin(t23) - geometry.d5 * sp
+    bx, by, bz = geometry.base_offset
+    tcp = np.empty((len(q), 3))
+    tcp[:, 0] = bx + radius * c1
+    tcp[:, 1] = q[:, 0] + by + radius * s1
+    tcp[:, 2] = (
+        bz + geometry.a1 + geometry.a2 * np.cos(t2) + geometry.a3 * np.cos(t23) - geometry.d5 * cp
     )
+    return tcp, _rotation(c1, s1, cp, sp, np.cos(q[:, 5]), np.sin(q[:, 5]))
+
+
+def _rotation(
+    c1: np.ndarray, s1: np.ndarray, cp: np.ndarray, sp: np.ndarray, c5: np.ndarray, s5: np.ndarray
+) -> np.ndarray:
+    """``Rz(θ1)·Ry(φ)·Ry(π)·Rz(θ5)`` (..., 3, 3) from the cosines and sines of θ1, φ, θ5."""
     # Rz(θ1)·Ry(φ)·Ry(π) = Rz(θ1)·[[−cφ, 0, −sφ], [0, 1, 0], [sφ, 0, −cφ]], then ·Rz(θ5):
     # columns x = c5·a + s5·b, y = −s5·a + c5·b, z = c, filled row by row
     a = (-c1 * cp, -s1 * cp, sp)
-    b = (-s1, c1, np.zeros_like(t1))
+    b = (-s1, c1, np.zeros_like(c1))
     c = (-c1 * sp, -s1 * sp, -cp)
-    rotation = np.empty((*t1.shape, 3, 3))
+    rotation = np.empty((*c1.shape, 3, 3))
     for row in range(3):
         rotation[..., row, 0] = c5 * a[row] + s5 * b[row]
         rotation[..., row, 1] = -s5 * a[row] + c5 * b[row]

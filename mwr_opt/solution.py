@@ -36,6 +36,7 @@ from mwr_opt.arguments import check_array
 from mwr_opt.errors import MwrError
 from mwr_opt.feasibility import first_minimum
 from mwr_opt.fingerprint import planner_settings, problem_hash
+from mwr_opt.kinematics import tcp_and_tool_rotation
 from mwr_opt.robot import (
     contract_points,
     contract_tool_rotation,
@@ -518,8 +519,9 @@ def servo_samples(
     motion: the servo stage's samples as their compact form; qd_max_abs (6,) and
     peak_speed_m_s: the largest |q̇| of each joint and σ̇ [m/s], which its limit
     check found (:class:`~mwr_opt.interpolate.ServoTrajectory`). The TCP of each
-    sample (contract FK) is measured against ``path.position(σ)`` and the tool
-    orientation against ``path.rotation(σ)``, block by block from the compact form
+    sample (the contract FK, :func:`~mwr_opt.kinematics.tcp_and_tool_rotation`) is
+    measured against ``path.position(σ)`` and the tool orientation against
+    ``path.rotation(σ)``, block by block from the compact form
     (the same :meth:`~mwr_opt.servo_store.PathMotion.state` and ``positions`` that
     materialise the arrays): the samples are not kept.
     """
@@ -529,10 +531,11 @@ def servo_samples(
     for start, stop in motion.blocks():
         state = motion.state(start, stop)
         q = motion.positions(state)
-        gap = contract_points(geometry, q)["tcp"] - path.position(state.arc)
+        tcp, rotation = tcp_and_tool_rotation(geometry, q)
+        gap = tcp - path.position(state.arc)
         # the largest squared distance, then its root (exact: the root is monotone)
         squared = max(squared, float((gap[:, 0] ** 2 + gap[:, 1] ** 2 + gap[:, 2] ** 2).max()))
-        angle = path.orientation_error(contract_tool_rotation(q), state.arc)
+        angle = path.orientation_error(rotation, state.arc)
         orientation = max(orientation, float(angle.max()))
     position = math.sqrt(squared)
     return ServoSamples.of_store(

@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 from conftest import PAPER_GEOMETRY, random_configurations
 
+from mwr_opt.kinematics import tcp_and_tool_rotation
 from mwr_opt.robot import (
     contract_points,
     contract_tcp_pose,
@@ -26,6 +27,19 @@ def test_dh_contract_and_pinocchio_agree_on_random_configurations(geometry):
         pinocchio = robot.tcp_transform(q)
         worst = max(worst, np.abs(dh - contract).max(), np.abs(pinocchio - contract).max())
     assert worst < 1e-12
+
+
+def test_the_servo_evaluations_tcp_and_rotation_are_pinocchios(geometry):
+    """The fused TCP and tool rotation of the servo samples' evaluation, on many
+    configurations at once, against Pinocchio's placement of the tool frame one by one."""
+    rng = np.random.default_rng(11)
+    q = np.array(list(random_configurations(rng, 500)))
+    tcp, rotation = tcp_and_tool_rotation(geometry, q)
+    robot = robot_model(geometry)
+    expected = np.array([robot.tcp_transform(row) for row in q])
+    assert np.abs(tcp - expected[:, :3, 3]).max() < 1e-12
+    assert np.abs(rotation - expected[:, :3, :3]).max() < 1e-12
+    assert tcp.shape == (500, 3) and rotation.shape == (500, 3, 3)
 
 
 def test_paper_start_tcp_matches_closed_form():
