@@ -68,12 +68,17 @@ def evaluate_phases(phases: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, 
     """
     starts = phases[:, 0]
     index = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(starts) - 1)
-    jerk, p0, v0, a0 = (phases[:, i][index] for i in range(1, 5))
-    dt = times - starts[index]
-    position = p0 + v0 * dt + a0 * dt**2 / 2 + jerk * dt**3 / 6
-    velocity = v0 + a0 * dt + jerk * dt**2 / 2
+    if len(index) and index.min() == index.max():  # one phase (a block of a cruise): scalars
+        jerk, p0, v0, a0 = phases[index[0], 1:5]
+        dt = times - starts[index[0]]
+    else:
+        jerk, p0, v0, a0 = (phases[:, i][index] for i in range(1, 5))
+        dt = times - starts[index]
+    square = dt**2
+    position = p0 + v0 * dt + a0 * square / 2 + jerk * dt**3 / 6
+    velocity = v0 + a0 * dt + jerk * square / 2
     acceleration = a0 + jerk * dt
-    return position, velocity, acceleration, jerk
+    return position, velocity, acceleration, np.broadcast_to(jerk, dt.shape)
 
 
 @dataclass(frozen=True)

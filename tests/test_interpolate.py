@@ -186,6 +186,22 @@ def test_numpy_evaluation_matches_ruckig_at_time(current, target):
         assert first.profiles[0][0].brake.duration > 0
 
 
+def test_a_block_inside_one_phase_gives_the_samples_of_any_other_block_bit_for_bit():
+    """Times within one phase are evaluated with that phase's numbers as scalars: the same
+    samples, evaluated in a block that spans several phases, are equal to the last bit."""
+    first = _ruckig((0.0, 0.0, 0.0), (0.05, 0.0), (0.07, 0.3, 3.0))
+    phases = _phase_table([first], np.array([0.0, first.duration]))
+    assert len(phases) > 2
+    middle = (phases[1, 0] + phases[2, 0]) / 2
+    inside = middle + np.linspace(-1e-3, 1e-3, 101) * (phases[2, 0] - phases[1, 0])
+    spanning = np.concatenate([[0.0], inside, [first.duration]])
+    alone = evaluate_phases(phases, inside)
+    among = evaluate_phases(phases, spanning)
+    for single, mixed in zip(alone, among, strict=True):
+        assert np.array_equal(single, mixed[1:-1])
+        assert single.shape == inside.shape
+
+
 @settings(max_examples=300, deadline=None)
 @given(
     st.floats(0.0, 0.2) | st.floats(0.0, 1e-150),
