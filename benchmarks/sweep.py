@@ -14,7 +14,13 @@ the speed-up of each executor over ``serial``.
 problem's ``track`` objective) of ``paper_line`` over ``limits.velocity[3]`` = 0.05…0.5
 rad/s, worker start-up included.
 
-Usage: ``python benchmarks/sweep.py [--full] [--repeat N] [--workers N ...] [--markdown]``
+``--baseline DIR``: the same runs of another checkout of mwr-opt (its own
+``benchmarks/sweep.py``, its package first on the path, run with ``--python``,
+default this Python), alternating with this one run for run, so that both see the
+same load; the table gives both sides and this / baseline.
+
+Usage: ``python benchmarks/sweep.py [--full] [--repeat N] [--workers N ...]
+[--baseline DIR [--python PYTHON]] [--markdown]``
 """
 
 from __future__ import annotations
@@ -41,6 +47,16 @@ FULL_PARAMETERS = ("limits.velocity[3]=0.05:0.5:200",)
 FULL_POINTS = 200
 
 HEADER = ("executor", "workers", "points", "wall [s]", "points/s", "vs serial", "per point [ms]")
+BASELINE_HEADER = (
+    "executor",
+    "workers",
+    "points",
+    "baseline wall [s]",
+    "wall [s]",
+    "baseline points/s",
+    "points/s",
+    "this / baseline",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -56,6 +72,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--full", action="store_true", help="200 full plans instead of 1000 feasibility points"
     )
+    parser.add_argument(
+        "--baseline", type=Path, help="another checkout to measure alternately (a folder)"
+    )
+    parser.add_argument("--python", help="the baseline's Python (default: this one)")
     parser.add_argument("--one", nargs=2, metavar=("EXECUTOR", "WORKERS"), help=argparse.SUPPRESS)
     return parser
 
@@ -86,19 +106,22 @@ def run_once(executor: str, workers: int, full: bool = False) -> dict[str, Any]:
     }
 
 
-def measure(executor: str, workers: int, repeat: int, full: bool = False) -> dict[str, Any]:
-    """The median of ``repeat`` runs, each in a fresh interpreter."""
-    runs = []
-    for _ in range(repeat):
-        result = subprocess.run(
-            [sys.executable, __file__, "--one", executor, str(workers)]
-            + (["--full"] if full else []),
-            capture_output=True,
-            text=True,
-            check=True,
-            env={**os.environ, "PYTHONPATH": str(REPO)},
-        )
-        runs.append(json.loads(result.stdout.strip().splitlines()[-1]))
+def _run(root: Path, python: str, executor: str, workers: int, full: bool) -> dict[str, Any]:
+    """One sweep in a fresh interpreter of checkout ``root`` (its package, its script)."""
+    result = subprocess.run(
+        [python, str(root / "benchmarks" / "sweep.py"), "--one", executor, str(workers)]
+        + (["--full"] if full else []),
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=root / "benchmarks",
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )
+    run: dict[str, Any] = json.loads(result.stdout.strip().splitlines()[-1])
+    return run
+
+
+def _summary(executor: str, runs: Sequence[dict[str, Any]], full: bool) -> dict[str, Any]:
     wall = statistics.median(run["wall_s"] for run in runs)
     return {
         "executor": executor,
@@ -107,6 +130,23 @@ def measure(executor: str, workers: int, repeat: int, full: bool = False) -> dic
         "rate": (FULL_POINTS if full else POINTS) / wall,
         "solve_s": statistics.median(run["solve_s"] for run in runs),
     }
+
+
+def measure(
+    executor: str,
+    workers: int,
+    repeat: int,
+    full: bool = False,
+    baseline: tuple[Path, str] | None = None,
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The median of ``repeat`` runs, each in a fresh interpreter; with a baseline (its
+    checkout and Python), its runs too, alternating with these."""
+    runs, base = [], []
+    for _ in range(repeat):
+        if baseline is not None:
+            base.append(_run(*baseline, executor, workers, full))
+        runs.append(_run(REPO, sys.executable, executor, workers, full))
+    return _summary(executor, runs, full), _summary(executor, base, full) if base else None
 
 
 def _cpus() -> int:
@@ -131,25 +171,49 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.path.insert(0, str(REPO))
     from mwr_opt import __version__
 
-    rows = [measure("serial", 1, args.repeat, args.full)]
-    rows += [measure("process", count, args.repeat, args.full) for count in counts]
+    if args.python and not args.baseline:
+        build_parser().error("--python is the baseline's: give --baseline too")
+    if args.baseline and not (args.baseline / "benchmarks" / "sweep.py").is_file():
+        build_parser().error(f"--baseline {args.baseline}: no benchmarks/sweep.py there")
+    baseline = (args.baseline.resolve(), args.python or sys.executable) if args.baseline else None
+    pairs = [measure("serial", 1, args.repeat, args.full, baseline)]
+    pairs += [measure("process", count, args.repeat, args.full, baseline) for count in counts]
     points, parameters = (FULL_POINTS, FULL_PARAMETERS) if args.full else (POINTS, PARAMETERS)
-    serial = rows[0]["rate"]
-    cells = [
-        (
-            row["executor"],
-            str(row["workers"]),
-            str(points),
-            f"{row['wall_s']:.3f}",
-            f"{row['rate']:.0f}",
-            f"{row['rate'] / serial:.2f}×",
-            f"{row['solve_s'] * 1e3:.2f}",
-        )
-        for row in rows
-    ]
+    serial = pairs[0][0]["rate"]
+    if baseline is None:
+        header = HEADER
+        cells = [
+            (
+                row["executor"],
+                str(row["workers"]),
+                str(points),
+                f"{row['wall_s']:.3f}",
+                f"{row['rate']:.0f}",
+                f"{row['rate'] / serial:.2f}×",
+                f"{row['solve_s'] * 1e3:.2f}",
+            )
+            for row, _ in pairs
+        ]
+    else:
+        header = BASELINE_HEADER
+        cells = [
+            (
+                row["executor"],
+                str(row["workers"]),
+                str(points),
+                f"{base['wall_s']:.3f}",
+                f"{row['wall_s']:.3f}",
+                f"{base['rate']:.1f}",
+                f"{row['rate']:.1f}",
+                f"{row['rate'] / base['rate']:.2f}×",
+            )
+            for row, base in pairs
+            if base is not None
+        ]
+    against = f"; baseline {baseline[0]}, alternating run for run" if baseline else ""
     print(
         f"mwr-opt {__version__}, Python {platform.python_version()} on {platform.machine()}, "
-        f"{_cpus()} CPUs; median of {args.repeat} runs, each in a fresh process."
+        f"{_cpus()} CPUs; median of {args.repeat} runs, each in a fresh process{against}."
     )
     print()
     kind = "Full-plan (optimal)" if args.full else "Feasibility"
@@ -158,7 +222,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "results file and journal written"
     )
     print()
-    print(format_table(HEADER, cells, 1, args.markdown))
+    print(format_table(header, cells, 1, args.markdown))
     return 0
 
 

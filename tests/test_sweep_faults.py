@@ -300,6 +300,78 @@ def test_results_file_that_cannot_be_written_keeps_the_journal(
     assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["r.parquet.jsonl"]
 
 
+# --------------------------------------------------------------------------- lanes
+
+
+def _points(count: int) -> list[Point]:
+    return [Point(index=i, point_id=f"p{i}", values={V3: 0.1}) for i in range(count)]
+
+
+def test_lanes_give_each_worker_a_run_of_neighbours_then_the_far_end_of_the_longest():
+    lanes = sweep_executors._Lanes(_points(10), 3)  # runs 0–2, 3–5, 6–9
+
+    def take(lane: int) -> int:
+        point = lanes.take(lane)
+        assert point is not None
+        return point.index
+
+    assert [take(0), take(0), take(0)] == [0, 1, 2]
+    assert take(1) == 3 and take(2) == 6
+    assert take(0) == 9  # its own run is done: the last of the longest (7–9)
+    assert take(0) == 5  # 4–5 and 7–8 are as long: the first of them
+    first, second = lanes.take(1), lanes.take(1)  # 4, then 8 (its own run is done)
+    assert first is not None and second is not None and (first.index, second.index) == (4, 8)
+    lanes.put_back(1, [first, second])  # a dead worker's points: first again, in order
+    assert [take(1), take(1), take(1)] == [4, 8, 7]
+    assert not lanes and lanes.take(0) is None and lanes.take(2) is None
+
+
+def test_each_worker_runs_its_own_run_of_points_and_every_point_once(
+    paper: Problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    log = tmp_path / "ran"
+
+    def record(point: Point) -> None:  # in the worker: who runs which point, in order
+        with log.open("a") as handle:
+            handle.write(f"{os.getpid()} {point.index}\n")
+
+    monkeypatch.setattr(sweep_executors, "_FAULT_HOOK", record)
+    values = list(np.linspace(0.05, 0.5, 40))
+    frame = sweep(paper, {V3: values}, executor="process", workers=2, **FAST)
+    assert frame["ok"].all() and frame["index"].tolist() == list(range(40))
+    runs: dict[str, list[int]] = {}
+    for line in log.read_text().splitlines():
+        pid, index = line.split()
+        runs.setdefault(pid, []).append(int(index))
+    assert sorted(i for indices in runs.values() for i in indices) == list(range(40))
+    assert sorted(indices[0] for indices in runs.values()) == [0, 20]  # one lane each
+    for indices in runs.values():  # its own lane in order, then the other's from its end
+        start = indices[0]
+        own = 1
+        while own < len(indices) and indices[own] == indices[own - 1] + 1:
+            own += 1
+        assert indices[own - 1] < start + 20
+        stolen = indices[own:]
+        assert stolen == sorted(stolen, reverse=True)
+        assert not any(start <= i < start + 20 for i in stolen)
+
+
+def test_the_sweeps_own_work_runs_once_while_the_workers_start(paper: Problem) -> None:
+    from mwr_opt.sweeps.evaluate import PointSettings
+
+    calls: list[int] = []
+    settings = PointSettings(feasibility_only=True)
+    rows = sweep_executors._run_processes(
+        paper, _points(3), settings, 2, meanwhile=lambda: calls.append(len(calls))
+    )
+    first = next(rows)  # the workers started and got their points, then this process's work
+    assert calls == [0] and first["index"] in (0, 1, 2)
+    assert sorted([first["index"]] + [row["index"] for row in rows]) == [0, 1, 2]
+    assert calls == [0]
+    assert not list(sweep_executors._run_processes(paper, [], settings, 2, meanwhile=calls.clear))
+    assert calls == [0]  # no points: no workers, nothing to overlap
+
+
 # --------------------------------------------------------------------------- determinism
 
 

@@ -197,12 +197,47 @@ def _run_serial(
 
 @dataclass(eq=False)
 class _Worker:
-    """A worker process, its pipe, the points sent to it (the first one running) and since when."""
+    """A worker process, its pipe, its lane (:class:`_Lanes`), the points sent to it (the first
+    one running) and since when."""
 
     process: Any
     connection: Connection
+    lane: int
     points: collections.deque[Point] = dataclasses.field(default_factory=collections.deque)
     started: float = 0.0
+
+
+class _Lanes:
+    """The points not sent yet, split into ``count`` runs of neighbouring points, one per worker.
+
+    A worker takes the next point of its own lane; once that is empty, the last
+    point of the longest other lane (the one farthest from where that lane's
+    worker is). Neighbouring points of a grid are alike: with points dealt out in
+    turn, every worker meets every solver shape the sweep has (each new one costs
+    a worker an IPOPT build, ≈ 0.15 s on paper_line); in lanes, each meets about
+    its share of them.
+    """
+
+    def __init__(self, points: Sequence[Point], count: int) -> None:
+        bounds = [len(points) * lane // count for lane in range(count + 1)]
+        self._lanes = [
+            collections.deque(points[bounds[lane] : bounds[lane + 1]]) for lane in range(count)
+        ]
+
+    def __bool__(self) -> bool:
+        return any(self._lanes)
+
+    def take(self, lane: int) -> Point | None:
+        """The next point for the worker of ``lane``; None when no point is left."""
+        own = self._lanes[lane]
+        if own:
+            return own.popleft()
+        longest = max(self._lanes, key=len)
+        return longest.pop() if longest else None
+
+    def put_back(self, lane: int, points: Sequence[Point]) -> None:
+        """Points taken but not run (their worker is gone): first in ``lane`` again, in order."""
+        self._lanes[lane].extendleft(reversed(points))
 
 
 def _run_processes(
@@ -211,10 +246,17 @@ def _run_processes(
     settings: PointSettings,
     workers: int,
     timeout: float | None = None,
+    meanwhile: Callable[[], object] | None = None,
 ) -> Generator[dict[str, Any], None, None]:
     """Rows as ``workers`` local processes finish them; a dead or timed-out worker is replaced.
 
-    Each worker has its own pipe and at most :data:`_POINTS_PER_WORKER` points
+    meanwhile: called once in this process when the workers have started and
+    have their first points, before the first row is awaited: this process's own
+    work (the sweep imports pandas for its results there, while the workers start;
+    at the end it would keep the other cores idle).
+
+    Each worker has its own pipe, its own run of neighbouring points
+    (:class:`_Lanes`) and at most :data:`_POINTS_PER_WORKER` points
     sent ahead, so the sweep knows which point each one runs and since when: a
     point past ``timeout`` [s] (counted from when its worker takes it) has its
     worker killed (SIGKILL) and gives a "timeout" row; a worker that dies under
@@ -228,10 +270,11 @@ def _run_processes(
     # the platform's start method: fork on Linux up to Python 3.13 (no re-import, no
     # __main__ guard needed in scripts), spawn or forkserver elsewhere
     context = multiprocessing.get_context()
-    queue = collections.deque(points)
+    count = max(1, min(workers, len(points)))
+    queue = _Lanes(points, count)
     pool: list[_Worker] = []
 
-    def start() -> _Worker:
+    def start(lane: int) -> _Worker:
         parent_end, child_end = context.Pipe()
         process = context.Process(
             target=_worker_main,
@@ -241,16 +284,18 @@ def _run_processes(
         )
         process.start()
         child_end.close()
-        return _Worker(process, parent_end)
+        return _Worker(process, parent_end, lane)
 
     def feed() -> None:
         for worker in pool:
-            while queue and len(worker.points) < _POINTS_PER_WORKER:
-                point = queue.popleft()
+            while len(worker.points) < _POINTS_PER_WORKER:
+                point = queue.take(worker.lane)
+                if point is None:
+                    break
                 try:
                     worker.connection.send(point)
                 except OSError:  # the worker is gone: its sentinel says so next
-                    queue.appendleft(point)
+                    queue.put_back(worker.lane, [point])
                     break
                 if not worker.points:
                     worker.started = time.monotonic()
@@ -260,17 +305,20 @@ def _run_processes(
         """Kill ``worker``, put its waiting points back, start another if work is left."""
         point = worker.points.popleft()
         seconds = time.monotonic() - worker.started
-        queue.extendleft(reversed(worker.points))
+        queue.put_back(worker.lane, list(worker.points))
         _stop_worker(worker, kill=True)
         pool.remove(worker)
         if queue:
-            pool.append(start())
+            pool.append(start(worker.lane))
         feed()
         return point, seconds
 
     try:
-        pool.extend(start() for _ in range(min(workers, len(queue))))
+        if points:
+            pool.extend(start(lane) for lane in range(count))
         feed()
+        if meanwhile is not None and pool:
+            meanwhile()
         while any(worker.points for worker in pool):
             busy = [worker for worker in pool if worker.points]
             limit = None

@@ -175,7 +175,9 @@ def sweep(
         if executor == "serial":
             results = _run_serial(problem, todo, settings, timeout)
         elif executor == "process":
-            results = _run_processes(problem, todo, settings, count, timeout)
+            results = _run_processes(
+                problem, todo, settings, count, timeout, meanwhile=_import_pandas
+            )
         else:
             results = _run_dask(problem, todo, settings, scheduler, workers)
         with contextlib.closing(results):
@@ -220,6 +222,11 @@ def sweep(
     if path is not None:
         _write_results(frame, path)
     return frame
+
+
+def _import_pandas() -> None:
+    """Import pandas (the results frame's; ≈ 0.3 s) while the worker processes start."""
+    import pandas  # noqa: F401
 
 
 @contextlib.contextmanager
