@@ -7,17 +7,20 @@ results file and its journal (one fsynced line per point), as ``mwr-opt sweep``
 runs it. Each run is a fresh Python process, so the CasADi compilation of the
 first point and the start of the worker processes are counted, as for the
 command line; the interpreter start and the imports are not. Reported: the
-median of ``--repeat`` runs of the sweep's wall time, points per second, and
-the speed-up of each executor over ``serial``.
+median of ``--repeat`` runs of the sweep's wall time and the best of them, the
+CPU time of the sweep's process and its workers during the sweep (median; on a
+shared machine it moves less with the others' load than the wall time),
+points per second (from the median), the speed-up of each executor over
+``serial`` and the mean solve time per point.
 
 ``--full``: the sweep of issue 14's target instead, 200 full plans (``optimal``, the
 problem's ``track`` objective) of ``paper_line`` over ``limits.velocity[3]`` = 0.05…0.5
 rad/s, worker start-up included.
 
-``--baseline DIR``: the same runs of another checkout of mwr-opt (its own
-``benchmarks/sweep.py``, its package first on the path, run with ``--python``,
-default this Python), alternating with this one run for run, so that both see the
-same load; the table gives both sides and this / baseline.
+``--baseline DIR``: the same runs with another checkout's package (first on the
+module path; this script and this checkout's problem file; ``--python``, default
+this Python), alternating with this one run for run, so that both see the same
+load; the table gives both sides and this / baseline (points per second).
 
 Usage: ``python benchmarks/sweep.py [--full] [--repeat N] [--workers N ...]
 [--baseline DIR [--python PYTHON]] [--markdown]``
@@ -29,6 +32,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -46,13 +50,27 @@ POINTS = 40 * 25
 FULL_PARAMETERS = ("limits.velocity[3]=0.05:0.5:200",)
 FULL_POINTS = 200
 
-HEADER = ("executor", "workers", "points", "wall [s]", "points/s", "vs serial", "per point [ms]")
+HEADER = (
+    "executor",
+    "workers",
+    "points",
+    "wall [s]",
+    "best [s]",
+    "CPU [s]",
+    "points/s",
+    "vs serial",
+    "per point [ms]",
+)
 BASELINE_HEADER = (
     "executor",
     "workers",
     "points",
     "baseline wall [s]",
     "wall [s]",
+    "baseline best [s]",
+    "best [s]",
+    "baseline CPU [s]",
+    "CPU [s]",
     "baseline points/s",
     "points/s",
     "this / baseline",
@@ -80,13 +98,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _cpu_s() -> float:
+    """CPU time [s] of this process and of its children waited for (the sweep's workers)."""
+    own, children = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def run_once(executor: str, workers: int, full: bool = False) -> dict[str, Any]:
-    """One sweep in this process; its wall time and the mean solve time per point."""
+    """One sweep in this process: its wall time, the CPU time of this process and its
+    workers during it, the mean solve time per point and where mwr_opt was imported from."""
+    import mwr_opt
     from mwr_opt.problem import load_problem
     from mwr_opt.sweeps import sweep
 
     problem = load_problem(PAPER)
     points = FULL_POINTS if full else POINTS
+    cpu = _cpu_s()
     with tempfile.TemporaryDirectory() as folder:
         frame = sweep(
             problem,
@@ -101,23 +131,27 @@ def run_once(executor: str, workers: int, full: bool = False) -> dict[str, Any]:
         raise SystemExit(f"the sweep gave {len(frame)} rows, {int((~frame['ok']).sum())} failed")
     return {
         "wall_s": frame.attrs["wall_time_s"],
+        "cpu_s": _cpu_s() - cpu,
         "solve_s": float(frame["solve_time_s"].mean()),
         "workers": frame.attrs["workers"],
+        "package": str(Path(mwr_opt.__file__).resolve().parents[1]),
     }
 
 
 def _run(root: Path, python: str, executor: str, workers: int, full: bool) -> dict[str, Any]:
-    """One sweep in a fresh interpreter of checkout ``root`` (its package, its script)."""
+    """One sweep in a fresh interpreter with checkout ``root``'s package (this script, this
+    checkout's problem file). It runs in ``root``, ``root`` first on the module path."""
     result = subprocess.run(
-        [python, str(root / "benchmarks" / "sweep.py"), "--one", executor, str(workers)]
-        + (["--full"] if full else []),
+        [python, __file__, "--one", executor, str(workers)] + (["--full"] if full else []),
         capture_output=True,
         text=True,
         check=True,
-        cwd=root / "benchmarks",
+        cwd=root,
         env={**os.environ, "PYTHONPATH": str(root)},
     )
     run: dict[str, Any] = json.loads(result.stdout.strip().splitlines()[-1])
+    if Path(run["package"]) != root:
+        raise SystemExit(f"{python} imported mwr_opt from {run['package']}, not from {root}")
     return run
 
 
@@ -127,6 +161,8 @@ def _summary(executor: str, runs: Sequence[dict[str, Any]], full: bool) -> dict[
         "executor": executor,
         "workers": runs[0]["workers"],
         "wall_s": wall,
+        "best_s": min(run["wall_s"] for run in runs),
+        "cpu_s": statistics.median(run["cpu_s"] for run in runs),
         "rate": (FULL_POINTS if full else POINTS) / wall,
         "solve_s": statistics.median(run["solve_s"] for run in runs),
     }
@@ -188,6 +224,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 str(row["workers"]),
                 str(points),
                 f"{row['wall_s']:.3f}",
+                f"{row['best_s']:.3f}",
+                f"{row['cpu_s']:.2f}",
                 f"{row['rate']:.0f}",
                 f"{row['rate'] / serial:.2f}×",
                 f"{row['solve_s'] * 1e3:.2f}",
@@ -203,6 +241,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 str(points),
                 f"{base['wall_s']:.3f}",
                 f"{row['wall_s']:.3f}",
+                f"{base['best_s']:.3f}",
+                f"{row['best_s']:.3f}",
+                f"{base['cpu_s']:.2f}",
+                f"{row['cpu_s']:.2f}",
                 f"{base['rate']:.1f}",
                 f"{row['rate']:.1f}",
                 f"{row['rate'] / base['rate']:.2f}×",

@@ -356,20 +356,23 @@ def test_each_worker_runs_its_own_run_of_points_and_every_point_once(
         assert not any(start <= i < start + 20 for i in stolen)
 
 
-def test_the_sweeps_own_work_runs_once_while_the_workers_start(paper: Problem) -> None:
+def test_the_sweeps_own_work_runs_once_beside_the_workers(paper: Problem) -> None:
     from mwr_opt.sweeps.evaluate import PointSettings
 
-    calls: list[int] = []
+    threads: list[threading.Thread] = []
+    ran = threading.Event()
+
+    def own_work() -> None:
+        threads.append(threading.current_thread())
+        ran.set()
+
     settings = PointSettings(feasibility_only=True)
-    rows = sweep_executors._run_processes(
-        paper, _points(3), settings, 2, meanwhile=lambda: calls.append(len(calls))
-    )
-    first = next(rows)  # the workers started and got their points, then this process's work
-    assert calls == [0] and first["index"] in (0, 1, 2)
-    assert sorted([first["index"]] + [row["index"] for row in rows]) == [0, 1, 2]
-    assert calls == [0]
-    assert not list(sweep_executors._run_processes(paper, [], settings, 2, meanwhile=calls.clear))
-    assert calls == [0]  # no points: no workers, nothing to overlap
+    rows = list(sweep_executors._run_processes(paper, _points(3), settings, 2, meanwhile=own_work))
+    assert sorted(row["index"] for row in rows) == [0, 1, 2] and all(row["ok"] for row in rows)
+    assert ran.wait(10) and len(threads) == 1
+    assert threads[0] is not threading.main_thread()  # beside the rows, not in their way
+    assert not list(sweep_executors._run_processes(paper, [], settings, 2, meanwhile=own_work))
+    assert len(threads) == 1  # no points: no workers, nothing to overlap
 
 
 # --------------------------------------------------------------------------- determinism

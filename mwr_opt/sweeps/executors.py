@@ -250,10 +250,12 @@ def _run_processes(
 ) -> Generator[dict[str, Any], None, None]:
     """Rows as ``workers`` local processes finish them; a dead or timed-out worker is replaced.
 
-    meanwhile: called once in this process when the workers have started and
-    have their first points, before the first row is awaited: this process's own
-    work (the sweep imports pandas for its results there, while the workers start;
-    at the end it would keep the other cores idle).
+    meanwhile: run once in a thread of this process when the workers have
+    started, beside the rows coming in: this process's own work (the sweep
+    imports pandas for its results there, while the workers start; at the end it
+    would keep the other cores idle). A replacement worker is forked only once
+    that thread has ended (a fork while another thread imports could copy a held
+    lock into the child).
 
     Each worker has its own pipe, its own run of neighbouring points
     (:class:`_Lanes`) and at most :data:`_POINTS_PER_WORKER` points
@@ -273,8 +275,11 @@ def _run_processes(
     count = max(1, min(workers, len(points)))
     queue = _Lanes(points, count)
     pool: list[_Worker] = []
+    background: list[threading.Thread] = []
 
     def start(lane: int) -> _Worker:
+        for thread in background:
+            thread.join()
         parent_end, child_end = context.Pipe()
         process = context.Process(
             target=_worker_main,
@@ -318,7 +323,8 @@ def _run_processes(
             pool.extend(start(lane) for lane in range(count))
         feed()
         if meanwhile is not None and pool:
-            meanwhile()
+            background.append(threading.Thread(target=meanwhile, name="mwr-sweep-meanwhile"))
+            background[0].start()
         while any(worker.points for worker in pool):
             busy = [worker for worker in pool if worker.points]
             limit = None

@@ -225,8 +225,13 @@ def sweep(
 
 
 def _import_pandas() -> None:
-    """Import pandas (the results frame's; ≈ 0.3 s) while the worker processes start."""
-    import pandas  # noqa: F401
+    """Import pandas (the results frame's; ≈ 0.3 s) while the worker processes run.
+
+    A failed import is left for :func:`~mwr_opt.sweeps.journal.results_frame` to
+    raise, where the sweep handles its errors.
+    """
+    with contextlib.suppress(ImportError):
+        import pandas  # noqa: F401
 
 
 @contextlib.contextmanager
