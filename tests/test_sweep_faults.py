@@ -414,3 +414,51 @@ def test_plan_twice_gives_bit_identical_arrays(paper: Problem) -> None:
         assert np.array_equal(value, arrays_b[name]), name
     assert a.stats.velocity_margin == b.stats.velocity_margin
     assert a.stats.max_position_error_m == b.stats.max_position_error_m
+
+
+# --------------------------------------------------------------------------- preloaded workers
+
+_FIRST_POINT_IMPORTS = """
+import json, os, sys
+import mwr_opt.sweeps.executors as executors
+from mwr_opt.problem import load_problem
+from mwr_opt.sweeps import sweep
+
+evaluate = executors.evaluate_point
+
+def recording(problem, point, settings):  # in the worker: what its point imports
+    before = set(sys.modules)
+    row = evaluate(problem, point, settings)
+    new = sorted(name for name in set(sys.modules) - before
+                 if name.split(".")[0] in ("mwr_opt", "casadi", "toppra", "ruckig"))
+    with open(os.environ["MWR_TEST_IMPORTS"], "a") as handle:
+        record = {"pid": os.getpid(), "index": point.index, "ok": row["ok"], "new": new}
+        handle.write(json.dumps(record) + "\\n")
+    return row
+
+executors.evaluate_point = recording
+sweep(load_problem(sys.argv[1]), {"limits.velocity[3]": [0.1, 0.2]}, feasibility_only=
+      sys.argv[2] == "feasibility", executor="process", workers=2, progress=False)
+"""
+
+
+@pytest.mark.parametrize("kind", ["full", "feasibility"])
+def test_forked_workers_import_nothing_at_their_first_point(tmp_path: Path, kind: str) -> None:
+    """A fresh process: without the preload each worker imported the pipeline (the strategy,
+    CasADi's NLP, toppra, Ruckig) at its first point."""
+    import json
+    import subprocess
+    import sys
+
+    log = tmp_path / "imports.jsonl"
+    subprocess.run(
+        [sys.executable, "-c", _FIRST_POINT_IMPORTS, str(PAPER), kind],
+        check=True,
+        env={**os.environ, "MWR_TEST_IMPORTS": str(log)},
+        timeout=120,
+    )
+    records = [json.loads(line) for line in log.read_text().splitlines()]
+    assert sorted(record["index"] for record in records) == [0, 1]
+    assert len({record["pid"] for record in records}) == 2  # one point each: both first
+    assert all(record["ok"] for record in records)
+    assert [record["new"] for record in records] == [[], []]

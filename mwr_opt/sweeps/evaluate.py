@@ -63,6 +63,23 @@ def evaluate_point(problem: Problem, point: Point, settings: PointSettings) -> d
     return row
 
 
+def preload(problem: Problem, settings: PointSettings) -> None:
+    """Import what evaluating ``problem``'s points imports (the strategy, the solvers' modules).
+
+    The process executor calls it before forking its workers, which then have
+    these modules instead of each importing them at its first point.
+    """
+    if settings.feasibility_only:
+        from mwr_opt import feasibility, robot, start  # noqa: F401
+        from mwr_opt.strategies import reference  # noqa: F401
+
+        return
+    from mwr_opt import coordinates, feasibility, interpolate, path, report  # noqa: F401
+    from mwr_opt.strategies import job, strategy_function  # noqa: F401
+
+    strategy_function(settings.strategy or problem.planner.strategy)
+
+
 def _blank_row(point: Point) -> dict[str, Any]:
     """The row of a point before it is evaluated: ok, nothing known yet."""
     return {

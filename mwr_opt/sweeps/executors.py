@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from mwr_opt.problem import Problem
 from mwr_opt.sweeps.errors import SweepError
-from mwr_opt.sweeps.evaluate import PointSettings, _failed_row, evaluate_point
+from mwr_opt.sweeps.evaluate import PointSettings, _failed_row, evaluate_point, preload
 from mwr_opt.sweeps.parameters import Point
 
 if TYPE_CHECKING:
@@ -257,7 +257,9 @@ def _run_processes(
     that thread has ended (a fork while another thread imports could copy a held
     lock into the child).
 
-    Each worker has its own pipe, its own run of neighbouring points
+    With the fork start method the workers inherit the modules a point needs
+    (:func:`~mwr_opt.sweeps.evaluate.preload`, imported once here). Each worker
+    has its own pipe, its own run of neighbouring points
     (:class:`_Lanes`) and at most :data:`_POINTS_PER_WORKER` points
     sent ahead, so the sweep knows which point each one runs and since when: a
     point past ``timeout`` [s] (counted from when its worker takes it) has its
@@ -292,16 +294,20 @@ def _run_processes(
         return _Worker(process, parent_end, lane)
 
     def feed() -> None:
-        for worker in pool:
-            while len(worker.points) < _POINTS_PER_WORKER:
+        """Top every worker up to _POINTS_PER_WORKER points, one point per worker a round,
+        so that each takes its own lane's next point before another may take it."""
+        for _ in range(_POINTS_PER_WORKER):
+            for worker in pool:
+                if len(worker.points) >= _POINTS_PER_WORKER:
+                    continue
                 point = queue.take(worker.lane)
                 if point is None:
-                    break
+                    return
                 try:
                     worker.connection.send(point)
                 except OSError:  # the worker is gone: its sentinel says so next
                     queue.put_back(worker.lane, [point])
-                    break
+                    continue
                 if not worker.points:
                     worker.started = time.monotonic()
                 worker.points.append(point)
@@ -320,6 +326,9 @@ def _run_processes(
 
     try:
         if points:
+            if context.get_start_method() == "fork":  # the workers inherit the modules
+                with contextlib.suppress(Exception):  # else each point's row says what failed
+                    preload(problem, settings)
             pool.extend(start(lane) for lane in range(count))
         feed()
         if meanwhile is not None and pool:
