@@ -300,6 +300,81 @@ def test_results_file_that_cannot_be_written_keeps_the_journal(
     assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["r.parquet.jsonl"]
 
 
+# --------------------------------------------------------------------------- lanes
+
+
+def _points(count: int) -> list[Point]:
+    return [Point(index=i, point_id=f"p{i}", values={V3: 0.1}) for i in range(count)]
+
+
+def test_lanes_give_each_worker_a_run_of_neighbours_then_the_far_end_of_the_longest():
+    lanes = sweep_executors._Lanes(_points(10), 3)  # runs 0–2, 3–5, 6–9
+
+    def take(lane: int) -> int:
+        point = lanes.take(lane)
+        assert point is not None
+        return point.index
+
+    assert [take(0), take(0), take(0)] == [0, 1, 2]
+    assert take(1) == 3 and take(2) == 6
+    assert take(0) == 9  # its own run is done: the last of the longest (7–9)
+    assert take(0) == 5  # 4–5 and 7–8 are as long: the first of them
+    first, second = lanes.take(1), lanes.take(1)  # 4, then 8 (its own run is done)
+    assert first is not None and second is not None and (first.index, second.index) == (4, 8)
+    lanes.put_back(1, [first, second])  # a dead worker's points: first again, in order
+    assert [take(1), take(1), take(1)] == [4, 8, 7]
+    assert not lanes and lanes.take(0) is None and lanes.take(2) is None
+
+
+def test_each_worker_runs_its_own_run_of_points_and_every_point_once(
+    paper: Problem, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    log = tmp_path / "ran"
+
+    def record(point: Point) -> None:  # in the worker: who runs which point, in order
+        with log.open("a") as handle:
+            handle.write(f"{os.getpid()} {point.index}\n")
+
+    monkeypatch.setattr(sweep_executors, "_FAULT_HOOK", record)
+    values = list(np.linspace(0.05, 0.5, 40))
+    frame = sweep(paper, {V3: values}, executor="process", workers=2, **FAST)
+    assert frame["ok"].all() and frame["index"].tolist() == list(range(40))
+    runs: dict[str, list[int]] = {}
+    for line in log.read_text().splitlines():
+        pid, index = line.split()
+        runs.setdefault(pid, []).append(int(index))
+    assert sorted(i for indices in runs.values() for i in indices) == list(range(40))
+    assert sorted(indices[0] for indices in runs.values()) == [0, 20]  # one lane each
+    for indices in runs.values():  # its own lane in order, then the other's from its end
+        start = indices[0]
+        own = 1
+        while own < len(indices) and indices[own] == indices[own - 1] + 1:
+            own += 1
+        assert indices[own - 1] < start + 20
+        stolen = indices[own:]
+        assert stolen == sorted(stolen, reverse=True)
+        assert not any(start <= i < start + 20 for i in stolen)
+
+
+def test_the_sweeps_own_work_runs_once_beside_the_workers(paper: Problem) -> None:
+    from mwr_opt.sweeps.evaluate import PointSettings
+
+    threads: list[threading.Thread] = []
+    ran = threading.Event()
+
+    def own_work() -> None:
+        threads.append(threading.current_thread())
+        ran.set()
+
+    settings = PointSettings(feasibility_only=True)
+    rows = list(sweep_executors._run_processes(paper, _points(3), settings, 2, meanwhile=own_work))
+    assert sorted(row["index"] for row in rows) == [0, 1, 2] and all(row["ok"] for row in rows)
+    assert ran.wait(10) and len(threads) == 1
+    assert threads[0] is not threading.main_thread()  # beside the rows, not in their way
+    assert not list(sweep_executors._run_processes(paper, [], settings, 2, meanwhile=own_work))
+    assert len(threads) == 1  # no points: no workers, nothing to overlap
+
+
 # --------------------------------------------------------------------------- determinism
 
 
@@ -339,3 +414,51 @@ def test_plan_twice_gives_bit_identical_arrays(paper: Problem) -> None:
         assert np.array_equal(value, arrays_b[name]), name
     assert a.stats.velocity_margin == b.stats.velocity_margin
     assert a.stats.max_position_error_m == b.stats.max_position_error_m
+
+
+# --------------------------------------------------------------------------- preloaded workers
+
+_FIRST_POINT_IMPORTS = """
+import json, os, sys
+import mwr_opt.sweeps.executors as executors
+from mwr_opt.problem import load_problem
+from mwr_opt.sweeps import sweep
+
+evaluate = executors.evaluate_point
+
+def recording(problem, point, settings):  # in the worker: what its point imports
+    before = set(sys.modules)
+    row = evaluate(problem, point, settings)
+    new = sorted(name for name in set(sys.modules) - before
+                 if name.split(".")[0] in ("mwr_opt", "casadi", "toppra", "ruckig"))
+    with open(os.environ["MWR_TEST_IMPORTS"], "a") as handle:
+        record = {"pid": os.getpid(), "index": point.index, "ok": row["ok"], "new": new}
+        handle.write(json.dumps(record) + "\\n")
+    return row
+
+executors.evaluate_point = recording
+sweep(load_problem(sys.argv[1]), {"limits.velocity[3]": [0.1, 0.2]}, feasibility_only=
+      sys.argv[2] == "feasibility", executor="process", workers=2, progress=False)
+"""
+
+
+@pytest.mark.parametrize("kind", ["full", "feasibility"])
+def test_forked_workers_import_nothing_at_their_first_point(tmp_path: Path, kind: str) -> None:
+    """A fresh process: without the preload each worker imported the pipeline (the strategy,
+    CasADi's NLP, toppra, Ruckig) at its first point."""
+    import json
+    import subprocess
+    import sys
+
+    log = tmp_path / "imports.jsonl"
+    subprocess.run(
+        [sys.executable, "-c", _FIRST_POINT_IMPORTS, str(PAPER), kind],
+        check=True,
+        env={**os.environ, "MWR_TEST_IMPORTS": str(log)},
+        timeout=120,
+    )
+    records = [json.loads(line) for line in log.read_text().splitlines()]
+    assert sorted(record["index"] for record in records) == [0, 1]
+    assert len({record["pid"] for record in records}) == 2  # one point each: both first
+    assert all(record["ok"] for record in records)
+    assert [record["new"] for record in records] == [[], []]

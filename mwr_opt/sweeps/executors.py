@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from mwr_opt.problem import Problem
 from mwr_opt.sweeps.errors import SweepError
-from mwr_opt.sweeps.evaluate import PointSettings, _failed_row, evaluate_point
+from mwr_opt.sweeps.evaluate import PointSettings, _failed_row, evaluate_point, preload
 from mwr_opt.sweeps.parameters import Point
 
 if TYPE_CHECKING:
@@ -197,12 +197,47 @@ def _run_serial(
 
 @dataclass(eq=False)
 class _Worker:
-    """A worker process, its pipe, the points sent to it (the first one running) and since when."""
+    """A worker process, its pipe, its lane (:class:`_Lanes`), the points sent to it (the first
+    one running) and since when."""
 
     process: Any
     connection: Connection
+    lane: int
     points: collections.deque[Point] = dataclasses.field(default_factory=collections.deque)
     started: float = 0.0
+
+
+class _Lanes:
+    """The points not sent yet, split into ``count`` runs of neighbouring points, one per worker.
+
+    A worker takes the next point of its own lane; once that is empty, the last
+    point of the longest other lane (the one farthest from where that lane's
+    worker is). Neighbouring points of a grid are alike: with points dealt out in
+    turn, every worker meets every solver shape the sweep has (each new one costs
+    a worker an IPOPT build, ≈ 0.15 s on paper_line); in lanes, each meets about
+    its share of them.
+    """
+
+    def __init__(self, points: Sequence[Point], count: int) -> None:
+        bounds = [len(points) * lane // count for lane in range(count + 1)]
+        self._lanes = [
+            collections.deque(points[bounds[lane] : bounds[lane + 1]]) for lane in range(count)
+        ]
+
+    def __bool__(self) -> bool:
+        return any(self._lanes)
+
+    def take(self, lane: int) -> Point | None:
+        """The next point for the worker of ``lane``; None when no point is left."""
+        own = self._lanes[lane]
+        if own:
+            return own.popleft()
+        longest = max(self._lanes, key=len)
+        return longest.pop() if longest else None
+
+    def put_back(self, lane: int, points: Sequence[Point]) -> None:
+        """Points taken but not run (their worker is gone): first in ``lane`` again, in order."""
+        self._lanes[lane].extendleft(reversed(points))
 
 
 def _run_processes(
@@ -211,10 +246,21 @@ def _run_processes(
     settings: PointSettings,
     workers: int,
     timeout: float | None = None,
+    meanwhile: Callable[[], object] | None = None,
 ) -> Generator[dict[str, Any], None, None]:
     """Rows as ``workers`` local processes finish them; a dead or timed-out worker is replaced.
 
-    Each worker has its own pipe and at most :data:`_POINTS_PER_WORKER` points
+    meanwhile: run once in a thread of this process when the workers have
+    started, beside the rows coming in: this process's own work (the sweep
+    imports pandas for its results there, while the workers start; at the end it
+    would keep the other cores idle). A replacement worker is forked only once
+    that thread has ended (a fork while another thread imports could copy a held
+    lock into the child).
+
+    With the fork start method the workers inherit the modules a point needs
+    (:func:`~mwr_opt.sweeps.evaluate.preload`, imported once here). Each worker
+    has its own pipe, its own run of neighbouring points
+    (:class:`_Lanes`) and at most :data:`_POINTS_PER_WORKER` points
     sent ahead, so the sweep knows which point each one runs and since when: a
     point past ``timeout`` [s] (counted from when its worker takes it) has its
     worker killed (SIGKILL) and gives a "timeout" row; a worker that dies under
@@ -228,10 +274,14 @@ def _run_processes(
     # the platform's start method: fork on Linux up to Python 3.13 (no re-import, no
     # __main__ guard needed in scripts), spawn or forkserver elsewhere
     context = multiprocessing.get_context()
-    queue = collections.deque(points)
+    count = max(1, min(workers, len(points)))
+    queue = _Lanes(points, count)
     pool: list[_Worker] = []
+    background: list[threading.Thread] = []
 
-    def start() -> _Worker:
+    def start(lane: int) -> _Worker:
+        for thread in background:
+            thread.join()
         parent_end, child_end = context.Pipe()
         process = context.Process(
             target=_worker_main,
@@ -241,17 +291,23 @@ def _run_processes(
         )
         process.start()
         child_end.close()
-        return _Worker(process, parent_end)
+        return _Worker(process, parent_end, lane)
 
     def feed() -> None:
-        for worker in pool:
-            while queue and len(worker.points) < _POINTS_PER_WORKER:
-                point = queue.popleft()
+        """Top every worker up to _POINTS_PER_WORKER points, one point per worker a round,
+        so that each takes its own lane's next point before another may take it."""
+        for _ in range(_POINTS_PER_WORKER):
+            for worker in pool:
+                if len(worker.points) >= _POINTS_PER_WORKER:
+                    continue
+                point = queue.take(worker.lane)
+                if point is None:
+                    return
                 try:
                     worker.connection.send(point)
                 except OSError:  # the worker is gone: its sentinel says so next
-                    queue.appendleft(point)
-                    break
+                    queue.put_back(worker.lane, [point])
+                    continue
                 if not worker.points:
                     worker.started = time.monotonic()
                 worker.points.append(point)
@@ -260,17 +316,24 @@ def _run_processes(
         """Kill ``worker``, put its waiting points back, start another if work is left."""
         point = worker.points.popleft()
         seconds = time.monotonic() - worker.started
-        queue.extendleft(reversed(worker.points))
+        queue.put_back(worker.lane, list(worker.points))
         _stop_worker(worker, kill=True)
         pool.remove(worker)
         if queue:
-            pool.append(start())
+            pool.append(start(worker.lane))
         feed()
         return point, seconds
 
     try:
-        pool.extend(start() for _ in range(min(workers, len(queue))))
+        if points:
+            if context.get_start_method() == "fork":  # the workers inherit the modules
+                with contextlib.suppress(Exception):  # else each point's row says what failed
+                    preload(problem, settings)
+            pool.extend(start(lane) for lane in range(count))
         feed()
+        if meanwhile is not None and pool:
+            background.append(threading.Thread(target=meanwhile, name="mwr-sweep-meanwhile"))
+            background[0].start()
         while any(worker.points for worker in pool):
             busy = [worker for worker in pool if worker.points]
             limit = None
