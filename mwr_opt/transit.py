@@ -93,7 +93,8 @@ def free_move(
     start, goal: (6,) [m, rad]; velocity limits are velocity_min/velocity_max
     (asymmetric allowed: Ruckig's min_velocity), acceleration and jerk symmetric.
     The last sample is the first multiple of ``period`` at or after Ruckig's
-    duration; a zero move (start == goal) is one sample.
+    duration; a zero move (start == goal) is one sample, and a move too small for Ruckig to
+    time (a duration of 0, ends a few ulps apart) two: the start, and the goal a period later.
 
     Raises:
         InputError: start or goal is not 6 finite numbers, period not a positive finite
@@ -109,6 +110,8 @@ def free_move(
     trajectory = _plan(start, goal, limits, label)
     planned = float(trajectory.duration)
     last = max(math.ceil(planned / period - _ROUND_OFF), 0)
+    if last == 0 and not np.array_equal(start, goal):  # ends too close for Ruckig to time
+        last = 1  # two samples: the start, then the goal one period later
     if last + 1 > interpolate.MAX_SERVO_SAMPLES:
         raise TransitError(
             f"{label}: the move takes {number(planned)} s, {last + 1} samples at the servo "

@@ -166,6 +166,19 @@ def test_a_zero_move_is_one_sample_at_rest():
     np.testing.assert_array_equal(move.qdd, np.zeros((1, 6)))
 
 
+def test_a_move_too_small_to_time_still_ends_at_the_goal():
+    """Ends 7e-198 rad apart (hypothesis found it): Ruckig's duration is 0, and the move is
+    the start and then the goal, one period later, at rest."""
+    start = START.copy()
+    start[5] = 0.0
+    goal = start.copy()
+    goal[5] = 7.440953363516051e-198
+    move = free_move(start, goal, _limits(), PERIOD)
+    assert len(move.t) == 2 and move.duration_s == PERIOD
+    np.testing.assert_array_equal(move.q, [start, goal])
+    np.testing.assert_array_equal(move.qd, np.zeros((2, 6)))
+
+
 def test_angles_are_not_wrapped():
     """θ1 from −3 to +3 rad goes the long way (6 rad), as given, not 0.28 rad across ±π."""
     start, goal = np.zeros(6), np.zeros(6)

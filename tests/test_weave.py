@@ -13,7 +13,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from mwr_opt.errors import InputError
@@ -255,11 +255,17 @@ def test_every_fitting_rounding_keeps_the_contract(weave: Weave):
 
 @settings(max_examples=40, deadline=None)
 @given(_weaves(), st.floats(-0.9, 0.0), st.floats(5.1, 8.9))
+@example(  # a trapezoid's hold evaluated one unit in the last place above its amplitude
+    Weave("trapezoid", 0.005859375, 0.03125, 0.4039387595180753, 0.0003662109375000002),
+    -2.220446049250313e-16,
+    6.0,
+)
 def test_measured_recovers_a_rounded_weave(weave: Weave, start: float, end: float):
     step = 0.1 * _window(weave)  # fine enough to see the rounded peak within 1% of the cut
     s = np.arange(start * weave.wavelength, end * weave.wavelength, step)
     amplitude, wavelength = measured(s, weave.offset(s))
-    assert weave.amplitude - 1.01 * weave.corner_tolerance <= amplitude <= weave.amplitude
+    lowest = weave.amplitude - 1.01 * weave.corner_tolerance
+    assert lowest <= amplitude <= weave.amplitude * (1 + 1e-14)  # the hold's round-off
     assert wavelength == pytest.approx(weave.wavelength, rel=1e-4)
 
 
