@@ -30,6 +30,7 @@ checked against each other before it regenerates anything (block by block).
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import math
 import os
@@ -72,6 +73,7 @@ __all__ = [
     "MAX_FILE_BYTES",
     "MAX_JSON_BYTES",
     "MAX_SAMPLES",
+    "STORED_BYTES",
     "JSONTooLargeError",
     "read_solution",
     "save_solution",
@@ -91,6 +93,11 @@ MAX_COMPACT_SAMPLES = 10_000_000
 """Most servo samples a file's compact form may regenerate (1.5 GB of arrays): the most
 one servo trajectory has (:data:`mwr_opt.interpolate.MAX_SERVO_SAMPLES`). A solution with
 more is written with its arrays."""
+
+STORED_BYTES = 1024
+"""NPZ members of at most this many bytes are stored as they are: setting up a deflate
+stream for each costs more time than the few bytes it saves (paper_line's 34 members:
+save 4.0 -> 3.75 ms, 105 -> 108 kB)."""
 
 COMPRESSION_LEVEL = 1
 """zlib level of the NPZ members (lossless deflate): 1 saves in half the time of 6 for
@@ -419,8 +426,14 @@ def _write_npz(handle: IO[bytes], solution: Solution) -> None:
         handle, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=COMPRESSION_LEVEL
     ) as archive:
         for name, array in members.items():
+            array = np.asanyarray(array)
+            if array.nbytes <= STORED_BYTES:  # deflating it costs more than it saves
+                small = io.BytesIO()
+                np.lib.format.write_array(small, array, allow_pickle=False)
+                archive.writestr(f"{name}.npy", small.getvalue(), zipfile.ZIP_STORED)
+                continue
             with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
-                np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+                np.lib.format.write_array(member, array, allow_pickle=False)
 
 
 _CHECK_BLOCK = 1024

@@ -105,6 +105,22 @@ def test_the_npz_round_trip_is_bit_identical(name: str, tmp_path: Path) -> None:
     assert main(["compare", str(path), str(other)]) == 0
 
 
+def test_small_members_are_stored_and_the_rest_deflated(tmp_path: Path) -> None:
+    """Members up to STORED_BYTES are kept as they are (deflating them costs more than it
+    saves), larger ones deflated; numpy's own reader reads both."""
+    path = _planned("paper_line").save(tmp_path / "s.npz")
+    with zipfile.ZipFile(path) as archive:
+        kinds = {info.filename: (info.compress_type, info.file_size) for info in archive.infolist()}
+    assert {kind for kind, size in kinds.values() if size <= solution_files.STORED_BYTES} == {
+        zipfile.ZIP_STORED
+    }
+    assert {kind for kind, size in kinds.values() if size > solution_files.STORED_BYTES + 128} == {
+        zipfile.ZIP_DEFLATED
+    }
+    with np.load(path) as plain:
+        assert plain["servo.q_end"].shape == (6,) and plain["q"].shape[1] == 6
+
+
 def test_saved_again_the_file_is_the_same(tmp_path: Path) -> None:
     """A loaded file keeps its compact form: saved again, the members are equal."""
     first = _planned("two_seams").save(tmp_path / "a.npz")
