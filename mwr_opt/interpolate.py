@@ -26,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -37,7 +37,7 @@ from mwr_opt.errors import InputError, MwrError
 from mwr_opt.feasibility import speed_profile, velocity_use
 from mwr_opt.problem import Limits
 from mwr_opt.retime import Retimed
-from mwr_opt.servo_store import MotionBlock, PathMotion, PathState
+from mwr_opt.servo_store import MotionBlock, PathMotion, PathState, SampleObserver
 
 __all__ = [
     "MAX_SERVO_SAMPLES",
@@ -96,7 +96,8 @@ class ServoTrajectory:
     (K+1,) their start times and the end [s], piece_arc (K+1,) σ there [m],
     piece_speed (K+1,) σ̇ there [m/s] (0 at both ends; σ̈ is 0 at every junction),
     piece_bounds (K, 3) each piece's bound on σ̇, σ̈, σ⃛ [m/s, m/s², m/s³],
-    trajectories: Ruckig's trajectory of each piece.
+    trajectories: Ruckig's trajectory of each piece. observed: what watched the samples
+    as they were checked (``interpolate_path``'s ``observer``), or None.
 
     The arrays t (S,), arc (S,) σ [m], path_speed (S,) σ̇ [m/s] (24 bytes a sample)
     and q, qd, qdd (S, 6) (144 bytes a sample) are materialised from ``motion`` on
@@ -117,6 +118,7 @@ class ServoTrajectory:
     piece_bounds: np.ndarray
     trajectories: tuple[Trajectory, ...]
     motion: PathMotion
+    observed: SampleObserver | None = None
 
     def path_state(self, times: np.ndarray) -> tuple[np.ndarray, ...]:
         """σ [m], σ̇ [m/s], σ̈ [m/s²], σ⃛ [m/s³], each (S,), at ``times`` (S,) [s].
@@ -136,8 +138,7 @@ class ServoTrajectory:
 
     @cached_property
     def _joints(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        state = self._state
-        return (self.motion.positions(state), *self.motion.rates(state))
+        return self.motion.joints(self._state)
 
     @property
     def t(self) -> np.ndarray:
@@ -234,6 +235,7 @@ def interpolate_path(
     period: float,
     speed_cap: float,
     most_pieces: int = MOST_PIECES,
+    observer: Callable[[], SampleObserver] | None = None,
 ) -> ServoTrajectory:
     """The weld from rest to rest along the retimed path, jerk-limited, sampled every ``period``.
 
@@ -243,7 +245,10 @@ def interpolate_path(
     where that makes the weld shorter. Ruckig plans each piece. The samples
     are then checked joint by joint, curvature terms included; where a limit
     is passed, the bounds of that piece are tightened by the excess and the
-    motion planned again (at most ``_TIGHTENINGS`` times).
+    motion planned again (at most ``_TIGHTENINGS`` times). ``observer`` makes a
+    :class:`~mwr_opt.servo_store.SampleObserver` for each sampling; it sees every block
+    of samples as the check evaluates them, and the one of the samples returned is the
+    trajectory's ``observed`` (what the plan reports of them, without a second pass).
 
     Raises:
         InputError: ``most_pieces`` is below 1.
@@ -262,7 +267,8 @@ def interpolate_path(
     edges = _merged(arc, bounds, _split(arc, bounds, most_pieces), planner)
     piece_bounds = _piece_bounds(bounds, edges)
     for _ in range(_TIGHTENINGS):
-        servo = _sample(retimed, period, arc[edges], piece_bounds, planner, limits)
+        watcher = observer() if observer is not None else None
+        servo = _sample(retimed, period, arc[edges], piece_bounds, planner, limits, watcher)
         excess = servo.excess
         if not np.isfinite(excess[0]):
             raise _one_sided()
@@ -668,11 +674,13 @@ def _sample(
     bounds: np.ndarray,
     planner: _Planner,
     limits: Limits,
+    observer: SampleObserver | None = None,
 ) -> ServoTrajectory:
     """Ruckig in σ, piece k from piece_arc[k] to [k+1] (K+1,) [m] under bounds[k] (K, 3), sampled.
 
     The samples lie every ``period`` across the piece boundaries; they are checked
-    against ``limits`` block by block and kept as their compact form.
+    against ``limits`` block by block (each block also given to ``observer``) and kept
+    as their compact form.
     """
     trajectories, speeds = planner.plan(piece_arc, bounds)
     piece_t = np.concatenate([[0.0], np.cumsum([t.duration for t in trajectories])])
@@ -691,7 +699,10 @@ def _sample(
         for start, stop in motion.blocks(_BLOCK):
             state = motion.state(start, stop)
             peak = max(peak, float(state.path_speed.max()))
-            yield motion.rates(state)
+            q, qd, qdd = motion.joints(state)
+            if observer is not None:
+                observer.add(state, q)
+            yield qd, qdd
 
     checked = _excess(rates(), limits, period)
     return ServoTrajectory(
@@ -708,4 +719,5 @@ def _sample(
         piece_bounds=bounds,
         trajectories=tuple(trajectories),
         motion=motion,
+        observed=observer,
     )

@@ -92,18 +92,23 @@ def tcp_and_tool_rotation(geometry: Geometry, q: np.ndarray) -> tuple[np.ndarray
 def _rotation(
     c1: np.ndarray, s1: np.ndarray, cp: np.ndarray, sp: np.ndarray, c5: np.ndarray, s5: np.ndarray
 ) -> np.ndarray:
-    """``Rz(θ1)·Ry(φ)·Ry(π)·Rz(θ5)`` (..., 3, 3) from the cosines and sines of θ1, φ, θ5."""
+    """``Rz(θ1)·Ry(φ)·Ry(π)·Rz(θ5)`` (..., 3, 3) from the cosines and sines of θ1, φ, θ5.
+
+    Filled element by element into a (3, 3, ...) array and returned as its (..., 3, 3)
+    view: each element's values lie side by side, which the fill and the orientation
+    errors read fastest.
+    """
     # Rz(θ1)·Ry(φ)·Ry(π) = Rz(θ1)·[[−cφ, 0, −sφ], [0, 1, 0], [sφ, 0, −cφ]], then ·Rz(θ5):
     # columns x = c5·a + s5·b, y = −s5·a + c5·b, z = c, filled row by row
     a = (-c1 * cp, -s1 * cp, sp)
     b = (-s1, c1, np.zeros_like(c1))
     c = (-c1 * sp, -s1 * sp, -cp)
-    rotation = np.empty((*c1.shape, 3, 3))
+    rotation = np.empty((3, 3, *np.shape(c1)))
     for row in range(3):
-        rotation[..., row, 0] = c5 * a[row] + s5 * b[row]
-        rotation[..., row, 1] = -s5 * a[row] + c5 * b[row]
-        rotation[..., row, 2] = c[row]
-    return rotation
+        rotation[row, 0] = c5 * a[row] + s5 * b[row]
+        rotation[row, 1] = -s5 * a[row] + c5 * b[row]
+        rotation[row, 2] = c[row]
+    return np.moveaxis(rotation, (0, 1), (-2, -1))
 
 
 def torch_angles(

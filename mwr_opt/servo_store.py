@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Protocol
 
 import numpy as np
 from scipy.interpolate import PPoly
@@ -36,6 +37,7 @@ __all__ = [
     "MotionBlock",
     "PathMotion",
     "PathState",
+    "SampleObserver",
     "Segment",
     "ServoStore",
     "evaluate_phases",
@@ -79,6 +81,13 @@ def evaluate_phases(phases: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, 
     velocity = v0 + a0 * dt + jerk * square / 2
     acceleration = a0 + jerk * dt
     return position, velocity, acceleration, np.broadcast_to(jerk, dt.shape)
+
+
+class SampleObserver(Protocol):
+    """What watches a motion's samples as a check evaluates them, block by block."""
+
+    def add(self, state: PathState, q: np.ndarray) -> None:
+        """Take in the samples of ``state`` with their configurations q (B, 6)."""
 
 
 @dataclass(frozen=True)
@@ -145,11 +154,22 @@ class PathMotion:
         return motion_samples(self.duration, self.period)
 
     @cached_property
-    def _splines(self) -> tuple[PPoly, PPoly, PPoly]:
-        """q(σ), q'(σ), q''(σ), built as the plan's spline builds them."""
+    def _stacked(self) -> PPoly:
+        """q(σ), q'(σ) and q''(σ) side by side (18 columns), evaluated in one call.
+
+        The derivatives are the spline's own (``PPoly.derivative``), their polynomials
+        padded with leading zero coefficients: scipy sums a polynomial's terms from the
+        lowest power up, so the padding adds zeros to the values each derivative's own
+        evaluation gives.
+        """
         path = PPoly.construct_fast(self.coefficients, self.knots)
         first = path.derivative()
-        return path, first, first.derivative()
+        second = first.derivative()
+        zero = np.zeros((1, *path.c.shape[1:]))
+        table = np.concatenate(
+            [path.c, np.vstack([zero, first.c]), np.vstack([zero, zero, second.c])], axis=2
+        )
+        return PPoly.construct_fast(np.ascontiguousarray(table), self.knots)
 
     def path_state(self, times: np.ndarray) -> tuple[np.ndarray, ...]:
         """σ [m], σ̇ [m/s], σ̈ [m/s²], σ⃛ [m/s³], each (S,), at ``times`` (S,) [s].
@@ -182,25 +202,29 @@ class PathMotion:
         path = np.clip(path, self.knots[0], self.knots[-1])
         return PathState(times, path, np.maximum(speed, 0.0), path_acceleration)
 
-    def positions(self, state: PathState) -> np.ndarray:
-        """q = q(σ) (B, 6) [m, rad] at the samples of ``state``."""
-        return np.asarray(self._splines[0](state.arc))
-
-    def rates(self, state: PathState) -> tuple[np.ndarray, np.ndarray]:
-        """q̇ = q'(σ)·σ̇ and q̈ = q''(σ)·σ̇² + q'(σ)·σ̈, each (B, 6), at the samples of ``state``."""
-        _, derivative, second = self._splines
-        first = derivative(state.arc)
+    def joints(self, state: PathState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q = q(σ), q̇ = q'(σ)·σ̇ and q̈ = q''(σ)·σ̇² + q'(σ)·σ̈, each (B, 6) [m, rad, /s,
+        /s²], at the samples of ``state``."""
+        values = self._stacked(state.arc)
+        first = values[:, 6:12]
         speed = state.path_speed[:, None]
         qd = first * speed
-        qdd = second(state.arc) * speed**2 + first * state.path_acceleration[:, None]
-        return qd, qdd
+        qdd = values[:, 12:] * speed**2 + first * state.path_acceleration[:, None]
+        return np.ascontiguousarray(values[:, :6]), qd, qdd
+
+    def positions(self, state: PathState) -> np.ndarray:
+        """q = q(σ) (B, 6) [m, rad] at the samples of ``state`` (:meth:`joints`)."""
+        return self.joints(state)[0]
+
+    def rates(self, state: PathState) -> tuple[np.ndarray, np.ndarray]:
+        """q̇, q̈ (B, 6) at the samples of ``state`` (:meth:`joints`)."""
+        return self.joints(state)[1:]
 
     def materialise(self, start: int, stop: int) -> MotionBlock:
         """Samples ``start`` to ``stop`` (exclusive) of the motion, t from ``start·period``.
 
-        q = q(σ), q̇ = q'(σ)·σ̇, q̈ = q''(σ)·σ̇² + q'(σ)·σ̈ (:meth:`state`,
-        :meth:`positions`, :meth:`rates`: the plan's checks and evaluation call the
-        same methods, so every value equals what they saw).
+        :meth:`state` and :meth:`joints`: the plan's checks and evaluation call the
+        same methods, so every value equals what they saw.
         """
         return self.at(np.arange(start, stop))
 
@@ -208,14 +232,9 @@ class PathMotion:
         """The samples numbered ``samples`` (B,) (integers), as :meth:`materialise` gives them
         (every value is elementwise: equal to the same sample of any block)."""
         state = self.state_of(samples)
-        qd, qdd = self.rates(state)
+        q, qd, qdd = self.joints(state)
         return MotionBlock(
-            t=state.t,
-            arc=state.arc,
-            path_speed=state.path_speed,
-            q=self.positions(state),
-            qd=qd,
-            qdd=qdd,
+            t=state.t, arc=state.arc, path_speed=state.path_speed, q=q, qd=qd, qdd=qdd
         )
 
 

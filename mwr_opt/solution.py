@@ -47,7 +47,7 @@ from mwr_opt.robot import (
 if TYPE_CHECKING:
     from mwr_opt.path import SeamPath
     from mwr_opt.problem import Geometry, Problem
-    from mwr_opt.servo_store import PathMotion, ServoStore
+    from mwr_opt.servo_store import PathMotion, PathState, ServoStore
 
 __all__ = [
     "ARC_ON",
@@ -55,6 +55,7 @@ __all__ = [
     "LEGACY_PHASES",
     "PHASES",
     "WELD",
+    "AlongSeam",
     "Correction",
     "Corrections",
     "JobSummary",
@@ -507,43 +508,71 @@ class ServoSamples:
         return self.phase
 
 
+class AlongSeam:
+    """What servo samples do along the seam, taken in block by block (a
+    :class:`~mwr_opt.servo_store.SampleObserver`): the largest distance of the TCP
+    (contract FK, :func:`~mwr_opt.kinematics.tcp_and_tool_rotation`) from
+    ``path.position(σ)`` [m] and of the tool orientation from ``path.rotation(σ)`` [rad].
+    """
+
+    def __init__(self, geometry: Geometry, path: SeamPath) -> None:
+        self._geometry, self._path = geometry, path
+        self._squared, self._orientation = 0.0, 0.0
+
+    def add(self, state: PathState, q: np.ndarray) -> None:
+        """Take in the samples of ``state`` (σ: ``state.arc``) at configurations q (B, 6)."""
+        if not len(q):
+            return
+        tcp, rotation = tcp_and_tool_rotation(self._geometry, q)
+        gap = tcp - self._path.position(state.arc)
+        # the largest squared distance, then its root (exact: the root is monotone)
+        squared = float((gap[:, 0] ** 2 + gap[:, 1] ** 2 + gap[:, 2] ** 2).max())
+        angle = float(self._path.orientation_error(rotation, state.arc).max())
+        self._squared = max(self._squared, squared)
+        self._orientation = max(self._orientation, angle)
+
+    @property
+    def position_m(self) -> float:
+        """The largest distance of a sample's TCP from its seam point so far [m]."""
+        return math.sqrt(self._squared)
+
+    @property
+    def orientation_rad(self) -> float:
+        """The largest angle of a sample's tool orientation from the seam's so far [rad]."""
+        return self._orientation
+
+
 def servo_samples(
     geometry: Geometry,
     path: SeamPath,
     motion: PathMotion,
     qd_max_abs: np.ndarray,
     peak_speed_m_s: float,
+    along: AlongSeam | None = None,
 ) -> ServoSamples:
     """The servo part of a Solution, with what the executed trajectory does along the seam.
 
     motion: the servo stage's samples as their compact form; qd_max_abs (6,) and
     peak_speed_m_s: the largest |q̇| of each joint and σ̇ [m/s], which its limit
-    check found (:class:`~mwr_opt.interpolate.ServoTrajectory`). The TCP of each
-    sample (the contract FK, :func:`~mwr_opt.kinematics.tcp_and_tool_rotation`) is
-    measured against ``path.position(σ)`` and the tool orientation against
-    ``path.rotation(σ)``, block by block from the compact form
-    (the same :meth:`~mwr_opt.servo_store.PathMotion.state` and ``positions`` that
-    materialise the arrays): the samples are not kept.
+    check found (:class:`~mwr_opt.interpolate.ServoTrajectory`); along: what the check
+    saw along the seam (``interpolate_path(..., observer=...)``), or None to evaluate
+    the samples here, block by block from the compact form (the same
+    :meth:`~mwr_opt.servo_store.PathMotion.state` and ``joints`` that materialise the
+    arrays): the samples are not kept.
     """
     from mwr_opt.servo_store import ServoStore
 
-    squared, orientation = 0.0, 0.0
-    for start, stop in motion.blocks():
-        state = motion.state(start, stop)
-        q = motion.positions(state)
-        tcp, rotation = tcp_and_tool_rotation(geometry, q)
-        gap = tcp - path.position(state.arc)
-        # the largest squared distance, then its root (exact: the root is monotone)
-        squared = max(squared, float((gap[:, 0] ** 2 + gap[:, 1] ** 2 + gap[:, 2] ** 2).max()))
-        angle = path.orientation_error(rotation, state.arc)
-        orientation = max(orientation, float(angle.max()))
-    position = math.sqrt(squared)
+    if along is None:
+        along = AlongSeam(geometry, path)
+        for start, stop in motion.blocks():
+            state = motion.state(start, stop)
+            along.add(state, motion.positions(state))
     return ServoSamples.of_store(
         ServoStore.of_motion(motion),
         qd_max_abs,
         peak_speed_m_s=float(peak_speed_m_s),
-        max_position_error_m=position,
-        max_orientation_error_rad=orientation,
+        max_position_error_m=along.position_m,
+        max_orientation_error_rad=along.orientation_rad,
     )
 
 

@@ -24,7 +24,7 @@ from conftest import REPO, contract_fk
 
 from mwr_opt.path import seam_path
 from mwr_opt.problem import Problem, load_problem
-from mwr_opt.solution import ServoSamples, Solution, load_solution
+from mwr_opt.solution import ServoSamples, Solution, load_solution, servo_samples
 from mwr_opt.strategies import plan
 
 SERVO = ("t", "q", "qd", "qdd")
@@ -134,6 +134,24 @@ def test_the_summary_is_what_the_samples_do(stem: str):
     distance = np.linalg.norm(tcp - seam_path(problem).position(expected["arc"]), axis=1)
     assert servo.max_position_error_m == pytest.approx(distance.max(), rel=1e-6, abs=1e-12)
     assert not servo.materialised  # the summary needed no array
+
+
+@pytest.mark.parametrize("stem", ["paper_line", "diagonal_seam"])
+def test_the_check_pass_sees_along_the_seam_what_a_pass_of_its_own_sees(stem: str):
+    """The plan takes the along-the-seam numbers from the limit check's pass over the
+    samples (its observer); a separate pass over the compact form gives the same."""
+    problem, servo = _problem(stem), _servo(stem)
+    assert servo.compact is not None and len(servo.compact.motions) == 1
+    again = servo_samples(
+        problem.geometry,
+        seam_path(problem),
+        servo.compact.motions[0],
+        servo.qd_max_abs,
+        servo.peak_speed_m_s,
+    )
+    assert again.max_position_error_m == servo.max_position_error_m
+    assert again.max_orientation_error_rad == servo.max_orientation_error_rad
+    assert servo.max_position_error_m > 0 and servo.max_orientation_error_rad >= 0
 
 
 def test_blocks_give_the_arrays_without_materialising():

@@ -20,6 +20,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -42,7 +43,7 @@ from mwr_opt.ops import ARRAY_OPS
 from mwr_opt.path import AngleProfile, SeamPath
 from mwr_opt.problem import Problem
 from mwr_opt.retime import require_rest, retime
-from mwr_opt.solution import RetimedSummary, WeldSummary, servo_samples
+from mwr_opt.solution import AlongSeam, RetimedSummary, WeldSummary, servo_samples
 from mwr_opt.strategies.common import step_of, too_much_work
 from mwr_opt.strategies.reference import Reference, reference_path
 from mwr_opt.strategies.results import PlanOptions, StrategyResult, TrackedPath
@@ -152,6 +153,7 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
         limits,
         problem.planner.servo_period,
         tracking.speed,
+        observer=functools.partial(AlongSeam, problem.geometry, path),
     )
     options.report(1.0)
     parts["retimed"] = RetimedSummary(retimed.duration)
@@ -163,6 +165,7 @@ def plan_optimal(problem: Problem, path: SeamPath, options: PlanOptions) -> Stra
         servo.motion,
         servo.qd_max_abs,
         servo.peak_path_speed,
+        servo.observed,
     )
     samples = TrackedPath(
         t=retimed.t,
