@@ -99,6 +99,12 @@ def orientation_errors(rotations: np.ndarray, reference: np.ndarray) -> np.ndarr
     reference = np.asarray(reference, dtype=float)
     if reference.ndim == 3 and reference.strides[0] == 0:  # one reference, broadcast
         reference = reference[0]
+    if reference.ndim == 2:  # one reference: referenceᵀ·rotation as one matrix product
+        # (3, 3, N): element-major, as contract_tool_rotation lays its rotations out
+        m = np.tensordot(reference, np.moveaxis(rotations, 0, -1), axes=([0], [0]))
+        x, y, z = m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]
+        cosine = (m[0, 0] + m[1, 1] + m[2, 2] - 1.0) / 2.0
+        return np.arctan2(np.sqrt(x * x + y * y + z * z) / 2.0, cosine)
 
     def relative(i: int, j: int) -> np.ndarray:
         """Element (i, j) of referenceᵀ·rotation, (N,)."""

@@ -11,8 +11,10 @@ from mwr_opt.kinematics import tcp_and_tool_rotation
 from mwr_opt.robot import (
     contract_points,
     contract_tcp_pose,
+    contract_tool_rotation,
     dh_forward_kinematics,
     dh_table,
+    orientation_errors,
     robot_model,
 )
 
@@ -40,6 +42,27 @@ def test_the_servo_evaluations_tcp_and_rotation_are_pinocchios(geometry):
     assert np.abs(tcp - expected[:, :3, 3]).max() < 1e-12
     assert np.abs(rotation - expected[:, :3, :3]).max() < 1e-12
     assert tcp.shape == (500, 3) and rotation.shape == (500, 3, 3)
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-3, 1e-9])
+def test_orientation_errors_are_scipys_rotation_angles(scale):
+    """The angle of referenceᵀ·rotation, for one reference and for one per rotation, large
+    and tiny, against scipy's rotation vectors."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(5)
+    reference = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
+    turns = rng.normal(size=(300, 3)) * scale
+    rotations = reference @ Rotation.from_rotvec(turns).as_matrix()
+    norm = np.linalg.norm(turns, axis=1)
+    expected = np.minimum(norm % (2 * np.pi), 2 * np.pi - norm % (2 * np.pi))  # in [0, π]
+    one = orientation_errors(rotations, reference)
+    np.testing.assert_allclose(one, expected, rtol=1e-9, atol=1e-15)
+    each = orientation_errors(rotations, np.broadcast_to(reference, rotations.shape).copy())
+    np.testing.assert_allclose(each, expected, rtol=1e-9, atol=1e-15)
+    laid_out = contract_tool_rotation(rng.normal(size=(300, 6)))  # element-major rotations
+    angle = Rotation.from_matrix(np.swapaxes(reference, 0, 1) @ laid_out).magnitude()
+    np.testing.assert_allclose(orientation_errors(laid_out, reference), angle, atol=1e-12)
 
 
 def test_paper_start_tcp_matches_closed_form():
