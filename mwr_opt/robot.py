@@ -32,6 +32,7 @@ __all__ = [
     "DHRow",
     "RobotModel",
     "contract_points",
+    "contract_tcp_and_rotation",
     "contract_tcp_pose",
     "contract_tool_rotation",
     "dh_base_transform",
@@ -89,6 +90,12 @@ def contract_points(geometry: Geometry, q: np.ndarray) -> dict[str, np.ndarray]:
 def contract_tool_rotation(q: np.ndarray) -> np.ndarray:
     """(3, 3) or (N, 3, 3) tool orientation ``Rz(θ1)·Ry(θ2+θ3+θ4)·Ry(π)·Rz(θ5)``."""
     return kinematics.tool_rotation(q)
+
+
+def contract_tcp_and_rotation(geometry: Geometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The TCP (N, 3) [m] and tool orientation (N, 3, 3) at q (N, 6), from one set of sines
+    (:func:`mwr_opt.kinematics.tcp_and_tool_rotation`; q is taken as checked)."""
+    return kinematics.tcp_and_tool_rotation(geometry, q)
 
 
 def orientation_errors(rotations: np.ndarray, reference: np.ndarray) -> np.ndarray:

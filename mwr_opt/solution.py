@@ -36,9 +36,9 @@ from mwr_opt.arguments import check_array
 from mwr_opt.errors import MwrError
 from mwr_opt.feasibility import first_minimum
 from mwr_opt.fingerprint import planner_settings, problem_hash
-from mwr_opt.kinematics import tcp_and_tool_rotation
 from mwr_opt.robot import (
     contract_points,
+    contract_tcp_and_rotation,
     contract_tool_rotation,
     fixed_xyz_angles,
     orientation_errors,
@@ -511,7 +511,7 @@ class ServoSamples:
 class AlongSeam:
     """What servo samples do along the seam, taken in block by block (a
     :class:`~mwr_opt.servo_store.SampleObserver`): the largest distance of the TCP
-    (contract FK, :func:`~mwr_opt.kinematics.tcp_and_tool_rotation`) from
+    (contract FK, :func:`~mwr_opt.robot.contract_tcp_and_rotation`) from
     ``path.position(σ)`` [m] and of the tool orientation from ``path.rotation(σ)`` [rad].
     """
 
@@ -523,7 +523,7 @@ class AlongSeam:
         """Take in the samples of ``state`` (σ: ``state.arc``) at configurations q (B, 6)."""
         if not len(q):
             return
-        tcp, rotation = tcp_and_tool_rotation(self._geometry, q)
+        tcp, rotation = contract_tcp_and_rotation(self._geometry, q)
         gap = tcp - self._path.position(state.arc)
         # the largest squared distance, then its root (exact: the root is monotone)
         squared = float((gap[:, 0] ** 2 + gap[:, 1] ** 2 + gap[:, 2] ** 2).max())
