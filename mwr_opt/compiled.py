@@ -30,12 +30,13 @@ import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import casadi as ca
 import numpy as np
 import platformdirs
 
-__all__ = ["CompiledLoop", "cache_directory", "compiled_loop", "compiler"]
+__all__ = ["CompiledLoop", "cache_directory", "cached_library", "compiled_loop", "compiler"]
 
 logger = logging.getLogger(__name__)
 
@@ -214,49 +215,75 @@ def _build(source: str, cc: str, directory: Path, target: Path) -> Path:
     return Path(built)
 
 
-@functools.lru_cache(maxsize=64)
-def compiled_loop(function: ca.Function) -> CompiledLoop | None:
-    """``function``'s step loop compiled and checked (see the module), or None.
+_Library = TypeVar("_Library")
 
-    function: ``f(x, u_1 … u_m) -> (x', info)`` with dense inputs and outputs; x and x'
-    of the same size. The library is taken from the cache directory when one with
-    the same key is there, loads and agrees with ``function``; otherwise it is built
-    (written beside its final name, then renamed into place).
+
+def cached_library(
+    name: str,
+    source: str,
+    load: Callable[[Path], _Library],
+    agrees: Callable[[_Library], bool],
+) -> _Library | None:
+    """The library of C ``source`` from the cache directory, else built there; or None.
+
+    name: the file name's stem; load: the library at a path as the caller's object
+    (a dataclass with a ``path`` field; OSError or AttributeError where it does not
+    load); agrees: whether a loaded library gives the numbers it should. A cached
+    library with the same key that loads and agrees is used; otherwise the source is
+    compiled beside its final name, loaded under that new name (never a stale handle),
+    checked, then renamed into place. None where there is no compiler, compiling
+    fails, the cache directory cannot be written or the new library disagrees
+    (logged at debug level: the caller keeps its own evaluation).
     """
     cc = compiler()
     if cc is None:
-        logger.debug("no C compiler: the step loop runs in CasADi")
+        logger.debug("no C compiler: %s is not compiled", name)
         return None
-    source = _source(function)
     directory = cache_directory()
-    target = directory / f"{function.name()}-{_key(source, cc)}.so"
+    target = directory / f"{name}-{_key(source, cc)}.so"
     if target.is_file():
         try:
-            loop = _load(target, function)
-            if _agrees(loop, function):
-                return loop
+            library = load(target)
+            if agrees(library):
+                return library
         except (OSError, AttributeError):
             pass
-        logger.debug("cached step loop %s is unusable: rebuilding it", target)
+        logger.debug("cached library %s is unusable: rebuilding it", target)
     try:
         directory.mkdir(parents=True, exist_ok=True)
         built = _build(source, cc, directory, target)
     except (OSError, subprocess.SubprocessError) as error:
-        logger.debug("step loop not compiled (%s): it runs in CasADi", error)
+        logger.debug("%s not compiled (%s)", name, error)
         return None
     try:
-        loop = _load(built, function)  # loaded under its new name: never a stale handle
-        agrees = _agrees(loop, function)
+        library = load(built)
+        agreed = agrees(library)
     except (OSError, AttributeError) as error:
-        logger.debug("compiled step loop does not load (%s): it runs in CasADi", error)
-        agrees = False
-    if not agrees:
+        logger.debug("compiled %s does not load (%s)", name, error)
+        agreed = False
+    if not agreed:
         built.unlink(missing_ok=True)
-        logger.debug("compiled step loop disagrees with CasADi: it runs in CasADi")
+        logger.debug("compiled %s disagrees with its reference: not used", name)
         return None
     try:
         os.replace(built, target)
     except OSError:
         built.unlink(missing_ok=True)
-        return loop  # usable now (the file stays open), not cached
-    return dataclasses.replace(loop, path=target)
+        return library  # usable now (the file stays open), not cached
+    return dataclasses.replace(library, path=target)  # type: ignore[type-var]
+
+
+@functools.lru_cache(maxsize=64)
+def compiled_loop(function: ca.Function) -> CompiledLoop | None:
+    """``function``'s step loop compiled and checked (see the module), or None.
+
+    function: ``f(x, u_1 … u_m) -> (x', info)`` with dense inputs and outputs; x and x'
+    of the same size. The library comes from :func:`cached_library`, checked against
+    ``function`` at a fixed input; None means CasADi's own evaluation.
+    """
+    return cached_library(
+        function.name(),
+        _source(function),
+        lambda path: _load(path, function),
+        lambda loop: _agrees(loop, function),
+    )

@@ -138,7 +138,8 @@ class ServoTrajectory:
 
     @cached_property
     def _joints(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.motion.joints(self._state)
+        block = self.motion.materialise(0, self.samples)
+        return block.q, block.qd, block.qdd
 
     @property
     def t(self) -> np.ndarray:
@@ -479,7 +480,8 @@ def _merged(
 def _rate_blocks(motion: PathMotion) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """q̇, q̈ (B, 6) of the motion's samples in consecutive blocks of ``_BLOCK``."""
     for start, stop in motion.blocks(_BLOCK):
-        yield motion.rates(motion.state(start, stop))
+        block = motion.materialise(start, stop)
+        yield block.qd, block.qdd
 
 
 @dataclass(frozen=True)
@@ -697,12 +699,11 @@ def _sample(
     def rates() -> Iterator[tuple[np.ndarray, np.ndarray]]:
         nonlocal peak
         for start, stop in motion.blocks(_BLOCK):
-            state = motion.state(start, stop)
-            peak = max(peak, float(state.path_speed.max()))
-            q, qd, qdd = motion.joints(state)
+            block = motion.materialise(start, stop)
+            peak = max(peak, float(block.path_speed.max()))
             if observer is not None:
-                observer.add(state, q)
-            yield qd, qdd
+                observer.add(block.state, block.q)
+            yield block.qd, block.qdd
 
     checked = _excess(rates(), limits, period)
     return ServoTrajectory(

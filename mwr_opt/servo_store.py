@@ -31,6 +31,8 @@ from typing import Protocol
 import numpy as np
 from scipy.interpolate import PPoly
 
+from mwr_opt.servo_kernel import evaluate, evaluate_phases, stacked_spline
+
 __all__ = [
     "BLOCK",
     "RAW",
@@ -61,28 +63,6 @@ def motion_samples(duration: float, period: float) -> int:
     return int(np.floor(duration / period)) + 2
 
 
-def evaluate_phases(phases: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, ...]:
-    """σ, σ̇, σ̈, σ⃛ (S,) at ``times`` (S,) [s] of a table of constant-jerk phases.
-
-    phases: (P, 5) each phase's start time [s] (increasing), jerk [m/s³] and the
-    state at its start: σ [m], σ̇ [m/s], σ̈ [m/s²]. A time before the first start
-    is evaluated on the first phase.
-    """
-    starts = phases[:, 0]
-    index = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(starts) - 1)
-    if len(index) and index.min() == index.max():  # one phase (a block of a cruise): scalars
-        jerk, p0, v0, a0 = phases[index[0], 1:5]
-        dt = times - starts[index[0]]
-    else:
-        jerk, p0, v0, a0 = (phases[:, i][index] for i in range(1, 5))
-        dt = times - starts[index]
-    square = dt**2
-    position = p0 + v0 * dt + a0 * square / 2 + jerk * dt**3 / 6
-    velocity = v0 + a0 * dt + jerk * square / 2
-    acceleration = a0 + jerk * dt
-    return position, velocity, acceleration, np.broadcast_to(jerk, dt.shape)
-
-
 class SampleObserver(Protocol):
     """What watches a motion's samples as a check evaluates them, block by block."""
 
@@ -103,15 +83,21 @@ class PathState:
 
 @dataclass(frozen=True)
 class MotionBlock:
-    """Samples of a motion: t (B,) [s], arc (B,) σ [m], path_speed (B,) σ̇ [m/s], q, qd,
-    qdd (B, 6) [m, rad, /s, /s²]."""
+    """Samples of a motion: t (B,) [s], arc (B,) σ [m], path_speed (B,) σ̇ [m/s],
+    path_acceleration (B,) σ̈ [m/s²], q, qd, qdd (B, 6) [m, rad, /s, /s²]."""
 
     t: np.ndarray
     arc: np.ndarray
     path_speed: np.ndarray
+    path_acceleration: np.ndarray
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
+
+    @property
+    def state(self) -> PathState:
+        """The samples' t, σ, σ̇, σ̈."""
+        return PathState(self.t, self.arc, self.path_speed, self.path_acceleration)
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,22 +140,9 @@ class PathMotion:
         return motion_samples(self.duration, self.period)
 
     @cached_property
-    def _stacked(self) -> PPoly:
-        """q(σ), q'(σ) and q''(σ) side by side (18 columns), evaluated in one call.
-
-        The derivatives are the spline's own (``PPoly.derivative``), their polynomials
-        padded with leading zero coefficients: scipy sums a polynomial's terms from the
-        lowest power up, so the padding adds zeros to the values each derivative's own
-        evaluation gives.
-        """
-        path = PPoly.construct_fast(self.coefficients, self.knots)
-        first = path.derivative()
-        second = first.derivative()
-        zero = np.zeros((1, *path.c.shape[1:]))
-        table = np.concatenate(
-            [path.c, np.vstack([zero, first.c]), np.vstack([zero, zero, second.c])], axis=2
-        )
-        return PPoly.construct_fast(np.ascontiguousarray(table), self.knots)
+    def stacked(self) -> PPoly:
+        """q(σ), q'(σ) and q''(σ) side by side (18 columns; :func:`stacked_spline`)."""
+        return stacked_spline(self.coefficients, self.knots)
 
     def path_state(self, times: np.ndarray) -> tuple[np.ndarray, ...]:
         """σ [m], σ̇ [m/s], σ̈ [m/s²], σ⃛ [m/s³], each (S,), at ``times`` (S,) [s].
@@ -193,49 +166,26 @@ class PathMotion:
     def state_of(self, samples: np.ndarray) -> PathState:
         """t, σ, σ̇, σ̈ of the samples numbered ``samples`` (B,) (integers), t = k·period.
 
-        σ is clipped onto the path and σ̇ ≥ 0 (below it is Ruckig's round-off).
+        σ is clipped onto the path and σ̇ ≥ 0 (below it is Ruckig's round-off). Evaluated
+        as :meth:`at` evaluates it.
         """
-        times = np.asarray(samples, dtype=np.int64) * self.period
-        path, speed, path_acceleration, _ = evaluate_phases(
-            self.phases, np.minimum(times, self.duration)
-        )
-        path = np.clip(path, self.knots[0], self.knots[-1])
-        return PathState(times, path, np.maximum(speed, 0.0), path_acceleration)
-
-    def joints(self, state: PathState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """q = q(σ), q̇ = q'(σ)·σ̇ and q̈ = q''(σ)·σ̇² + q'(σ)·σ̈, each (B, 6) [m, rad, /s,
-        /s²], at the samples of ``state``."""
-        values = self._stacked(state.arc)
-        first = values[:, 6:12]
-        speed = state.path_speed[:, None]
-        qd = first * speed
-        qdd = values[:, 12:] * speed**2 + first * state.path_acceleration[:, None]
-        return np.ascontiguousarray(values[:, :6]), qd, qdd
-
-    def positions(self, state: PathState) -> np.ndarray:
-        """q = q(σ) (B, 6) [m, rad] at the samples of ``state`` (:meth:`joints`)."""
-        return self.joints(state)[0]
-
-    def rates(self, state: PathState) -> tuple[np.ndarray, np.ndarray]:
-        """q̇, q̈ (B, 6) at the samples of ``state`` (:meth:`joints`)."""
-        return self.joints(state)[1:]
+        t, arc, speed, acceleration, *_ = evaluate(self, samples, joints=False)
+        return PathState(t, arc, speed, acceleration)
 
     def materialise(self, start: int, stop: int) -> MotionBlock:
-        """Samples ``start`` to ``stop`` (exclusive) of the motion, t from ``start·period``.
-
-        :meth:`state` and :meth:`joints`: the plan's checks and evaluation call the
-        same methods, so every value equals what they saw.
-        """
+        """Samples ``start`` to ``stop`` (exclusive) of the motion, t from ``start·period``
+        (:meth:`at`)."""
         return self.at(np.arange(start, stop))
 
     def at(self, samples: np.ndarray) -> MotionBlock:
-        """The samples numbered ``samples`` (B,) (integers), as :meth:`materialise` gives them
-        (every value is elementwise: equal to the same sample of any block)."""
-        state = self.state_of(samples)
-        q, qd, qdd = self.joints(state)
-        return MotionBlock(
-            t=state.t, arc=state.arc, path_speed=state.path_speed, q=q, qd=qd, qdd=qdd
-        )
+        """The samples numbered ``samples`` (B,) (integers), by
+        :func:`mwr_opt.servo_kernel.evaluate` (in C where it is compiled, else numpy).
+
+        Every value is elementwise: equal to the same sample of any block. The plan's
+        checks and its evaluation along the seam call this too, so every value equals
+        what they saw.
+        """
+        return MotionBlock(*evaluate(self, samples))
 
 
 @dataclass(frozen=True)

@@ -556,17 +556,17 @@ def servo_samples(
     peak_speed_m_s: the largest |q̇| of each joint and σ̇ [m/s], which its limit
     check found (:class:`~mwr_opt.interpolate.ServoTrajectory`); along: what the check
     saw along the seam (``interpolate_path(..., observer=...)``), or None to evaluate
-    the samples here, block by block from the compact form (the same
-    :meth:`~mwr_opt.servo_store.PathMotion.state` and ``joints`` that materialise the
-    arrays): the samples are not kept.
+    the samples here, block by block from the compact form (by the same
+    :meth:`~mwr_opt.servo_store.PathMotion.materialise` that materialises the arrays):
+    the samples are not kept.
     """
     from mwr_opt.servo_store import ServoStore
 
     if along is None:
         along = AlongSeam(geometry, path)
         for start, stop in motion.blocks():
-            state = motion.state(start, stop)
-            along.add(state, motion.positions(state))
+            block = motion.materialise(start, stop)
+            along.add(block.state, block.q)
     return ServoSamples.of_store(
         ServoStore.of_motion(motion),
         qd_max_abs,

@@ -99,6 +99,11 @@ STORED_BYTES = 1024
 stream for each costs more time than the few bytes it saves (paper_line's 34 members:
 save 4.0 -> 3.75 ms, 105 -> 108 kB)."""
 
+BUFFERED_BYTES = 1 << 20
+"""NPZ members of at most this many bytes are written from one buffer (one deflate call:
+paper_line's save 5.4 -> 4.4 ms); larger ones are streamed into the archive, so that a
+save never holds a second copy of a large array."""
+
 COMPRESSION_LEVEL = 1
 """zlib level of the NPZ members (lossless deflate): 1 saves in half the time of 6 for
 3 % more bytes (benchmarks/files.py measures the levels; docs/regression.md)."""
@@ -427,13 +432,16 @@ def _write_npz(handle: IO[bytes], solution: Solution) -> None:
     ) as archive:
         for name, array in members.items():
             array = np.asanyarray(array)
-            if array.nbytes <= STORED_BYTES:  # deflating it costs more than it saves
-                small = io.BytesIO()
-                np.lib.format.write_array(small, array, allow_pickle=False)
-                archive.writestr(f"{name}.npy", small.getvalue(), zipfile.ZIP_STORED)
+            if array.nbytes > BUFFERED_BYTES:  # streamed: no second copy in memory
+                with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                    np.lib.format.write_array(member, array, allow_pickle=False)
                 continue
-            with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
-                np.lib.format.write_array(member, array, allow_pickle=False)
+            buffer = io.BytesIO()
+            np.lib.format.write_array(buffer, array, allow_pickle=False)
+            # deflating a member of at most STORED_BYTES costs more than it saves
+            stored = array.nbytes <= STORED_BYTES
+            compression = zipfile.ZIP_STORED if stored else zipfile.ZIP_DEFLATED
+            archive.writestr(f"{name}.npy", buffer.getvalue(), compression)
 
 
 _CHECK_BLOCK = 1024

@@ -596,7 +596,7 @@ def _measured_weave(
     offset = np.empty(len(rows))
     for begin in range(0, len(rows), BLOCK):  # the servo samples' q, block by block
         block = slice(begin, begin + BLOCK)
-        q = motion.positions(motion.state_of(rows[block]))
+        q = motion.at(rows[block]).q
         tcp = contract_points(problem.geometry, q)["tcp"]
         lateral = path.inner.frame(s[block])[1]
         offset[block] = np.sum((tcp - path.inner.position(s[block])) * lateral, axis=1)
