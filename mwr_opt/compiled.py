@@ -9,9 +9,10 @@ under a name keyed by the SHA-256 of its C source, the package version, the CasA
 version, the compiler and its flags: the source holds the geometry's numbers, so a
 different geometry, orientation or formula never reuses a library.
 
-Every library is checked against ``function`` itself at a fixed input before it is
-used; a cached library that does not load or does not agree is rebuilt. Where no
-compiler is present, compiling fails, or the cache directory cannot be written,
+The cache, the build and the checks are :func:`cached_library`'s, which the servo
+kernel (:mod:`mwr_opt.servo_kernel`) shares. Every library is checked against
+``function`` itself at a fixed input before it is used; a cached library that does
+not load or does not agree is rebuilt. Where no compiler is present, compiling fails, or the cache directory cannot be written,
 :func:`compiled_loop` returns None and the caller keeps CasADi's own evaluation
 (logged at debug level only: the results are the same either way).
 """

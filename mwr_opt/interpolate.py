@@ -37,6 +37,7 @@ from mwr_opt.errors import InputError, MwrError
 from mwr_opt.feasibility import speed_profile, velocity_use
 from mwr_opt.problem import Limits
 from mwr_opt.retime import Retimed
+from mwr_opt.servo_kernel import Extremes
 from mwr_opt.servo_store import MotionBlock, PathMotion, PathState, SampleObserver
 
 __all__ = [
@@ -499,46 +500,32 @@ def _excess(
     """Largest ratio to its limit of the joints' velocity, acceleration and jerk (3,).
 
     rates: q̇, q̈ (B, 6) of consecutive blocks of samples; the jerk is the
-    difference of consecutive q̈ over ``period`` [s], across block edges too. The
-    maxima of :func:`_excess_at`, exactly: each ratio is monotone in the rate on
+    difference of consecutive q̈ over ``period`` [s], across block edges too
+    (:func:`_checked` of their :class:`~mwr_opt.servo_kernel.Extremes`).
+    """
+    extremes = Extremes()
+    for qd, qdd in rates:
+        extremes.add(qd, qdd)
+    return _checked(extremes, limits, period)
+
+
+def _checked(extremes: Extremes, limits: Limits, period: float) -> _Checked:
+    """The largest ratios to the limits, and |q̇|, of samples whose rates' extremes these are.
+
+    The maxima of :func:`_excess_at`, exactly: each ratio is monotone in the rate on
     either side of 0 (:func:`~mwr_opt.feasibility.velocity_use`, |q̈|/a, |Δq̈|/T/j),
     so its largest value over the samples is its value at a joint's largest or
-    smallest rate, and only those extremes are reduced, block by block.
+    smallest rate, and only those extremes are kept.
     """
-    high, low = np.full((3, 6), -np.inf), np.full((3, 6), np.inf)
-    previous: np.ndarray | None = None
-    for qd, qdd in rates:
-        steps = (
-            np.diff(qdd, axis=0, prepend=previous) if previous is not None else np.diff(qdd, axis=0)
-        )
-        for row, values in enumerate((qd, qdd, steps)):
-            if len(values):
-                high[row] = np.maximum(high[row], _column_reduce(np.maximum, values))
-                low[row] = np.minimum(low[row], _column_reduce(np.minimum, values))
-        previous = qdd[-1:] if len(qdd) else previous
+    high, low = extremes.high, extremes.low
     seen = ~(np.isinf(high[:, 0]) & (high[:, 0] < 0))  # rows with samples (pairs for the jerk)
     high, low = np.where(seen[:, None], high, 0.0), np.where(seen[:, None], low, 0.0)
     largest = np.maximum(np.abs(high), np.abs(low))
-    extremes = np.vstack([high[0], low[0]])
-    velocity = velocity_use(extremes, limits.velocity_min, limits.velocity_max).max()
+    rates = np.vstack([high[0], low[0]])
+    velocity = velocity_use(rates, limits.velocity_min, limits.velocity_max).max()
     acceleration = (largest[1] / limits.acceleration).max()
     jerk = (largest[2] / period / limits.jerk).max()
     return _Checked(np.array([velocity, acceleration, jerk]), largest[0])
-
-
-_FOLD = 64
-"""Rows folded side by side by :func:`_column_reduce` (a wide last axis reduces fast)."""
-
-
-def _column_reduce(ufunc: np.ufunc, values: np.ndarray) -> np.ndarray:
-    """``ufunc.reduce(values, axis=0)`` (6,) of (B, 6) ≥ 1 rows, with ``_FOLD`` rows side by
-    side (numpy reduces a short last axis slowly); exact for maximum and minimum."""
-    whole = len(values) - len(values) % _FOLD
-    parts = values[whole:]
-    if whole:
-        folded = ufunc.reduce(values[:whole].reshape(-1, _FOLD * values.shape[1]), axis=0)
-        parts = np.vstack([folded.reshape(_FOLD, values.shape[1]), parts])
-    return ufunc.reduce(parts, axis=0)
 
 
 def _excess_at(
@@ -696,16 +683,13 @@ def _sample(
     motion = PathMotion.of(period, duration, _phase_table(trajectories, piece_t), retimed.path.cspl)
     peak = 0.0
 
-    def rates() -> Iterator[tuple[np.ndarray, np.ndarray]]:
-        nonlocal peak
-        for start, stop in motion.blocks(_BLOCK):
-            block = motion.materialise(start, stop)
-            peak = max(peak, float(block.path_speed.max()))
-            if observer is not None:
-                observer.add(block.state, block.q)
-            yield block.qd, block.qdd
-
-    checked = _excess(rates(), limits, period)
+    extremes = Extremes()
+    for start, stop in motion.blocks(_BLOCK):
+        block = motion.materialise(start, stop, extremes)
+        peak = max(peak, float(block.path_speed.max()))
+        if observer is not None:
+            observer.add(block.state, block.q)
+    checked = _checked(extremes, limits, period)
     return ServoTrajectory(
         period=period,
         samples=motion.samples,

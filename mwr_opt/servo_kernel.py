@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -36,6 +36,7 @@ if TYPE_CHECKING:
     import casadi as ca
 
 __all__ = [
+    "Extremes",
     "MotionTables",
     "ServoKernel",
     "chain_rule",
@@ -150,16 +151,91 @@ def evaluate_numpy(motion: MotionTables, samples: np.ndarray, joints: bool = Tru
     return times, path, speed, path_acceleration, np.ascontiguousarray(values[:, :6]), qd, qdd
 
 
-def evaluate(motion: MotionTables, samples: np.ndarray, joints: bool = True) -> Samples:
+def evaluate(
+    motion: MotionTables,
+    samples: np.ndarray,
+    joints: bool = True,
+    extremes: Extremes | None = None,
+) -> Samples:
     """The samples numbered ``samples`` (B,) (integers) as :func:`evaluate_numpy` gives
-    them, by the compiled kernel where there is one."""
+    them, by the compiled kernel where there is one; their rates taken into ``extremes``
+    where given (:meth:`Extremes.add`)."""
+    if extremes is not None and not joints:
+        raise ValueError("the rates' extremes need the joints evaluated (joints=True)")
     compiled = kernel()
-    if compiled is None:
-        return evaluate_numpy(motion, samples, joints)
-    return compiled.evaluate(motion, samples, joints)
+    if compiled is not None:
+        return compiled.evaluate(motion, samples, joints, extremes)
+    evaluated = evaluate_numpy(motion, samples, joints)
+    if extremes is not None:
+        extremes.add(evaluated[5], evaluated[6])
+    return evaluated
+
+
+@dataclass(eq=False)
+class Extremes:
+    """The largest and smallest q̇, q̈ and step of q̈ of each joint over the samples taken in.
+
+    values: (2, 3, 6) the largest (``high``) then the smallest (``low``), rows q̇
+    [m/s, rad/s], q̈ [m/s², rad/s²] and the step q̈_k − q̈_(k−1) between consecutive
+    samples (across blocks too), −inf and +inf before any; previous: (6,) the last q̈;
+    taken: (1,) how many samples were taken in. Samples are taken in order, block by
+    block (:meth:`add`, or the kernel in place, which gives the same numbers).
+    """
+
+    values: np.ndarray = field(
+        default_factory=lambda: np.stack([np.full((3, 6), -np.inf), np.full((3, 6), np.inf)])
+    )
+    previous: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    taken: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
+
+    @property
+    def high(self) -> np.ndarray:
+        """(3, 6) the largest q̇, q̈ and step of q̈ of each joint."""
+        return self.values[0]
+
+    @property
+    def low(self) -> np.ndarray:
+        """(3, 6) the smallest q̇, q̈ and step of q̈ of each joint."""
+        return self.values[1]
+
+    def add(self, qd: np.ndarray, qdd: np.ndarray) -> None:
+        """Take in the next samples' q̇, q̈ (B, 6)."""
+        if not len(qdd):
+            return
+        if self.taken[0]:
+            steps = np.diff(qdd, axis=0, prepend=self.previous[None])
+        else:
+            steps = np.diff(qdd, axis=0)
+        for row, rates in enumerate((qd, qdd, steps)):
+            if len(rates):
+                self.high[row] = np.maximum(self.high[row], _column_reduce(np.maximum, rates))
+                self.low[row] = np.minimum(self.low[row], _column_reduce(np.minimum, rates))
+        self.previous[:] = qdd[-1]
+        self.taken[0] += len(qdd)
+
+
+_FOLD = 64
+"""Rows folded side by side by :func:`_column_reduce` (a wide last axis reduces fast)."""
+
+
+def _column_reduce(ufunc: np.ufunc, values: np.ndarray) -> np.ndarray:
+    """``ufunc.reduce(values, axis=0)`` (6,) of (B, 6) ≥ 1 rows, with ``_FOLD`` rows side by
+    side (numpy reduces a short last axis slowly); exact for maximum and minimum."""
+    whole = len(values) - len(values) % _FOLD
+    parts = values[whole:]
+    if whole:
+        folded = ufunc.reduce(values[:whole].reshape(-1, _FOLD * values.shape[1]), axis=0)
+        parts = np.vstack([folded.reshape(_FOLD, values.shape[1]), parts])
+    return ufunc.reduce(parts, axis=0)
 
 
 _DRIVER = """
+static void mwr_extend(double *high, double *low, double value) {{
+  /* numpy's maximum and minimum, NaN propagating */
+  if (value > *high || value != value) *high = value;
+  if (value < *low || value != value) *low = value;
+}}
+
 static long long mwr_last_at_or_below(const double *x, long long n, long long stride,
                                       double value, long long hint) {{
   /* The last i in [0, n) with x[i*stride] <= value, else 0: numpy's
@@ -178,7 +254,8 @@ static long long mwr_last_at_or_below(const double *x, long long n, long long st
 int mwr_servo(long long count, const long long *samples, double period, double duration,
               const double *phases, long long n_phases, const double *knots,
               long long n_knots, const double *table, double *t, double *arc,
-              double *speed, double *acceleration, double *q, double *qd, double *qdd) {{
+              double *speed, double *acceleration, double *q, double *qd, double *qdd,
+              double *extremes, double *previous, long long *taken) {{
   const casadi_real *arg[{sz_arg}];
   casadi_real *res[{sz_res}];
   casadi_int iw[{sz_iw} + 1];
@@ -213,6 +290,16 @@ int mwr_servo(long long count, const long long *samples, double period, double d
       res[1] = qd ? qd + 6 * b : 0;
       res[2] = qdd ? qdd + 6 * b : 0;
       if (mwr_servo_joints(arg, res, iw, w, 0)) return 1;
+      if (extremes) {{ /* high (3, 6) then low (3, 6): rows q', q'', the step of q'' */
+        for (j = 0; j < 6; ++j) {{
+          mwr_extend(extremes + j, extremes + 18 + j, qd[6 * b + j]);
+          mwr_extend(extremes + 6 + j, extremes + 24 + j, qdd[6 * b + j]);
+          if (*taken)
+            mwr_extend(extremes + 12 + j, extremes + 30 + j, qdd[6 * b + j] - previous[j]);
+          previous[j] = qdd[6 * b + j];
+        }}
+        ++*taken;
+      }}
     }}
   }}
   return 0;
@@ -272,9 +359,18 @@ class ServoKernel:
     path: Path
     _function: object  # the ctypes function mwr_servo (the library stays loaded with it)
 
-    def evaluate(self, motion: MotionTables, samples: np.ndarray, joints: bool = True) -> Samples:
+    def evaluate(
+        self,
+        motion: MotionTables,
+        samples: np.ndarray,
+        joints: bool = True,
+        extremes: Extremes | None = None,
+    ) -> Samples:
         """The samples numbered ``samples`` (B,) (integers) of ``motion``, as
-        :func:`evaluate_numpy` gives them."""
+        :func:`evaluate_numpy` gives them; their rates taken into ``extremes``
+        (:meth:`Extremes.add`) where given, in the same pass."""
+        if extremes is not None and not joints:
+            raise ValueError("the rates' extremes need the joints evaluated (joints=True)")
         samples = np.ascontiguousarray(samples, dtype=np.int64)
         count = len(samples)
         t, arc, speed, acceleration = (np.empty(count) for _ in range(4))
@@ -299,6 +395,15 @@ class ServoKernel:
             _pointer(table),
             *(_pointer(array) for array in (t, arc, speed, acceleration)),
             *(_pointer(array if joints else None) for array in (q, qd, qdd)),
+            *(
+                (_pointer(None),) * 3
+                if extremes is None or not joints
+                else (
+                    _pointer(extremes.values),
+                    _pointer(extremes.previous),
+                    _pointer(extremes.taken),
+                )
+            ),
         )
         if failed:  # pragma: no cover - the generated functions have no failing path
             raise RuntimeError(f"the compiled servo kernel {self.path} failed")

@@ -5,14 +5,14 @@ table (:mod:`mwr_opt.interpolate`): Ruckig plans the path coordinate σ(t) as
 phases of constant jerk, and the joints follow the retimed path's cubic spline
 q(σ) by the chain rule. A :class:`PathMotion` keeps exactly that: the phase
 table, the spline's knots and coefficients, the servo period and Ruckig's
-duration; :meth:`PathMotion.materialise` evaluates samples ``[start, stop)`` from
-:meth:`~PathMotion.state` (σ and its rates), :meth:`~PathMotion.positions` (q) and
-:meth:`~PathMotion.rates` (q̇, q̈). The plan's limit check and its evaluation along
-the seam call those same methods block by block and keep no sample, and every
-operation is elementwise, so any block materialised later, from the same tables,
-is equal to what they saw (``np.array_equal``) on the same numpy and scipy builds
-(another build may round its ``pow`` or scipy's compiled polynomial evaluation
-differently in the last bit). A :class:`ServoStore` strings motions
+duration; :meth:`PathMotion.materialise` and :meth:`~PathMotion.at` evaluate
+samples (σ and its rates, q, q̇, q̈) by :func:`mwr_opt.servo_kernel.evaluate`, in C
+where the kernel is compiled and with numpy otherwise. The plan's limit check and
+its evaluation along the seam call those same methods block by block and keep no
+sample, and every operation is elementwise, so any block materialised later, from
+the same tables, is equal to what they saw (``np.array_equal``) on the same builds
+(where the kernel is missing, or another scipy or compiler build rounds a last bit
+differently, the values agree to that last bit). A :class:`ServoStore` strings motions
 and raw arrays together as segments (a weld job: free moves and dwells as raw
 arrays, approach, weld and retract as motions) and materialises any block of its
 samples on demand. Solution files keep the store instead of the arrays
@@ -31,7 +31,7 @@ from typing import Protocol
 import numpy as np
 from scipy.interpolate import PPoly
 
-from mwr_opt.servo_kernel import evaluate, evaluate_phases, stacked_spline
+from mwr_opt.servo_kernel import Extremes, evaluate, evaluate_phases, stacked_spline
 
 __all__ = [
     "BLOCK",
@@ -172,20 +172,21 @@ class PathMotion:
         t, arc, speed, acceleration, *_ = evaluate(self, samples, joints=False)
         return PathState(t, arc, speed, acceleration)
 
-    def materialise(self, start: int, stop: int) -> MotionBlock:
+    def materialise(self, start: int, stop: int, extremes: Extremes | None = None) -> MotionBlock:
         """Samples ``start`` to ``stop`` (exclusive) of the motion, t from ``start·period``
         (:meth:`at`)."""
-        return self.at(np.arange(start, stop))
+        return self.at(np.arange(start, stop), extremes)
 
-    def at(self, samples: np.ndarray) -> MotionBlock:
+    def at(self, samples: np.ndarray, extremes: Extremes | None = None) -> MotionBlock:
         """The samples numbered ``samples`` (B,) (integers), by
-        :func:`mwr_opt.servo_kernel.evaluate` (in C where it is compiled, else numpy).
+        :func:`mwr_opt.servo_kernel.evaluate` (in C where it is compiled, else numpy),
+        their rates taken into ``extremes`` where given (in sample order).
 
         Every value is elementwise: equal to the same sample of any block. The plan's
         checks and its evaluation along the seam call this too, so every value equals
         what they saw.
         """
-        return MotionBlock(*evaluate(self, samples))
+        return MotionBlock(*evaluate(self, samples, extremes=extremes))
 
 
 @dataclass(frozen=True)

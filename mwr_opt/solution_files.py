@@ -101,7 +101,7 @@ save 4.0 -> 3.75 ms, 105 -> 108 kB)."""
 
 BUFFERED_BYTES = 1 << 20
 """NPZ members of at most this many bytes are written from one buffer (one deflate call:
-paper_line's save 5.4 -> 4.4 ms); larger ones are streamed into the archive, so that a
+paper_line's save 4.11 -> 3.87 ms); larger ones are streamed into the archive, so that a
 save never holds a second copy of a large array."""
 
 COMPRESSION_LEVEL = 1

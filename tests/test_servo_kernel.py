@@ -137,6 +137,36 @@ def test_the_kernel_gives_numpys_samples_of_any_motion(drawn):
 
 
 @needs_compiler
+@settings(max_examples=40, deadline=None)
+@given(_motions(), st.integers(1, 40))
+def test_the_kernels_rate_extremes_are_numpys_of_every_sample(drawn, block):
+    """Taken in block by block (of any size), the kernel's largest and smallest q̇, q̈ and
+    step of q̈ are those of the whole arrays, written here."""
+    motion, _ = drawn
+    samples = np.arange(min(motion.samples, 400))
+    extremes = servo_kernel.Extremes()
+    kernel = _compiled()
+    for start in range(0, len(samples), block):
+        kernel.evaluate(motion, samples[start : start + block], extremes=extremes)
+    *_, qd, qdd = servo_kernel.evaluate_numpy(motion, samples)
+    steps = np.diff(qdd, axis=0)
+    for row, rates in enumerate((qd, qdd, steps)):
+        if len(rates):
+            np.testing.assert_array_equal(extremes.high[row], rates.max(axis=0))
+            np.testing.assert_array_equal(extremes.low[row], rates.min(axis=0))
+        else:  # a single sample: no step yet
+            assert np.all(extremes.high[row] == -np.inf) and np.all(extremes.low[row] == np.inf)
+    assert extremes.taken[0] == len(samples)
+    np.testing.assert_array_equal(extremes.previous, qdd[-1])
+
+
+def test_rate_extremes_need_the_joints():
+    motion = _motion("paper_line")
+    with pytest.raises(ValueError, match="need the joints"):
+        servo_kernel.evaluate(motion, np.arange(3), joints=False, extremes=servo_kernel.Extremes())
+
+
+@needs_compiler
 def test_the_kernel_refuses_tables_it_cannot_read():
     motion = _motion("paper_line")
     kernel = _compiled()
