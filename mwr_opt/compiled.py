@@ -12,9 +12,10 @@ different geometry, orientation or formula never reuses a library.
 The cache, the build and the checks are :func:`cached_library`'s, which the servo
 kernel (:mod:`mwr_opt.servo_kernel`) shares. Every library is checked against
 ``function`` itself at a fixed input before it is used; a cached library that does
-not load or does not agree is rebuilt. Where no compiler is present, compiling fails, or the cache directory cannot be written,
-:func:`compiled_loop` returns None and the caller keeps CasADi's own evaluation
-(logged at debug level only: the results are the same either way).
+not load or does not agree is rebuilt. Where no compiler is present, compiling
+fails, or the cache directory cannot be written, :func:`compiled_loop` returns None
+and the caller keeps CasADi's own evaluation (logged at debug level only: the
+results are the same either way).
 """
 
 from __future__ import annotations

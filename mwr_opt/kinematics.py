@@ -75,28 +75,18 @@ def tcp_and_tool_rotation(geometry: Geometry, q: np.ndarray) -> tuple[np.ndarray
     the last place); the orientation is :func:`tool_rotation`'s. For the servo samples'
     evaluation, where these two are all that is needed.
     """
-    t2, t23 = q[:, 2], q[:, 2] + q[:, 3]
-    c1, s1 = _cosine_and_sine(q[:, 1])
-    c2, s2 = _cosine_and_sine(t2)
-    c23, s23 = _cosine_and_sine(t23)
-    cp, sp = _cosine_and_sine(t23 + q[:, 4])
-    radius = geometry.a2 * s2 + geometry.a3 * s23 - geometry.d5 * sp
+    t1, t2, t23 = q[:, 1], q[:, 2], q[:, 2] + q[:, 3]
+    phi = t23 + q[:, 4]
+    c1, s1, cp, sp = np.cos(t1), np.sin(t1), np.cos(phi), np.sin(phi)
+    radius = geometry.a2 * np.sin(t2) + geometry.a3 * np.sin(t23) - geometry.d5 * sp
     bx, by, bz = geometry.base_offset
     tcp = np.empty((len(q), 3))
     tcp[:, 0] = bx + radius * c1
     tcp[:, 1] = q[:, 0] + by + radius * s1
-    tcp[:, 2] = bz + geometry.a1 + geometry.a2 * c2 + geometry.a3 * c23 - geometry.d5 * cp
-    return tcp, _rotation(c1, s1, cp, sp, *_cosine_and_sine(q[:, 5]))
-
-
-def _cosine_and_sine(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """cos and sin (N,) of ``angles`` (N,) [rad]; of the first only where all are equal (a
-    joint at rest: numpy's cosine and sine of one element are those of the same element
-    in an array)."""
-    if len(angles) > 1 and (angles == angles[0]).all():
-        first = angles[:1]
-        return np.full(len(angles), np.cos(first)[0]), np.full(len(angles), np.sin(first)[0])
-    return np.cos(angles), np.sin(angles)
+    tcp[:, 2] = (
+        bz + geometry.a1 + geometry.a2 * np.cos(t2) + geometry.a3 * np.cos(t23) - geometry.d5 * cp
+    )
+    return tcp, _rotation(c1, s1, cp, sp, np.cos(q[:, 5]), np.sin(q[:, 5]))
 
 
 def _rotation(

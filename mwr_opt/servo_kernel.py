@@ -273,9 +273,10 @@ int mwr_servo(long long count, const long long *samples, double period, double d
     for (j = 0; j < 4; ++j) arg[1 + j] = phases + 5 * phase + 1 + j;
     res[0] = raw; res[1] = raw + 1; res[2] = raw + 2;
     if (mwr_servo_phase(arg, res, iw, w, 0)) return 1;
-    s = raw[0] > knots[0] ? raw[0] : knots[0];           /* numpy's clip */
-    s = s < knots[n_knots - 1] ? s : knots[n_knots - 1];
-    v = raw[1] >= 0.0 ? raw[1] : 0.0;                    /* numpy's maximum */
+    /* numpy's clip and maximum, NaN propagating */
+    s = (raw[0] != raw[0] || raw[0] > knots[0]) ? raw[0] : knots[0];
+    s = (s != s || s < knots[n_knots - 1]) ? s : knots[n_knots - 1];
+    v = (raw[1] != raw[1] || raw[1] >= 0.0) ? raw[1] : 0.0;
     if (t) t[b] = time;
     if (arc) arc[b] = s;
     if (speed) speed[b] = v;
@@ -371,27 +372,44 @@ class ServoKernel:
         (:meth:`Extremes.add`) where given, in the same pass."""
         if extremes is not None and not joints:
             raise ValueError("the rates' extremes need the joints evaluated (joints=True)")
-        samples = np.ascontiguousarray(samples, dtype=np.int64)
+        samples = np.ascontiguousarray(samples, dtype=np.int64).ravel()
+        phases = np.ascontiguousarray(motion.phases, dtype=float)
+        knots = np.ascontiguousarray(motion.knots, dtype=float)
+        table = np.ascontiguousarray(motion.stacked.c, dtype=float)
+        if (
+            phases.ndim != 2
+            or phases.shape[0] < 1
+            or phases.shape[1] != 5
+            or knots.ndim != 1
+            or len(knots) < 2
+            or table.shape != (4, len(knots) - 1, COLUMNS)
+        ):
+            raise ValueError(
+                "the servo kernel takes phases (P ≥ 1, 5), knots (N ≥ 2,) and a stacked "
+                f"spline (4, N − 1, {COLUMNS})"
+            )
+        if extremes is not None and not (
+            extremes.values.shape == (2, 3, 6)
+            and extremes.previous.shape == (6,)
+            and extremes.taken.shape == (1,)
+            and extremes.values.dtype == extremes.previous.dtype == np.float64
+            and extremes.taken.dtype == np.int64
+            and all(a.flags.c_contiguous for a in (extremes.values, extremes.previous))
+        ):
+            raise ValueError("extremes of values (2, 3, 6), previous (6,) and taken (1,)")
         count = len(samples)
         t, arc, speed, acceleration = (np.empty(count) for _ in range(4))
         width = 6 if joints else 0
         q, qd, qdd = (np.empty((count, width)) for _ in range(3))
-        table = np.ascontiguousarray(motion.stacked.c, dtype=float)
-        if (
-            len(motion.phases) < 1
-            or len(motion.knots) < 2
-            or table.shape != (4, len(motion.knots) - 1, COLUMNS)
-        ):
-            raise ValueError("a motion of at least one phase, two knots and a stacked spline")
         failed = self._function(  # type: ignore[operator]
             ctypes.c_longlong(count),
             _pointer(samples),
             ctypes.c_double(motion.period),
             ctypes.c_double(motion.duration),
-            _pointer(motion.phases),
-            ctypes.c_longlong(len(motion.phases)),
-            _pointer(motion.knots),
-            ctypes.c_longlong(len(motion.knots)),
+            _pointer(phases),
+            ctypes.c_longlong(len(phases)),
+            _pointer(knots),
+            ctypes.c_longlong(len(knots)),
             _pointer(table),
             *(_pointer(array) for array in (t, arc, speed, acceleration)),
             *(_pointer(array if joints else None) for array in (q, qd, qdd)),

@@ -176,8 +176,47 @@ def test_the_kernel_refuses_tables_it_cannot_read():
         phases = np.zeros((0, 5))
         stacked = motion.stacked
 
-    with pytest.raises(ValueError, match="at least one phase, two knots"):
+    with pytest.raises(ValueError, match=r"phases \(P ≥ 1, 5\)"):
         kernel.evaluate(Broken(), np.arange(3))
+
+
+@needs_compiler
+def test_not_a_number_propagates_as_in_numpy():
+    """A NaN in a phase (a damaged file's table) gives NaN samples, as numpy's clip and
+    maximum give them, not finite values clipped onto the path."""
+    motion = _motion("paper_line")
+    phases = motion.phases.copy()
+    phases[len(phases) // 2, 3] = np.nan  # one phase's start σ̇
+    damaged = PathMotion(motion.period, motion.duration, phases, motion.knots, motion.coefficients)
+    samples = np.arange(0, damaged.samples, 7)
+    got, want = (
+        _compiled().evaluate(damaged, samples),
+        servo_kernel.evaluate_numpy(damaged, samples),
+    )
+    assert np.isnan(want[2]).any() and not np.isnan(want[2]).all()
+    for name, a, b in zip(NAMES, got, want, strict=True):
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=name)
+        np.testing.assert_array_max_ulp(np.nan_to_num(a), np.nan_to_num(b), maxulp=ULPS)
+
+
+@needs_compiler
+def test_the_kernel_reads_tables_of_any_layout():
+    """Phase and knot tables that are views with strides (a slice of a larger table) are
+    read as numpy reads them."""
+    motion = _motion("paper_line")
+    wide = np.zeros((len(motion.phases), 10))
+    wide[:, ::2] = motion.phases
+
+    class Strided:
+        period, duration, stacked = motion.period, motion.duration, motion.stacked
+        phases = wide[:, ::2]
+        knots = np.repeat(motion.knots, 2)[::2]
+
+    assert not Strided.phases.flags.c_contiguous
+    samples = np.arange(0, motion.samples, 5)
+    _assert_same(
+        _compiled().evaluate(Strided(), samples), servo_kernel.evaluate_numpy(motion, samples)
+    )
 
 
 @needs_compiler
