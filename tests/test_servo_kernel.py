@@ -9,6 +9,7 @@ cache of its own clears the in-process kernel before and after.
 
 from __future__ import annotations
 
+import os
 import shutil
 
 import numpy as np
@@ -233,7 +234,9 @@ def test_the_kernel_is_built_once_and_then_loaded(own_cache):
 def test_a_damaged_cached_kernel_is_rebuilt(own_cache):
     path = _compiled().path
     servo_kernel.kernel.cache_clear()
-    path.write_bytes(b"not a shared library")
+    damaged = path.with_name(path.name + ".new")  # a new file: never into a loaded library
+    damaged.write_bytes(b"not a shared library")
+    os.replace(damaged, path)
     rebuilt = _compiled()
     assert rebuilt.path == path and path.read_bytes()[:4] == b"\x7fELF"
 
