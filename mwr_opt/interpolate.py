@@ -487,26 +487,11 @@ def _rate_blocks(motion: PathMotion) -> Iterator[tuple[np.ndarray, np.ndarray]]:
 
 @dataclass(frozen=True)
 class _Checked:
-    """What :func:`_excess` found: excess (3,) the largest ratios to the velocity,
+    """What :func:`_checked` found: excess (3,) the largest ratios to the velocity,
     acceleration and jerk limits; qd_max_abs (6,) the largest |q̇| of each joint."""
 
     excess: np.ndarray
     qd_max_abs: np.ndarray
-
-
-def _excess(
-    rates: Iterable[tuple[np.ndarray, np.ndarray]], limits: Limits, period: float
-) -> _Checked:
-    """Largest ratio to its limit of the joints' velocity, acceleration and jerk (3,).
-
-    rates: q̇, q̈ (B, 6) of consecutive blocks of samples; the jerk is the
-    difference of consecutive q̈ over ``period`` [s], across block edges too
-    (:func:`_checked` of their :class:`~mwr_opt.servo_kernel.Extremes`).
-    """
-    extremes = Extremes()
-    for qd, qdd in rates:
-        extremes.add(qd, qdd)
-    return _checked(extremes, limits, period)
 
 
 def _checked(extremes: Extremes, limits: Limits, period: float) -> _Checked:
@@ -632,9 +617,9 @@ def _phase_table(trajectories: Sequence[Trajectory], piece_t: np.ndarray) -> np.
     phases comes first (``Profile.brake``; the ``accel`` post-profile exists
     only for a target acceleration outside the limits, and the targets here
     have none). Each row: start time [s], jerk, σ, σ̇, σ̈ at the start
-    (:func:`mwr_opt.servo_store.evaluate_phases` evaluates them with numpy
-    instead of one ``at_time`` call per servo sample); phases of zero duration
-    are left out.
+    (:mod:`mwr_opt.servo_kernel` evaluates them for all the servo samples at once
+    instead of one ``at_time`` call per sample); phases of zero duration are left
+    out.
     """
     rows = []
     for trajectory in trajectories:

@@ -160,8 +160,7 @@ def evaluate(
     """The samples numbered ``samples`` (B,) (integers) as :func:`evaluate_numpy` gives
     them, by the compiled kernel where there is one; their rates taken into ``extremes``
     where given (:meth:`Extremes.add`)."""
-    if extremes is not None and not joints:
-        raise ValueError("the rates' extremes need the joints evaluated (joints=True)")
+    _check_extremes(extremes, joints)
     compiled = kernel()
     if compiled is not None:
         return compiled.evaluate(motion, samples, joints, extremes)
@@ -169,6 +168,11 @@ def evaluate(
     if extremes is not None:
         extremes.add(evaluated[5], evaluated[6])
     return evaluated
+
+
+def _check_extremes(extremes: Extremes | None, joints: bool) -> None:
+    if extremes is not None and not joints:
+        raise ValueError("the rates' extremes need the joints evaluated (joints=True)")
 
 
 @dataclass(eq=False)
@@ -266,7 +270,7 @@ int mwr_servo(long long count, const long long *samples, double period, double d
   for (j = 0; j < {sz_res}; ++j) res[j] = 0;
   for (b = 0; b < count; ++b) {{
     time = (double)samples[b] * period;
-    held = time <= duration ? time : duration;
+    held = (time != time || time <= duration) ? time : duration; /* numpy's minimum */
     phase = mwr_last_at_or_below(phases, n_phases, 5, held, phase);
     dt = held - phases[5 * phase];
     arg[0] = &dt;
@@ -291,7 +295,7 @@ int mwr_servo(long long count, const long long *samples, double period, double d
       res[1] = qd ? qd + 6 * b : 0;
       res[2] = qdd ? qdd + 6 * b : 0;
       if (mwr_servo_joints(arg, res, iw, w, 0)) return 1;
-      if (extremes) {{ /* high (3, 6) then low (3, 6): rows q', q'', the step of q'' */
+      if (extremes) {{ /* high (3, 6) then low (3, 6): rows qd, qdd, the step of qdd */
         for (j = 0; j < 6; ++j) {{
           mwr_extend(extremes + j, extremes + 18 + j, qd[6 * b + j]);
           mwr_extend(extremes + 6 + j, extremes + 24 + j, qdd[6 * b + j]);
@@ -326,6 +330,7 @@ def _functions() -> tuple[ca.Function, ca.Function]:
     c = [ca.SX.sym(f"c{power}", COLUMNS) for power in range(4)]
     square = s * s
     # scipy's evaluate_poly1: res += c[k]·z from the constant up, z = 1, s, s·s, (s·s)·s
+    # (it starts from res = 0 + c3, which differs from c3 only for c3 = −0)
     values = ((c[3] + c[2] * s) + c[1] * square) + c[0] * (square * s)
     qd, qdd = chain_rule(values[6:12], values[12:18], speed, acceleration)
     joints = ca.Function("mwr_servo_joints", [s, speed, acceleration, *c], [values[0:6], qd, qdd])
@@ -370,9 +375,10 @@ class ServoKernel:
         """The samples numbered ``samples`` (B,) (integers) of ``motion``, as
         :func:`evaluate_numpy` gives them; their rates taken into ``extremes``
         (:meth:`Extremes.add`) where given, in the same pass."""
-        if extremes is not None and not joints:
-            raise ValueError("the rates' extremes need the joints evaluated (joints=True)")
-        samples = np.ascontiguousarray(samples, dtype=np.int64).ravel()
+        _check_extremes(extremes, joints)
+        samples = np.ascontiguousarray(samples, dtype=np.int64)
+        if samples.ndim != 1:
+            raise ValueError(f"sample numbers (B,), got an array of shape {samples.shape}")
         phases = np.ascontiguousarray(motion.phases, dtype=float)
         knots = np.ascontiguousarray(motion.knots, dtype=float)
         table = np.ascontiguousarray(motion.stacked.c, dtype=float)
@@ -394,9 +400,14 @@ class ServoKernel:
             and extremes.taken.shape == (1,)
             and extremes.values.dtype == extremes.previous.dtype == np.float64
             and extremes.taken.dtype == np.int64
-            and all(a.flags.c_contiguous for a in (extremes.values, extremes.previous))
+            and all(
+                array.flags.c_contiguous and array.flags.writeable
+                for array in (extremes.values, extremes.previous, extremes.taken)
+            )
         ):
-            raise ValueError("extremes of values (2, 3, 6), previous (6,) and taken (1,)")
+            raise ValueError(
+                "extremes of writeable, contiguous values (2, 3, 6), previous (6,) and taken (1,)"
+            )
         count = len(samples)
         t, arc, speed, acceleration = (np.empty(count) for _ in range(4))
         width = 6 if joints else 0

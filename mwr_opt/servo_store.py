@@ -24,6 +24,7 @@ Ruckig's duration. Segment samples are timed ``(source time − base) + offset``
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Protocol
@@ -119,7 +120,40 @@ class PathMotion:
     coefficients: np.ndarray
 
     def __post_init__(self) -> None:
-        for array in (self.phases, self.knots, self.coefficients):
+        phases, knots, coefficients = self.phases, self.knots, self.coefficients
+        arrays = (phases, knots, coefficients)
+        if not (
+            all(isinstance(a, np.ndarray) and a.dtype == np.float64 for a in arrays)
+            and phases.ndim == 2
+            and phases.shape[1] == 5
+            and len(phases) >= 1
+            and knots.ndim == 1
+            and len(knots) >= 2
+            and coefficients.shape == (4, len(knots) - 1, 6)
+        ):
+            raise ValueError(
+                "a path motion takes float64 phases (P ≥ 1, 5), knots (N ≥ 2,) and cubic "
+                "coefficients (4, N − 1, 6)"
+            )
+        if not (
+            isinstance(self.period, float)
+            and isinstance(self.duration, float)
+            and math.isfinite(self.period)
+            and math.isfinite(self.duration)
+            and self.period > 0
+            and self.duration >= 0
+        ):
+            raise ValueError(
+                f"a path motion takes a period > 0 and a duration ≥ 0 [s] (floats), got "
+                f"{self.period!r} and {self.duration!r}"
+            )
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            raise ValueError("a path motion's phases, knots and coefficients are finite")
+        if np.any(np.diff(phases[:, 0]) < 0) or np.any(np.diff(knots) <= 0):
+            raise ValueError(
+                "a path motion's phase start times are in order and its knots increase"
+            )
+        for array in arrays:
             array.setflags(write=False)
 
     @classmethod

@@ -104,6 +104,13 @@ BUFFERED_BYTES = 1 << 20
 paper_line's save 4.11 -> 3.87 ms); larger ones are streamed into the archive, so that a
 save never holds a second copy of a large array."""
 
+REGENERATED_RTOL, REGENERATED_ATOL = 1e-12, 1e-15
+"""How close the summary a file states (``servo.q_end``, ``qd_max_abs``) must be to the
+one its compact form regenerates (relative, and absolute [m, rad, /s]): equal on the
+builds that wrote it, within a few units in the last place on another build or from a
+file written before the servo kernel (whose σ took its cube from ``pow``); any real
+change of the tables moves it far more."""
+
 COMPRESSION_LEVEL = 1
 """zlib level of the NPZ members (lossless deflate): 1 saves in half the time of 6 for
 3 % more bytes (benchmarks/files.py measures the levels; docs/regression.md)."""
@@ -993,8 +1000,14 @@ def _checked_servo(servo: ServoSamples, fail: Callable[[str, str], SolutionError
             raise fail("servo.t", "strictly increasing time stamps")
         of = ServoSamples.of(servo.t, servo.q, servo.qd, servo.qdd)
         expected = {key: getattr(of, key) for key in ("duration_s", "q_end", "qd_max_abs")}
+    regenerated = servo.from_compact and not servo.materialised
     for key, wanted in expected.items():
-        if not np.array_equal(getattr(servo, key), wanted):
+        got = getattr(servo, key)
+        if not (
+            np.allclose(got, wanted, rtol=REGENERATED_RTOL, atol=REGENERATED_ATOL)
+            if regenerated
+            else np.array_equal(got, wanted)
+        ):
             value = np.array2string(np.asarray(wanted), max_line_width=10**6, separator=", ")
             raise fail(f"servo.{key}", f"the value of the servo samples, {value}")
     return servo

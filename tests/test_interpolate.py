@@ -23,6 +23,7 @@ from mwr_opt.interpolate import (
 from mwr_opt.problem import Limits, Problem, load_problem
 from mwr_opt.retime import Retimed, retime
 from mwr_opt.robot import contract_points
+from mwr_opt.servo_kernel import Extremes
 from mwr_opt.servo_store import evaluate_phases
 from mwr_opt.strategies import plan
 
@@ -250,6 +251,14 @@ def _ratios(qd: np.ndarray, qdd: np.ndarray, limits: Limits) -> np.ndarray:
     )
 
 
+def _checked(blocks, limits: Limits):
+    """The limit check's maxima of q̇, q̈ blocks, taken in as the plan takes them."""
+    extremes = Extremes()
+    for qd, qdd in blocks:
+        extremes.add(qd, qdd)
+    return interpolate._checked(extremes, limits, PERIOD)
+
+
 @pytest.mark.parametrize("block", [1, 7, 64, 65, 10_000])
 def test_blockwise_limit_check_equals_the_whole_array_check(block):
     """The check reads the samples in blocks; the jerk pairs across block edges count, and
@@ -261,7 +270,7 @@ def test_blockwise_limit_check_equals_the_whole_array_check(block):
     expected = _ratios(qd, qdd, limits)
     blocks = _in_blocks(qd, qdd, block)
     np.testing.assert_array_equal(interpolate._excess_at(blocks, count, limits, PERIOD), expected)
-    checked = interpolate._excess(blocks, limits, PERIOD)
+    checked = _checked(blocks, limits)
     np.testing.assert_array_equal(checked.excess, expected.max(axis=0))
     np.testing.assert_array_equal(checked.qd_max_abs, np.abs(qd).max(axis=0))
 
@@ -284,7 +293,7 @@ def test_one_sample_past_a_limit_at_a_block_edge_is_caught(where: str, block: in
     expected = _ratios(qd, qdd, limits)
     row = ("velocity", "acceleration", "jerk").index(where)
     assert expected[k, row] == pytest.approx(1.25) and expected.max(axis=0)[row] > 1.0
-    checked = interpolate._excess(_in_blocks(qd, qdd, block), limits, PERIOD)
+    checked = _checked(_in_blocks(qd, qdd, block), limits)
     np.testing.assert_array_equal(checked.excess, expected.max(axis=0))
     at = interpolate._excess_at(_in_blocks(qd, qdd, block), count, limits, PERIOD)
     np.testing.assert_array_equal(at, expected)

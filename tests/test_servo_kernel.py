@@ -10,6 +10,7 @@ cache of its own clears the in-process kernel before and after.
 from __future__ import annotations
 
 import os
+import platform
 import shutil
 
 import numpy as np
@@ -27,10 +28,10 @@ from mwr_opt.strategies import plan
 needs_compiler = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
 NAMES = ("t", "arc", "path_speed", "path_acceleration", "q", "qd", "qdd")
 PROBLEMS = sorted((REPO / "problems").glob("*.toml"))
-ULPS = 2
-"""Largest difference the kernel may have from numpy, in units in the last place (0 on
-this machine: the same operations in the same order; another compiler or scipy build may
-round a last bit differently)."""
+ULPS = 0 if platform.machine().lower() in ("x86_64", "amd64") else 2
+"""Largest difference the kernel may have from numpy, in units in the last place: none
+on x86-64 (the same operations in the same order, no fused multiply-add on either side);
+elsewhere scipy's build may fuse a multiply-add in its polynomial evaluation."""
 
 
 @pytest.fixture
@@ -159,6 +160,22 @@ def test_the_kernels_rate_extremes_are_numpys_of_every_sample(drawn, block):
             assert np.all(extremes.high[row] == -np.inf) and np.all(extremes.low[row] == np.inf)
     assert extremes.taken[0] == len(samples)
     np.testing.assert_array_equal(extremes.previous, qdd[-1])
+    added = servo_kernel.Extremes()  # numpy's reductions, as the fallback takes them in
+    for start in range(0, len(samples), block):
+        added.add(qd[start : start + block], qdd[start : start + block])
+    np.testing.assert_array_equal(added.values, extremes.values)
+    assert added.taken[0] == extremes.taken[0]
+
+
+@needs_compiler
+def test_the_kernel_refuses_extremes_it_cannot_write():
+    motion = _motion("paper_line")
+    frozen = servo_kernel.Extremes()
+    frozen.values.setflags(write=False)
+    with pytest.raises(ValueError, match="writeable"):
+        _compiled().evaluate(motion, np.arange(10), extremes=frozen)
+    with pytest.raises(ValueError, match=r"sample numbers \(B,\)"):
+        _compiled().evaluate(motion, np.arange(10).reshape(2, 5))
 
 
 def test_rate_extremes_need_the_joints():
@@ -183,21 +200,47 @@ def test_the_kernel_refuses_tables_it_cannot_read():
 
 @needs_compiler
 def test_not_a_number_propagates_as_in_numpy():
-    """A NaN in a phase (a damaged file's table) gives NaN samples, as numpy's clip and
-    maximum give them, not finite values clipped onto the path."""
-    motion = _motion("paper_line")
-    phases = motion.phases.copy()
-    phases[len(phases) // 2, 3] = np.nan  # one phase's start σ̇
-    damaged = PathMotion(motion.period, motion.duration, phases, motion.knots, motion.coefficients)
-    samples = np.arange(0, damaged.samples, 7)
-    got, want = (
-        _compiled().evaluate(damaged, samples),
-        servo_kernel.evaluate_numpy(damaged, samples),
+    """A phase whose finite numbers overflow (inf − inf in σ and σ̇) gives NaN samples
+    where numpy's clip and maximum give them, not finite values clipped onto the path."""
+    knots = np.array([0.0, 0.5, 1.0])
+    spline = CubicSpline(knots, np.random.default_rng(5).uniform(-1.0, 1.0, (3, 6)))
+    phases = np.array(
+        [[0.0, 0.0, 0.0, 0.01, 0.0], [1.0, 1e308, 0.01, 1e308, -1e308], [5.0, 0.0, 0.0, 0.0, 0.0]]
     )
-    assert np.isnan(want[2]).any() and not np.isnan(want[2]).all()
+    motion = PathMotion.of(0.01, 6.0, phases, spline)
+    samples = np.arange(motion.samples + 3)
+    with np.errstate(all="ignore"):
+        got = _compiled().evaluate(motion, samples)
+        want = servo_kernel.evaluate_numpy(motion, samples)
+    assert np.isnan(want[1]).any() and np.isnan(want[2]).any() and np.isfinite(want[1]).any()
     for name, a, b in zip(NAMES, got, want, strict=True):
-        np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=name)
-        np.testing.assert_array_max_ulp(np.nan_to_num(a), np.nan_to_num(b), maxulp=ULPS)
+        np.testing.assert_array_equal(a, b, err_msg=name)  # NaN where NaN, inf where inf
+
+
+def test_a_path_motion_refuses_tables_it_cannot_evaluate():
+    motion = _motion("paper_line")
+    good = (motion.period, motion.duration, motion.phases, motion.knots, motion.coefficients)
+    for index, bad, message in (
+        (2, motion.phases[:, :4].copy(), "phases"),
+        (3, motion.knots[::-1].copy(), "knots increase"),
+        (4, np.zeros((6, len(motion.knots) - 1, 6)), "cubic"),
+        (4, motion.coefficients.astype(complex), "float64"),
+        (0, float("nan"), "period > 0"),
+        (1, np.array([motion.duration]), "duration"),
+        (
+            2,
+            np.where(
+                np.arange(motion.phases.size).reshape(motion.phases.shape) == 7,
+                np.inf,
+                motion.phases,
+            ),
+            "finite",
+        ),
+    ):
+        fields = list(good)
+        fields[index] = bad
+        with pytest.raises(ValueError, match=message):
+            PathMotion(*fields)
 
 
 @needs_compiler

@@ -408,6 +408,32 @@ def test_a_hostile_compact_form_is_a_named_solution_error(
     assert str(raised.value).startswith(f"{path}: {message}"), str(raised.value)
 
 
+@pytest.mark.parametrize("key", ["q_end", "qd_max_abs"])
+def test_a_stated_summary_a_few_ulps_off_loads_and_a_real_difference_does_not(
+    key: str, compact_file: Path, tmp_path: Path
+) -> None:
+    """A file written by another build, or before the servo kernel (σ's cube from ``pow``),
+    regenerates its samples within a few units in the last place: its stated summary still
+    matches; a difference of 1e-9 relative is a real one and is refused."""
+
+    def nudged(steps: int, scale: float = 1.0) -> Any:
+        def edit(header: dict, members: dict) -> None:
+            value = np.array(members[f"servo.{key}"], dtype=float)
+            for _ in range(steps):
+                value = np.nextafter(value, np.inf)
+            members[f"servo.{key}"] = value * scale
+
+        return edit
+
+    close = _edited(compact_file, tmp_path / "close.npz", nudged(3))
+    loaded = load_solution(close)
+    expected = np.array(_members(compact_file)[f"servo.{key}"], dtype=float)
+    assert loaded.servo is not None and not np.array_equal(getattr(loaded.servo, key), expected)
+    far = _edited(compact_file, tmp_path / "far.npz", nudged(0, 1 + 1e-9))
+    with pytest.raises(SolutionError, match=f"servo.{key}: expected the value of the servo"):
+        load_solution(far)
+
+
 def test_a_compact_member_declaring_a_trillion_rows_is_refused_before_allocation(
     compact_file: Path, tmp_path: Path
 ) -> None:
